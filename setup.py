@@ -1,0 +1,66 @@
+# Copyright 2026 The uav_ls_rl authors
+# SPDX-License-Identifier: Apache-2.0
+"""ament_python package: core library, the ``uav-ls-rl`` command and four ROS 2 nodes."""
+
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = "uav_ls_rl"
+
+setup(
+    name=package_name,
+    version="0.1.0",
+    packages=find_packages(exclude=["test", "test.*", "bench"]),
+    package_data={package_name: ["weights/*.pt"]},
+    data_files=[
+        ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
+        ("share/" + package_name, ["package.xml"]),
+        ("share/" + package_name + "/config", glob("config/*.yaml")),
+        ("share/" + package_name + "/config/scenarios", glob("config/scenarios/*.yaml")),
+        ("share/" + package_name + "/launch", glob("launch/*.launch.py")),
+    ],
+    python_requires=">=3.10",
+    install_requires=[
+        "numpy>=1.24",
+        "scipy>=1.10",
+        "pyyaml>=6",
+        "matplotlib>=3.7",
+        "gymnasium>=0.29",
+        "torch>=2.2",
+        "pymavlink>=2.4.40",
+        "tqdm>=4.60",
+        "setuptools",
+    ],
+    extras_require={
+        "ros": [
+            "ros-jazzy-rclpy",
+            "ros-jazzy-common-interfaces",
+            "ros-jazzy-rmw-fastrtps-cpp",
+        ],
+        "test": [
+            "pytest>=7",
+            "hypothesis>=6",
+            "mpmath>=1.3",
+            "flake8>=6",
+            "pydocstyle>=6",
+            "colcon-common-extensions",
+        ],
+        "bench": ["stable-baselines3>=2.3"],
+    },
+    zip_safe=True,
+    maintainer="uav_ls_rl authors",
+    maintainer_email="uav-ls-rl@example.org",
+    description="Flying base station trajectories with landing spots, learned by a Q-network.",
+    license="Apache-2.0",
+    tests_require=["pytest"],
+    entry_points={
+        "console_scripts": [
+            "uav-ls-rl = uav_ls_rl.cli:main",
+            "uav_sim_node = uav_ls_rl.nodes.uav_sim_node:main",
+            "channel_node = uav_ls_rl.nodes.channel_node:main",
+            "policy_node = uav_ls_rl.nodes.policy_node:main",
+            "mavlink_bridge_node = uav_ls_rl.nodes.mavlink_bridge_node:main",
+        ],
+    },
+)

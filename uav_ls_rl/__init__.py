@@ -1,0 +1,8 @@
+# Copyright 2026 The uav_ls_rl authors
+# SPDX-License-Identifier: Apache-2.0
+"""UAV base station trajectories with landing spots, learned by a Q-network.
+
+The core (everything in this package except ``uav_ls_rl.nodes``) imports no ROS.
+"""
+
+__version__ = "0.1.0"

@@ -1,0 +1,55 @@
+# Copyright 2026 The uav_ls_rl authors
+# SPDX-License-Identifier: Apache-2.0
+"""The ``uav-ls-rl`` command: ``optimal``, ``train``, ``evaluate``, ``plot``, ``demo``.
+
+Each subcommand lives in ``uav_ls_rl.commands.<name>`` with ``add_arguments(parser)`` and
+``run(args) -> int``; heavy imports (torch, matplotlib, rclpy) happen inside ``run``.
+Bad input of any kind ends with one line on stderr and exit code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from uav_ls_rl import __version__
+from uav_ls_rl.errors import UserError
+
+COMMANDS = {
+    "optimal": "the exact dynamic-programming optimum of a scenario",
+    "train": "train a Q-network policy for a scenario",
+    "evaluate": "fly the greedy policy of trained weights and compare with the optimum",
+    "plot": "draw a scenario and its optimal (or a policy's) trajectory",
+    "demo": "fly one mission with the ROS 2 nodes as separate processes",
+}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser with every subcommand."""
+    parser = argparse.ArgumentParser(prog="uav-ls-rl", description=__doc__.splitlines()[0])
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for name, help_text in COMMANDS.items():
+        module = importlib.import_module(f"uav_ls_rl.commands.{name}")
+        command = sub.add_parser(name, help=help_text, description=help_text)
+        module.add_arguments(command)
+        command.set_defaults(run=module.run)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``uav-ls-rl`` console script."""
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.run(args) or 0)
+    except UserError as exc:
+        print(f"uav-ls-rl {args.command}: error: {exc}", file=sys.stderr)
+        return exc.exit_code
+    except KeyboardInterrupt:
+        print(f"uav-ls-rl {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,90 @@
+# Copyright 2026 The uav_ls_rl authors
+# SPDX-License-Identifier: Apache-2.0
+"""The exact optimum: dynamic programming over grid point and battery.
+
+The benchmark of Gangula et al. that the paper calls optimal: the largest expected
+collected data over all missions that end at ``final_m``. The state is (grid point,
+spent battery units); the landing state needs no dimension of its own because a landed
+step is exactly a "stay" on a landing spot, whose cost the table ``step_cost`` already
+holds. Values are vectorized over all grid points and actions; the Python loop runs
+over the distinct reachable battery levels only (349 on the paper's scenarios).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from uav_ls_rl.errors import UserError
+from uav_ls_rl.mission import MissionModel, MissionResult, fly
+
+
+@dataclass
+class OptimalPlan:
+    """Optimal values and actions for every reachable (battery level, grid point)."""
+
+    model: MissionModel
+    levels: np.ndarray   # sorted reachable spent counts
+    value: np.ndarray    # (levels, points): best expected data to go; -inf = cannot return
+    action: np.ndarray   # (levels, points): an optimal action (lowest index on ties)
+
+    def best_action(self, point: int, spent: int) -> int:
+        """The optimal action in a state reached from the start."""
+        return int(self.action[np.searchsorted(self.levels, spent), point])
+
+    @property
+    def optimal_data(self) -> float:
+        """The optimum from the start state (``-inf`` if infeasible)."""
+        return float(self.value[0, self.model.start])
+
+
+def reachable_levels(model: MissionModel) -> np.ndarray:
+    """All spent counts ``k*flight + m*landed`` reachable before or at the mission's end."""
+    energy = model.energy
+    top = energy.last_spent + energy.flight_units
+    if top < 0:
+        return np.zeros(1, dtype=np.int64)
+    parts = []
+    for k in range(top // energy.flight_units + 1):
+        base = k * energy.flight_units
+        parts.append(base + energy.landed_units * np.arange((top - base) // energy.landed_units + 1))
+    return np.unique(np.concatenate(parts).astype(np.int64))
+
+
+def solve(model: MissionModel) -> OptimalPlan:
+    """Backward induction from the emptiest battery level to the full battery."""
+    levels = reachable_levels(model)
+    exhausted = model.energy.exhausted(levels)
+    after_fly = np.searchsorted(levels, levels + model.energy.flight_units)
+    after_land = np.searchsorted(levels, levels + model.energy.landed_units)
+    num_points = model.num_points
+    value = np.full((len(levels), num_points), -np.inf)
+    action = np.zeros((len(levels), num_points), dtype=np.int8)
+    nxt = model.next_point
+    gain = np.where(model.off_grid, -np.inf, model.collected(nxt))   # never leave the grid
+    end_value = np.full(num_points, -np.inf)
+    end_value[model.final] = 0.0
+    for i in range(len(levels) - 1, -1, -1):
+        if exhausted[i]:
+            value[i] = end_value
+            continue
+        q = gain + np.where(model.lands, value[after_land[i]][nxt], value[after_fly[i]][nxt])
+        action[i] = np.argmax(q, axis=1)
+        value[i] = np.take_along_axis(q, action[i][:, None].astype(np.intp), axis=1)[:, 0]
+    return OptimalPlan(model, levels, value, action)
+
+
+def optimal_mission(model: MissionModel) -> tuple[MissionResult, OptimalPlan]:
+    """The optimal mission flown from the start, or :class:`UserError` if none returns."""
+    plan = solve(model)
+    if not np.isfinite(plan.optimal_data):
+        scenario = model.scenario
+        need = int(model.steps_to_final[model.start])
+        can = int(model.energy.flying_steps_left(0))
+        raise UserError(
+            f"scenario '{scenario.name}' is infeasible: final_m {list(scenario.final_m)} is "
+            f"{need} steps from start_m {list(scenario.start_m)} but the battery allows "
+            f"only {can} flying steps")
+    result = fly(model, plan.best_action)
+    return result, plan

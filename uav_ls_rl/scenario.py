@@ -1,0 +1,321 @@
+# Copyright 2026 The uav_ls_rl authors
+# SPDX-License-Identifier: Apache-2.0
+"""Scenario files: loading, validation against MODEL.md, normalization and content hash.
+
+A scenario is the whole mission: grid, UAV, channel, users, landing spots, obstacles.
+Validation rejects anything MODEL.md does not allow with a :class:`UserError` whose
+one-line message names the key and the reason.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from uav_ls_rl.errors import UserError
+
+FADING_MODELS = ("rayleigh_db", "rayleigh", "none")
+Point = tuple[float, float]
+
+
+@dataclass(frozen=True)
+class Obstacle:
+    """An axis-aligned box standing on the ground: ``[x0,x1] x [y0,y1] x [0,height_m]``."""
+
+    x_m: Point
+    y_m: Point
+    height_m: float
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A validated, normalized mission scenario (all lengths in metres)."""
+
+    name: str
+    size_m: float
+    cell_m: float
+    start_m: Point
+    final_m: Point
+    altitude_m: float
+    speed_mps: float
+    battery_wh: float
+    flight_power_w: float
+    comm_power_w: float
+    cell_edge_snr_db: float
+    path_loss_exponent: float
+    fading: str
+    rayleigh_sigma: float
+    nlos_factor: float
+    users_m: tuple[Point, ...]
+    landing_spots_m: tuple[Point, ...]
+    obstacles: tuple[Obstacle, ...]
+
+    @property
+    def grid_points(self) -> int:
+        """Grid points per axis, ``n = size_m / cell_m + 1``."""
+        return int(round(self.size_m / self.cell_m)) + 1
+
+    @property
+    def step_s(self) -> float:
+        """Duration of every action, ``dt = cell_m / speed_mps``."""
+        return self.cell_m / self.speed_mps
+
+    def to_dict(self) -> dict[str, Any]:
+        """The scenario in the YAML file's layout, with defaults filled in."""
+        return {
+            "name": self.name,
+            "grid": {"size_m": self.size_m, "cell_m": self.cell_m},
+            "uav": {
+                "start_m": list(self.start_m),
+                "final_m": list(self.final_m),
+                "altitude_m": self.altitude_m,
+                "speed_mps": self.speed_mps,
+                "battery_wh": self.battery_wh,
+                "flight_power_w": self.flight_power_w,
+                "comm_power_w": self.comm_power_w,
+            },
+            "channel": {
+                "cell_edge_snr_db": self.cell_edge_snr_db,
+                "path_loss_exponent": self.path_loss_exponent,
+                "fading": self.fading,
+                "rayleigh_sigma": self.rayleigh_sigma,
+                "nlos_factor": self.nlos_factor,
+            },
+            "users_m": [list(u) for u in self.users_m],
+            "landing_spots_m": [list(p) for p in self.landing_spots_m],
+            "obstacles": [
+                {"x_m": list(o.x_m), "y_m": list(o.y_m), "height_m": o.height_m}
+                for o in self.obstacles
+            ],
+        }
+
+    @property
+    def content_hash(self) -> str:
+        """SHA-256 of the normalized values, ``name`` excluded: matches weights to scenarios."""
+        values = self.to_dict()
+        del values["name"]
+        canonical = json.dumps(values, sort_keys=True, separators=(",", ":"))
+        return hashlib.sha256(canonical.encode()).hexdigest()
+
+
+_SCHEMA: dict[str, dict[str, bool]] = {
+    # section -> {key: required}
+    "": {"name": True, "grid": True, "uav": True, "channel": True, "users_m": True,
+         "landing_spots_m": False, "obstacles": False},
+    "grid": {"size_m": True, "cell_m": True},
+    "uav": {"start_m": True, "final_m": True, "altitude_m": True, "speed_mps": True,
+            "battery_wh": True, "flight_power_w": True, "comm_power_w": True},
+    "channel": {"cell_edge_snr_db": True, "path_loss_exponent": False, "fading": False,
+                "rayleigh_sigma": False, "nlos_factor": False},
+    "obstacle": {"x_m": True, "y_m": True, "height_m": True},
+}
+_CHANNEL_DEFAULTS = {"path_loss_exponent": 2.0, "fading": "rayleigh_db",
+                     "rayleigh_sigma": 1.0, "nlos_factor": 0.01}
+
+
+def _fail(key: str, reason: str) -> UserError:
+    return UserError(f"{key}: {reason}")
+
+
+def _mapping(value: Any, key: str, section: str) -> dict:
+    label = key or "scenario"
+    if not isinstance(value, dict):
+        raise _fail(label, f"must be a mapping, got {type(value).__name__}")
+    schema = _SCHEMA[section]
+    for k in value:
+        if k not in schema:
+            where = f"{key}.{k}" if key else str(k)
+            raise _fail(where, "unknown key")
+    for k, required in schema.items():
+        if required and k not in value:
+            where = f"{key}.{k}" if key else k
+            raise _fail(where, "missing required key")
+    return value
+
+
+def _number(value: Any, key: str, *, positive: bool = False, non_negative: bool = False,
+            at_most: float | None = None) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise _fail(key, f"must be a number, got {type(value).__name__}")
+    number = float(value)
+    if not math.isfinite(number):
+        raise _fail(key, f"must be finite, got {value}")
+    if positive and number <= 0:
+        raise _fail(key, f"must be positive, got {value}")
+    if non_negative and number < 0:
+        raise _fail(key, f"must not be negative, got {value}")
+    if at_most is not None and number > at_most:
+        raise _fail(key, f"must be at most {at_most:g}, got {value}")
+    return number
+
+
+def _pair(value: Any, key: str) -> Point:
+    if not isinstance(value, (list, tuple)) or len(value) != 2:
+        raise _fail(key, "must be a list of two numbers [x, y]")
+    return (_number(value[0], f"{key}[0]"), _number(value[1], f"{key}[1]"))
+
+
+def _point_list(value: Any, key: str) -> list[Point]:
+    if not isinstance(value, (list, tuple)):
+        raise _fail(key, f"must be a list of [x, y] points, got {type(value).__name__}")
+    return [_pair(v, f"{key}[{i}]") for i, v in enumerate(value)]
+
+
+def _in_area(point: Point, key: str, size_m: float) -> None:
+    for axis, coord in zip("xy", point):
+        if not 0.0 <= coord <= size_m:
+            raise _fail(key, f"{axis} = {coord:g} is outside the area [0, {size_m:g}]")
+
+
+def _on_grid(point: Point, key: str, size_m: float, cell_m: float) -> None:
+    _in_area(point, key, size_m)
+    for axis, coord in zip("xy", point):
+        steps = coord / cell_m
+        if abs(steps - round(steps)) > 1e-9:
+            raise _fail(key, f"{axis} = {coord:g} is not a grid point (multiple of cell_m "
+                             f"= {cell_m:g})")
+
+
+def _snap(point: Point, cell_m: float) -> Point:
+    """Grid points stored as exact multiples of ``cell_m`` so that hashes agree."""
+    return (round(point[0] / cell_m) * cell_m, round(point[1] / cell_m) * cell_m)
+
+
+def scenario_from_dict(data: Any) -> Scenario:
+    """Validate a parsed scenario file and return the normalized :class:`Scenario`."""
+    top = _mapping(data, "", "")
+    if not isinstance(top["name"], str):
+        raise _fail("name", f"must be a string, got {type(top['name']).__name__}")
+
+    grid = _mapping(top["grid"], "grid", "grid")
+    size_m = _number(grid["size_m"], "grid.size_m", positive=True)
+    cell_m = _number(grid["cell_m"], "grid.cell_m", positive=True)
+    cells = size_m / cell_m
+    if abs(cells - round(cells)) > 1e-9:
+        raise _fail("grid.cell_m", f"{cell_m:g} does not divide size_m = {size_m:g}")
+    if round(cells) > 400:
+        raise _fail("grid.cell_m", f"grid of {round(cells) + 1} points per axis is too "
+                                   "large (at most 401)")
+
+    uav = _mapping(top["uav"], "uav", "uav")
+    points = {}
+    for key in ("start_m", "final_m"):
+        point = _pair(uav[key], f"uav.{key}")
+        _on_grid(point, f"uav.{key}", size_m, cell_m)
+        points[key] = _snap(point, cell_m)
+    uav_numbers = {key: _number(uav[key], f"uav.{key}", positive=True)
+                   for key in ("altitude_m", "speed_mps", "battery_wh", "flight_power_w",
+                               "comm_power_w")}
+
+    channel = dict(_CHANNEL_DEFAULTS)
+    channel.update(_mapping(top["channel"], "channel", "channel"))
+    snr_db = _number(channel["cell_edge_snr_db"], "channel.cell_edge_snr_db")
+    alpha = _number(channel["path_loss_exponent"], "channel.path_loss_exponent",
+                    positive=True)
+    fading = channel["fading"]
+    if fading not in FADING_MODELS:
+        raise _fail("channel.fading", f"must be one of {', '.join(FADING_MODELS)}, "
+                                      f"got {fading!r}")
+    sigma = _number(channel["rayleigh_sigma"], "channel.rayleigh_sigma", positive=True)
+    nlos = _number(channel["nlos_factor"], "channel.nlos_factor", non_negative=True,
+                   at_most=1.0)
+
+    users = _point_list(top["users_m"], "users_m")
+    for i, user in enumerate(users):
+        _in_area(user, f"users_m[{i}]", size_m)
+
+    spots = _point_list(top.get("landing_spots_m") or [], "landing_spots_m")
+    for i, spot in enumerate(spots):
+        _on_grid(spot, f"landing_spots_m[{i}]", size_m, cell_m)
+    spots = sorted({_snap(spot, cell_m) for spot in spots})
+
+    raw_obstacles = top.get("obstacles") or []
+    if not isinstance(raw_obstacles, (list, tuple)):
+        raise _fail("obstacles", f"must be a list, got {type(raw_obstacles).__name__}")
+    obstacles = []
+    for i, raw in enumerate(raw_obstacles):
+        key = f"obstacles[{i}]"
+        box = _mapping(raw, key, "obstacle")
+        xs = _pair(box["x_m"], f"{key}.x_m")
+        ys = _pair(box["y_m"], f"{key}.y_m")
+        for axis, (lo, hi) in (("x_m", xs), ("y_m", ys)):
+            if lo > hi:
+                raise _fail(f"{key}.{axis}", f"min {lo:g} is greater than max {hi:g}")
+        height = _number(box["height_m"], f"{key}.height_m", positive=True)
+        obstacles.append(Obstacle(xs, ys, height))
+    obstacles.sort(key=lambda o: (o.x_m, o.y_m, o.height_m))
+
+    return Scenario(
+        name=top["name"], size_m=size_m, cell_m=cell_m,
+        start_m=points["start_m"], final_m=points["final_m"], **uav_numbers,
+        cell_edge_snr_db=snr_db, path_loss_exponent=alpha, fading=fading,
+        rayleigh_sigma=sigma, nlos_factor=nlos, users_m=tuple(users),
+        landing_spots_m=tuple(spots), obstacles=tuple(obstacles),
+    )
+
+
+def scenario_dirs() -> list[Path]:
+    """Where shipped scenarios live: the source tree, then installed ``share/`` folders."""
+    dirs = [Path(__file__).resolve().parent.parent / "config" / "scenarios",
+            Path(sys.prefix) / "share" / "uav_ls_rl" / "config" / "scenarios"]
+    for prefix in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep):
+        if prefix:
+            dirs.append(Path(prefix) / "share" / "uav_ls_rl" / "config" / "scenarios")
+    return dirs
+
+
+def shipped_scenarios() -> dict[str, Path]:
+    """Shipped scenario files by name (the file stem)."""
+    found: dict[str, Path] = {}
+    for folder in reversed(scenario_dirs()):
+        if folder.is_dir():
+            found.update({p.stem: p for p in sorted(folder.glob("*.yaml"))})
+    return found
+
+
+def resolve_scenario_path(spec: str | os.PathLike) -> Path:
+    """A scenario path as given, or the shipped scenario of that name (e.g. ``paper_fig3_snr10``)."""
+    path = Path(spec)
+    if path.exists():
+        return path
+    shipped = shipped_scenarios()
+    if str(spec) in shipped:
+        return shipped[str(spec)]
+    names = ", ".join(sorted(shipped)) or "none found"
+    raise UserError(f"{spec}: no such scenario file (shipped scenarios: {names})")
+
+
+def load_scenario(spec: str | os.PathLike) -> Scenario:
+    """Load and validate a scenario file, or a shipped scenario by name.
+
+    Raises :class:`UserError` with ``"<file>: <key>: <reason>"`` on any violation.
+    """
+    path = resolve_scenario_path(spec)
+    try:
+        text = path.read_text()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise UserError(f"{path}: cannot read scenario file ({exc.__class__.__name__})") from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}" if mark is not None else ""
+        raise UserError(f"{path}: not valid YAML{where}") from None
+    try:
+        return scenario_from_dict(data)
+    except UserError as exc:
+        raise UserError(f"{path}: {exc}") from None
+
+
+def dump_scenario(scenario: Scenario) -> str:
+    """YAML text of a scenario; ``load_scenario`` of it gives the same scenario back."""
+    return yaml.safe_dump(scenario.to_dict(), sort_keys=False, default_flow_style=None)
+
