@@ -80,6 +80,15 @@ class Energy:
         """Battery left in joules after ``spent`` units (for observations and display)."""
         return (float(self.battery_units) - np.asarray(spent, dtype=float)) * float(self.unit_j)
 
+    def spent_from_remaining_j(self, battery_j: np.ndarray) -> np.ndarray:
+        """Spent units for a reported battery level (rounded towards *less* battery left).
+
+        Exact for levels this model produced; conservative for a real autopilot's reading.
+        """
+        spent = np.ceil(float(self.battery_units) - np.asarray(battery_j, dtype=float)
+                        / float(self.unit_j) - 1e-6)
+        return np.maximum(spent, 0).astype(np.int64)
+
     def exhausted(self, spent: np.ndarray) -> np.ndarray:
         """MODEL.md's end of mission: the battery is below one flying step's energy."""
         return np.asarray(spent) > self.last_spent

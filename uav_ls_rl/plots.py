@@ -1,0 +1,135 @@
+# Copyright 2026 The uav_ls_rl authors
+# SPDX-License-Identifier: Apache-2.0
+"""Figures: the paper's mission view (Fig. 3/4) and learning curves (Fig. 5), as PNGs."""
+
+from __future__ import annotations
+
+import collections
+import os
+from typing import Sequence
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.patches import Rectangle  # noqa: E402
+
+from uav_ls_rl.files import atomic_write  # noqa: E402
+from uav_ls_rl.mission import MissionModel, MissionResult  # noqa: E402
+
+
+def _save(fig, path: str | os.PathLike) -> None:
+    atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=130, format="png"))
+    plt.close(fig)
+
+
+def plot_mission(model: MissionModel, result: MissionResult | None,
+                 path: str | os.PathLike, title: str = "") -> None:
+    """Users, landing spots, obstacles and shadow, start/final, and the mission flown.
+
+    The background is the expected sum rate at each grid point; points from which at least
+    one user is shadowed by an obstacle are hatched; landed rests are marked with their
+    length in steps.
+    """
+    scenario = model.scenario
+    n, cell = model.n, scenario.cell_m
+    fig, ax = plt.subplots(figsize=(7.4, 6.4))
+    half = cell / 2
+    rate = model.rates.expected_sum_rate.reshape(n, n)
+    image = ax.imshow(rate, origin="lower", cmap="viridis", alpha=0.85,
+                      extent=(-half, scenario.size_m + half, -half, scenario.size_m + half))
+    fig.colorbar(image, ax=ax, label="expected sum rate at the UAV [bit/s/Hz]")
+
+    shadow = model.rates.blocked.any(axis=1)
+    if shadow.any():
+        for x, y in model.points_m[shadow]:
+            ax.add_patch(Rectangle((x - half, y - half), cell, cell, fill=False, hatch="///",
+                                   edgecolor="white", linewidth=0, alpha=0.6))
+        ax.plot([], [], linestyle="none", marker="s", markerfacecolor="none",
+                markeredgecolor="white", label="shadowed (NLOS to >= 1 user)")
+    for box in scenario.obstacles:
+        ax.add_patch(Rectangle((box.x_m[0], box.y_m[0]), box.x_m[1] - box.x_m[0],
+                               box.y_m[1] - box.y_m[0], facecolor="0.25", edgecolor="black",
+                               zorder=3))
+        ax.text(np.mean(box.x_m), np.mean(box.y_m), f"{box.height_m:g} m", color="white",
+                ha="center", va="center", fontsize=7, zorder=4)
+    if scenario.obstacles:
+        ax.plot([], [], marker="s", linestyle="none", color="0.25", label="obstacle")
+
+    users = np.asarray(scenario.users_m).reshape(-1, 2)
+    ax.scatter(users[:, 0], users[:, 1], marker="^", s=70, color="red", edgecolor="black",
+               zorder=5, label="users")
+    if scenario.landing_spots_m:
+        spots = np.asarray(scenario.landing_spots_m)
+        ax.scatter(spots[:, 0], spots[:, 1], marker="s", s=160, facecolor="none",
+                   edgecolor="lime", linewidth=2.2, zorder=5, label="landing spots")
+    ax.scatter(*scenario.start_m, marker="o", s=120, color="deepskyblue", edgecolor="black",
+               zorder=6, label="start")
+    ax.scatter(*scenario.final_m, marker="*", s=260, color="gold", edgecolor="black",
+               zorder=6, label="final")
+
+    if result is not None and result.trajectory:
+        path_xy = np.asarray(result.trajectory)
+        ax.plot(path_xy[:, 0], path_xy[:, 1], color="white", linewidth=2.0, zorder=4)
+        moves = np.flatnonzero(np.any(path_xy[1:] != path_xy[:-1], axis=1))
+        for i in moves:
+            ax.annotate("", xy=path_xy[i + 1], xytext=path_xy[i], zorder=4,
+                        arrowprops=dict(arrowstyle="->", color="white", lw=1.6))
+        rests = collections.Counter(tuple(result.trajectory[i + 1])
+                                    for i, landed in enumerate(result.landed) if landed)
+        hovers = collections.Counter(tuple(result.trajectory[i + 1])
+                                     for i, a in enumerate(result.actions)
+                                     if a == 0 and not result.landed[i])
+        for (x, y), count in rests.items():
+            ax.scatter(x, y, s=420, facecolor="none", edgecolor="orange", linewidth=3,
+                       zorder=7)
+            ax.annotate(f"landed {count} steps", (x, y), xytext=(12, 12),
+                        textcoords="offset points", color="black", fontsize=9, zorder=8,
+                        bbox=dict(boxstyle="round", fc="orange", alpha=0.9))
+        for (x, y), count in hovers.items():
+            ax.annotate(f"hover {count}", (x, y), xytext=(10, -16), textcoords="offset points",
+                        color="white", fontsize=8, zorder=8)
+        ax.plot([], [], color="white", linewidth=2, label="trajectory")
+        ax.scatter([], [], s=120, facecolor="none", edgecolor="orange", linewidth=2.5,
+                   label="landed")
+        status = "returned" if result.returned else "did NOT return"
+        title = (f"{title}\n{result.collected_data:.1f} bit/Hz, {result.steps} steps, "
+                 f"{result.landed_steps} landed, {status}")
+    ax.set_xlim(-half, scenario.size_m + half)
+    ax.set_ylim(-half, scenario.size_m + half)
+    ax.set_xlabel("x [m] (east)")
+    ax.set_ylabel("y [m] (north)")
+    ax.set_aspect("equal")
+    ax.set_title(title, fontsize=10)
+    ax.legend(loc="upper left", fontsize=7, framealpha=0.85)
+    fig.tight_layout()
+    _save(fig, path)
+
+
+def plot_learning_curve(episodes: Sequence[float], collected: Sequence[float],
+                        optimal: float, path: str | os.PathLike, title: str = "",
+                        greedy_episodes: Sequence[float] = (),
+                        greedy_collected: Sequence[float] = ()) -> None:
+    """Collected data per training episode against the optimum (the paper's Fig. 5)."""
+    fig, ax = plt.subplots(figsize=(7.4, 4.2))
+    episodes = np.asarray(episodes, dtype=float)
+    collected = np.asarray(collected, dtype=float)
+    if len(collected):
+        ax.plot(episodes, collected, color="tab:blue", alpha=0.25, linewidth=0.6,
+                label="training episodes (exploring)")
+        window = max(1, len(collected) // 50)
+        smooth = np.convolve(collected, np.ones(window) / window, mode="valid")
+        ax.plot(episodes[window - 1:], smooth, color="tab:blue", linewidth=1.8,
+                label=f"moving average ({window})")
+    if len(greedy_collected):
+        ax.plot(greedy_episodes, greedy_collected, color="tab:green", marker="o", markersize=3,
+                linewidth=1.5, label="greedy policy, expected rates")
+    ax.axhline(optimal, color="black", linestyle="--", label="optimal (DP)")
+    ax.set_xlabel("episode")
+    ax.set_ylabel("collected data [bit/Hz]")
+    ax.set_title(title, fontsize=10)
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    _save(fig, path)
