@@ -34,7 +34,7 @@ def plot_mission(model: MissionModel, result: MissionResult | None,
     """
     scenario = model.scenario
     n, cell = model.n, scenario.cell_m
-    fig, ax = plt.subplots(figsize=(7.4, 6.4))
+    fig, ax = plt.subplots(figsize=(7.4, 7.4))
     half = cell / 2
     rate = model.rates.expected_sum_rate.reshape(n, n)
     image = ax.imshow(rate, origin="lower", cmap="viridis", alpha=0.85,
@@ -102,7 +102,8 @@ def plot_mission(model: MissionModel, result: MissionResult | None,
     ax.set_ylabel("y [m] (north)")
     ax.set_aspect("equal")
     ax.set_title(title, fontsize=10)
-    ax.legend(loc="upper left", fontsize=7, framealpha=0.85)
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=4, fontsize=7,
+              facecolor="0.7", framealpha=0.9)
     fig.tight_layout()
     _save(fig, path)
 

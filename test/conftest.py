@@ -1,0 +1,53 @@
+# Copyright 2026 The uav_ls_rl authors
+# SPDX-License-Identifier: Apache-2.0
+"""Shared fixtures: scenario dictionaries and files."""
+
+from __future__ import annotations
+
+import copy
+import os
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+sys.path.insert(0, os.path.dirname(__file__))
+
+PAPER_USERS = [[800, 100], [900, 200], [700, 0], [1000, 100], [900, 0], [800, 300],
+               [1000, 300], [700, 200], [300, 900], [500, 600]]
+
+BASE = {
+    "name": "test",
+    "grid": {"size_m": 1000, "cell_m": 100},
+    "uav": {"start_m": [0, 0], "final_m": [1000, 1000], "altitude_m": 40,
+            "speed_mps": 12.5, "battery_wh": 31, "flight_power_w": 400,
+            "comm_power_w": 40},
+    "channel": {"cell_edge_snr_db": 10},
+    "users_m": PAPER_USERS,
+    "landing_spots_m": [[100, 600]],
+}
+
+
+def base_dict(**sections) -> dict:
+    """A valid scenario dictionary (the paper's Fig. 3 at 10 dB), with sections replaced."""
+    data = copy.deepcopy(BASE)
+    for key, value in sections.items():
+        if isinstance(value, dict) and isinstance(data.get(key), dict):
+            data[key].update(value)
+        else:
+            data[key] = value
+    return data
+
+
+def write_scenario(folder: Path, data, name: str = "scenario.yaml") -> Path:
+    """Write a scenario dictionary (or raw text) to a YAML file."""
+    path = Path(folder) / name
+    path.write_text(data if isinstance(data, str) else yaml.safe_dump(data))
+    return path
+
+
+@pytest.fixture
+def scenario_file(tmp_path):
+    """Factory: ``scenario_file(dict_or_text) -> Path``."""
+    return lambda data, name="scenario.yaml": write_scenario(tmp_path, data, name)
