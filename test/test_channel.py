@@ -108,4 +108,3 @@ def test_rate_map_matches_independent_reference(name):
         point = model.points_m[idx].tolist()
         ref = sum(user_rate(data, point, u) for u in data["users_m"])
         assert model.rates.expected_sum_rate[idx] == pytest.approx(ref, rel=1e-9)
-

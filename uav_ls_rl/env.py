@@ -73,6 +73,7 @@ class BatchedMissionEnv:
     def __init__(self, model: MissionModel | Scenario, num_envs: int = 1, *,
                  rates: str = "sampled", encoding: str = "onehot",
                  rewards: RewardConfig = RewardConfig(), seed: int | None = None):
+        """Create ``num_envs`` missions at the start of the scenario."""
         if rates not in ("sampled", "expected"):
             raise ValueError("rates must be 'sampled' or 'expected'")
         self.model = model if isinstance(model, MissionModel) else MissionModel(model)
@@ -103,11 +104,11 @@ class BatchedMissionEnv:
         return self.observe()
 
     def observe(self) -> np.ndarray:
-        """Current observations, ``(num_envs, obs_size)`` float32."""
+        """Encode the current observations, ``(num_envs, obs_size)`` float32."""
         return encode_observation(self.model, self.point, self.spent, self.encoding)
 
     def safe_action_mask(self) -> np.ndarray:
-        """The battery shield for every mission, ``(num_envs, 9)`` bool."""
+        """Return the battery shield for every mission, ``(num_envs, 9)`` bool."""
         return self.model.safe_actions(self.point, self.spent)
 
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict]:
@@ -159,6 +160,7 @@ class UavLsEnv(gym.Env):
 
     def __init__(self, scenario: Scenario | MissionModel, *, rates: str = "sampled",
                  encoding: str = "onehot", rewards: RewardConfig = RewardConfig()):
+        """Wrap a batch of one mission."""
         super().__init__()
         self.batch = BatchedMissionEnv(scenario, 1, rates=rates, encoding=encoding,
                                        rewards=rewards)

@@ -33,7 +33,7 @@ NUM_ACTIONS = 9
 
 
 def _exact(value: float) -> Fraction:
-    """The decimal a scenario file wrote (``12.5`` is 25/2, ``0.1`` is 1/10)."""
+    """Return the decimal a scenario file wrote (``12.5`` is 25/2, ``0.1`` is 1/10)."""
     return Fraction(repr(float(value)))
 
 
@@ -106,6 +106,7 @@ class MissionModel:
     """
 
     def __init__(self, scenario: Scenario):
+        """Precompute every table of the scenario."""
         self.scenario = scenario
         self.n = n = scenario.grid_points
         self.num_points = n * n
@@ -167,14 +168,14 @@ class MissionModel:
                               <= self.energy.last_spent)
 
     def safe_actions(self, point: np.ndarray, spent: np.ndarray) -> np.ndarray:
-        """The battery shield: mask ``(..., 9)`` of actions after which the final point stays reachable."""
+        """Apply the battery shield: mask ``(..., 9)`` of actions that keep final reachable."""
         point = np.asarray(point)[..., None]
         spent = np.asarray(spent)[..., None]
         return self.can_return(self.next_point[point, np.arange(NUM_ACTIONS)],
                                spent + self.step_cost[point, np.arange(NUM_ACTIONS)])
 
     def collected(self, point: np.ndarray) -> np.ndarray:
-        """Expected data collected by a step that ends at ``point``: ``dt * sum_k E[R_k]``."""
+        """Return the expected data of a step that ends at ``point``: ``dt * sum_k E[R_k]``."""
         return self.step_s * self.rates.expected_sum_rate[np.asarray(point)]
 
 
@@ -199,7 +200,7 @@ class MissionResult:
         return int(sum(self.landed))
 
     def to_json(self) -> dict:
-        """The JSON object of the command-line tools."""
+        """Return the JSON object of the command-line tools."""
         return {"collected_data": self.collected_data, "trajectory": self.trajectory,
                 "actions": self.actions, "landed_steps": self.landed_steps,
                 "steps": self.steps, "returned": self.returned}

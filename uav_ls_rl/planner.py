@@ -30,7 +30,7 @@ class OptimalPlan:
     action: np.ndarray   # (levels, points): an optimal action (lowest index on ties)
 
     def best_action(self, point: int, spent: int) -> int:
-        """The optimal action in a state reached from the start."""
+        """Return an optimal action in a state reached from the start."""
         return int(self.action[np.searchsorted(self.levels, spent), point])
 
     @property
@@ -40,7 +40,7 @@ class OptimalPlan:
 
 
 def reachable_levels(model: MissionModel) -> np.ndarray:
-    """All spent counts ``k*flight + m*landed`` reachable before or at the mission's end."""
+    """List the spent counts ``k*flight + m*landed`` reachable until the mission ends."""
     energy = model.energy
     top = energy.last_spent + energy.flight_units
     if top < 0:
@@ -48,7 +48,8 @@ def reachable_levels(model: MissionModel) -> np.ndarray:
     parts = []
     for k in range(top // energy.flight_units + 1):
         base = k * energy.flight_units
-        parts.append(base + energy.landed_units * np.arange((top - base) // energy.landed_units + 1))
+        landed = np.arange((top - base) // energy.landed_units + 1)
+        parts.append(base + energy.landed_units * landed)
     return np.unique(np.concatenate(parts).astype(np.int64))
 
 
@@ -76,7 +77,7 @@ def solve(model: MissionModel) -> OptimalPlan:
 
 
 def optimal_mission(model: MissionModel) -> tuple[MissionResult, OptimalPlan]:
-    """The optimal mission flown from the start, or :class:`UserError` if none returns."""
+    """Fly the optimal mission from the start; :class:`UserError` if none can return."""
     plan = solve(model)
     if not np.isfinite(plan.optimal_data):
         scenario = model.scenario

@@ -112,7 +112,7 @@ def plot_learning_curve(episodes: Sequence[float], collected: Sequence[float],
                         optimal: float, path: str | os.PathLike, title: str = "",
                         greedy_episodes: Sequence[float] = (),
                         greedy_collected: Sequence[float] = ()) -> None:
-    """Collected data per training episode against the optimum (the paper's Fig. 5)."""
+    """Draw collected data per training episode against the optimum (the paper's Fig. 5)."""
     fig, ax = plt.subplots(figsize=(7.4, 4.2))
     episodes = np.asarray(episodes, dtype=float)
     collected = np.asarray(collected, dtype=float)

@@ -69,7 +69,7 @@ class Scenario:
         return self.cell_m / self.speed_mps
 
     def to_dict(self) -> dict[str, Any]:
-        """The scenario in the YAML file's layout, with defaults filled in."""
+        """Return the scenario in the YAML file's layout, with defaults filled in."""
         return {
             "name": self.name,
             "grid": {"size_m": self.size_m, "cell_m": self.cell_m},
@@ -282,7 +282,7 @@ def shipped_scenarios() -> dict[str, Path]:
 
 
 def resolve_scenario_path(spec: str | os.PathLike) -> Path:
-    """A scenario path as given, or the shipped scenario of that name (e.g. ``paper_fig3_snr10``)."""
+    """Find a scenario file: the path as given, or a shipped name like ``paper_fig3_snr10``."""
     path = Path(spec)
     if path.exists():
         return path
@@ -318,4 +318,3 @@ def load_scenario(spec: str | os.PathLike) -> Scenario:
 def dump_scenario(scenario: Scenario) -> str:
     """YAML text of a scenario; ``load_scenario`` of it gives the same scenario back."""
     return yaml.safe_dump(scenario.to_dict(), sort_keys=False, default_flow_style=None)
-

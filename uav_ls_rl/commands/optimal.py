@@ -38,7 +38,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 def describe(name: str, result) -> str:
-    """A short human summary of a mission."""
+    """Summarize a mission in one line for people."""
     spots = sorted({tuple(result.trajectory[i + 1]) for i, landed in enumerate(result.landed)
                     if landed})
     where = ", ".join(f"({x:g}, {y:g})" for x, y in spots) or "nowhere"
