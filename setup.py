@@ -29,6 +29,7 @@ setup(
         "gymnasium>=0.29",
         "torch>=2.2",
         "pymavlink>=2.4.40",
+        "pyserial>=3.5",
         "tqdm>=4.60",
         "setuptools",
     ],

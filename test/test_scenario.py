@@ -96,6 +96,7 @@ BAD = [  # (mutation of the base dictionary, key the message must name, reason f
     (lambda d: d.update(users_m="everywhere"), "users_m", "list"),
     (lambda d: d["grid"].update(cell_m=300), "grid.cell_m", "does not divide"),
     (lambda d: d["grid"].update(size_m=0), "grid.size_m", "positive"),
+    (lambda d: d["grid"].update(cell_m=1e-300), "grid.cell_m", "more than 401"),
     (lambda d: d["channel"].update(fading="ricean"), "channel.fading", "one of"),
     (lambda d: d["channel"].update(nlos_factor=2), "channel.nlos_factor", "at most"),
     (lambda d: d["channel"].update(rayleigh_sigma=0), "channel.rayleigh_sigma", "positive"),
@@ -185,5 +186,7 @@ def test_random_malformed_files_never_crash(path, junk, action):
     try:
         scenario_from_dict(yaml.safe_load(yaml.safe_dump(data)))
     except UserError as exc:
-        assert str(exc).split(":")[0].split(".")[0].split("[")[0] == path[0]
+        named = str(exc).split(":")[0].split(".")[0].split("[")[0]
+        # the grid frames every point, so a bad grid may surface at a point's key
+        assert named == path[0] or (path[0] == "grid" and named in base_dict())
         assert "\n" not in str(exc)

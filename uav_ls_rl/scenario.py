@@ -199,11 +199,10 @@ def scenario_from_dict(data: Any) -> Scenario:
     size_m = _number(grid["size_m"], "grid.size_m", positive=True)
     cell_m = _number(grid["cell_m"], "grid.cell_m", positive=True)
     cells = size_m / cell_m
+    if not cells <= 400 + 1e-9:
+        raise _fail("grid.cell_m", f"{cell_m:g} makes a grid of more than 401 points per axis")
     if abs(cells - round(cells)) > 1e-9:
         raise _fail("grid.cell_m", f"{cell_m:g} does not divide size_m = {size_m:g}")
-    if round(cells) > 400:
-        raise _fail("grid.cell_m", f"grid of {round(cells) + 1} points per axis is too "
-                                   "large (at most 401)")
 
     uav = _mapping(top["uav"], "uav", "uav")
     points = {}

@@ -1,0 +1,254 @@
+# Copyright 2026 The uav_ls_rl authors
+# SPDX-License-Identifier: Apache-2.0
+"""``mavlink_bridge_node`` as a real process: ROS topics in and out, the test vehicle below.
+
+Each test runs the console script on a private ROS domain (80..120, random) limited to
+localhost, talks to it through real rclpy, and flies the test vehicle over loopback TCP.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import random
+import shutil
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import pytest
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from geometry_msgs.msg import PoseStamped
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import Float64MultiArray
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from mav_vehicle import MavVehicle, mav2  # noqa: E402
+
+from uav_ls_rl.nodes.messages import state_from_msg  # noqa: E402
+
+SCENARIO = "paper_fig3_snr10"   # 100 m cells, 40 m altitude, landing spot (100, 600)
+ALT = 40.0
+RELIABLE = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+LATCHED = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
+FAST = ["heartbeat_timeout_s:=0.5", "arm_retry_s:=0.2", "min_step_s:=0.05"]
+
+
+def node_command(*params: str) -> list[str]:
+    """The console script with ``-p`` parameters."""
+    script = os.path.join(os.path.dirname(sys.executable), "mavlink_bridge_node")
+    if not os.path.exists(script):
+        script = shutil.which("mavlink_bridge_node")
+    assert script, "console script mavlink_bridge_node is not installed"
+    args = [script, "--ros-args"]
+    for param in params:
+        args += ["-p", param]
+    return args
+
+
+@pytest.fixture
+def ros_env(monkeypatch):
+    """A private ROS domain on localhost, for this process and the node's."""
+    domain = random.randint(80, 120)
+    monkeypatch.setenv("ROS_DOMAIN_ID", str(domain))
+    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    monkeypatch.delenv("ROS_LOCALHOST_ONLY", raising=False)
+    return dict(os.environ)
+
+
+class Probe:
+    """A test-side rclpy node: publishes waypoints, records pose, diagnostics and state."""
+
+    def __init__(self, domain: int):
+        self.context = Context()
+        rclpy.init(context=self.context, domain_id=domain)
+        self.node = rclpy.create_node("mavlink_bridge_probe", context=self.context)
+        self.lock = threading.Lock()
+        self.poses: list[PoseStamped] = []
+        self.diagnostics: list[DiagnosticStatus] = []
+        self.states = []
+        self.waypoint_pub = self.node.create_publisher(PoseStamped, "/uav/waypoint", RELIABLE)
+        self.node.create_subscription(PoseStamped, "/uav/pose", self._keep(self.poses),
+                                      RELIABLE)
+        self.node.create_subscription(DiagnosticArray, "/diagnostics", lambda m: self._keep(
+            self.diagnostics)(m.status[0]), RELIABLE)
+        self.node.create_subscription(Float64MultiArray, "/uav/state", lambda m: self._keep(
+            self.states)(state_from_msg(m)), LATCHED)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.thread = threading.Thread(target=self._spin, daemon=True)
+        self.thread.start()
+
+    def _keep(self, store: list):
+        def keep(msg):
+            with self.lock:
+                store.append(msg)
+        return keep
+
+    def _spin(self) -> None:
+        try:
+            while self.context.ok():
+                self.executor.spin_once(timeout_sec=0.05)
+        except Exception:   # shut down under us
+            pass
+
+    def send(self, x: float, y: float, z: float) -> None:
+        """Publish one waypoint."""
+        msg = PoseStamped()
+        msg.header.frame_id = "map"
+        msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = x, y, z
+        msg.pose.orientation.w = 1.0
+        self.waypoint_pub.publish(msg)
+
+    def wait(self, predicate, timeout: float, what: str) -> None:
+        """Wait (bounded) until ``predicate()`` holds."""
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            with self.lock:
+                if predicate():
+                    return
+            time.sleep(0.02)
+        raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+
+    def close(self) -> None:
+        """Stop spinning and shut the private context down."""
+        self.context.try_shutdown()
+        self.thread.join(5)
+        self.executor.shutdown(1)
+        self.node.destroy_node()
+
+
+@pytest.fixture
+def probe(ros_env):
+    """The test-side ROS node on the private domain."""
+    probe = Probe(int(ros_env["ROS_DOMAIN_ID"]))
+    yield probe
+    probe.close()
+
+
+@pytest.fixture
+def launch(ros_env, tmp_path):
+    """Start bridge processes in their own process groups; kill the groups afterwards."""
+    procs = []
+
+    def start(*params: str, name: str = "bridge"):
+        out = open(tmp_path / f"{name}.log", "w")
+        proc = subprocess.Popen(node_command(*params), env=ros_env, stdout=out,
+                                stderr=subprocess.STDOUT, start_new_session=True)
+        proc.log_path = tmp_path / f"{name}.log"
+        procs.append((proc, out))
+        return proc
+
+    yield start
+    for proc, out in procs:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGINT)
+            try:
+                proc.wait(10)
+            except subprocess.TimeoutExpired:
+                os.killpg(proc.pid, signal.SIGKILL)
+                proc.wait(5)
+        out.close()
+
+
+@pytest.fixture
+def vehicle():
+    """A fast ArduCopter-like vehicle on loopback TCP."""
+    vehicle = MavVehicle(transport="tcp", arm_refusal_s=0.5, speed_mps=300.0).start()
+    yield vehicle
+    vehicle.stop()
+
+
+def log_of(proc) -> str:
+    """What the node printed so far."""
+    return proc.log_path.read_text()
+
+
+def near(vehicle: MavVehicle, x: float, y: float, radius: float = 2.0) -> bool:
+    """Whether the vehicle is within ``radius`` of grid point ``(x, y)``."""
+    return math.hypot(vehicle.position[0] - y, vehicle.position[1] - x) <= radius
+
+
+def test_flight_through_ros(launch, probe, vehicle):
+    proc = launch(f"fcu_url:={vehicle.url}", f"scenario:={SCENARIO}", "publish_state:=true",
+                  *FAST)
+    # The bridge arms and takes off by itself, then reports the first state.
+    probe.wait(lambda: probe.states, 30, "the first /uav/state")
+    first = probe.states[0]
+    assert (first.x_m, first.y_m, first.landed, first.ls_available, first.done) == \
+        (0.0, 0.0, False, False, False)
+    assert 25.0 < first.battery_wh <= 31.0
+    assert vehicle.armed and vehicle.altitude > ALT - 2
+    probe.wait(lambda: any(s.level == DiagnosticStatus.OK and
+                           {v.key: v.value for v in s.values}.get("mode") == "GUIDED"
+                           for s in probe.diagnostics), 5, "diagnostics OK in GUIDED")
+    probe.wait(lambda: probe.poses and abs(probe.poses[-1].pose.position.z - ALT) < 2, 5,
+               "/uav/pose at altitude")
+    probe.wait(lambda: probe.waypoint_pub.get_subscription_count() > 0, 10, "matching")
+
+    probe.send(100.0, 0.0, ALT)
+    vehicle.wait_for(lambda: near(vehicle, 100, 0), 10, "waypoint (100, 0)")
+    probe.wait(lambda: (probe.states[-1].x_m, probe.states[-1].y_m) == (100.0, 0.0), 5,
+               "/uav/state at (100, 0)")
+    probe.wait(lambda: abs(probe.poses[-1].pose.position.x - 100) < 2, 5, "/uav/pose x")
+
+    # Bad waypoints are dropped with a warning; the node keeps running and holding.
+    t_bad = time.monotonic()
+    probe.send(float("nan"), 0.0, ALT)
+    probe.send(150.0, 0.0, ALT)
+    probe.send(5000.0, 0.0, ALT)
+    probe.wait(lambda: log_of(proc).count("dropped waypoint") >= 3, 5, "three warnings")
+    time.sleep(0.3)
+    assert proc.poll() is None and near(vehicle, 100, 0)
+    bad = [r for r in vehicle.messages("SET_POSITION_TARGET_LOCAL_NED") if r.time > t_bad
+           and not (r.msg.x, r.msg.y) == (0.0, 100.0)]
+    assert bad == []
+
+    # Fly to the landing spot and land on it (z = 0).
+    probe.send(100.0, 600.0, ALT)
+    probe.wait(lambda: probe.states[-1].ls_available, 10, "state at the landing spot")
+    probe.send(100.0, 600.0, 0.0)
+    vehicle.wait_for(lambda: vehicle.on_ground and not vehicle.armed, 15, "landed")
+    assert near(vehicle, 100, 600)
+    probe.wait(lambda: probe.states[-1].landed, 5, "landed state")
+    assert probe.states[-1].ls_available and not probe.states[-1].done
+
+    # Link loss shows as an error on /diagnostics; recovery as OK, still on the ground.
+    vehicle.drop_link()
+    probe.wait(lambda: probe.diagnostics[-1].level == DiagnosticStatus.ERROR, 5,
+               "diagnostics ERROR on link loss")
+    assert {v.key: v.value for v in probe.diagnostics[-1].values}["link"] == "down"
+    t_back = time.monotonic()
+    vehicle.restore_link()
+    probe.wait(lambda: probe.diagnostics[-1].level == DiagnosticStatus.OK, 10,
+               "diagnostics OK again")
+    time.sleep(0.3)
+    assert not [r for r in vehicle.commands(mav2.MAV_CMD_COMPONENT_ARM_DISARM)
+                if r.time > t_back] and vehicle.on_ground
+    assert proc.poll() is None
+
+
+def test_sigint_lands_the_vehicle(launch, vehicle):
+    proc = launch(f"fcu_url:={vehicle.url}", f"scenario:={SCENARIO}", *FAST)
+    vehicle.wait_for(lambda: vehicle.armed and vehicle.altitude > ALT - 2, 30, "take-off")
+    time.sleep(0.3)
+    proc.send_signal(signal.SIGINT)
+    assert proc.wait(20) == 0
+    assert len(vehicle.commands(mav2.MAV_CMD_NAV_LAND)) == 1
+    vehicle.wait_for(lambda: vehicle.on_ground and not vehicle.armed, 10, "landed")
+    assert "landing" in log_of(proc)
+
+
+@pytest.mark.parametrize("url", ["nonsense", "tcp:127.0.0.1:notaport", "udpin:127.0.0.1"])
+def test_bad_fcu_url_exits_2_with_one_line(ros_env, url):
+    result = subprocess.run(node_command(f"fcu_url:={url}"), env=ros_env, capture_output=True,
+                            text=True, timeout=60, start_new_session=True)
+    assert result.returncode == 2
+    lines = [line for line in (result.stdout + result.stderr).splitlines() if line.strip()]
+    assert len(lines) == 1 and "fcu_url" in lines[0] and "Traceback" not in lines[0]
