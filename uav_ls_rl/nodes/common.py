@@ -9,6 +9,7 @@ from typing import Any, Callable
 
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -43,8 +44,9 @@ def declare(node: Node, name: str, default: Any, description: str,
 def run(make_node: Callable[[], Node], args: list[str] | None = None) -> int:
     """Create and spin a node with the Jazzy shutdown pattern.
 
-    A :class:`UserError` while the node is built (bad scenario, mismatched weights) is
-    logged as one line and exits with code 2, without a traceback.
+    A :class:`UserError` while the node is built (bad scenario, mismatched weights), or a
+    parameter of the wrong type or out of its range, is logged as one line and exits with
+    code 2, without a traceback.
     """
     rclpy.init(args=args if args is not None else sys.argv)
     node = None
@@ -54,6 +56,9 @@ def run(make_node: Callable[[], Node], args: list[str] | None = None) -> int:
     except UserError as exc:
         print(f"[FATAL] {exc}", file=sys.stderr, flush=True)
         return exc.exit_code
+    except ParameterException as exc:  # wrong type or out of range: a user error too
+        print(f"[FATAL] {exc}", file=sys.stderr, flush=True)
+        return UserError.exit_code
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
@@ -61,3 +66,11 @@ def run(make_node: Callable[[], Node], args: list[str] | None = None) -> int:
             node.destroy_node()
         rclpy.try_shutdown()
     return 0
+
+
+#: Subscriber side of :data:`RELIABLE` / :data:`LATCHED` for streams that must not lose a
+#: message when the subscriber falls behind (``channel_node``'s one answer per state, the
+#: rate tally, observers): the depth of a reader's queue does not enter QoS matching.
+RELIABLE_QUEUE = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+LATCHED_QUEUE = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                           durability=DurabilityPolicy.TRANSIENT_LOCAL)

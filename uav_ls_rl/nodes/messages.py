@@ -52,3 +52,78 @@ def state_from_msg(msg: Float64MultiArray) -> UavState:
             raise ValueError(f"/uav/state {label} must be 0 or 1, got {value}")
     x, y, battery, landed, ls_available, done = data
     return UavState(x, y, battery, bool(landed), bool(ls_available), bool(done))
+
+
+def grid_point(model, x_m: float, y_m: float, tolerance_m: float = 1e-3) -> int:
+    """Flat grid index of a position; ``ValueError`` if it is not a grid point of ``model``.
+
+    ``MissionModel.index_of`` rounds; a node must not silently move a UAV that reports
+    a position between grid points or outside the area, so this checks both.
+    """
+    cell = model.scenario.cell_m
+    ix, iy = round(x_m / cell), round(y_m / cell)
+    if not (0 <= ix < model.n and 0 <= iy < model.n) or max(
+            abs(x_m - ix * cell), abs(y_m - iy * cell)) > tolerance_m:
+        raise ValueError(f"position ({x_m:g}, {y_m:g}) m is not a grid point of the "
+                         f"{model.scenario.size_m:g} m grid with {cell:g} m cells")
+    return model.index_of((x_m, y_m))
+
+
+def spent_of(model, state: UavState) -> int:
+    """The core's integer battery count for a decoded state; ``ValueError`` if impossible."""
+    full_wh = model.energy.battery_j / 3600.0
+    if not -1e-9 <= state.battery_wh <= full_wh * (1 + 1e-9):
+        raise ValueError(f"/uav/state battery_wh {state.battery_wh:g} is outside "
+                         f"[0, {full_wh:g}]")
+    return int(model.energy.spent_from_remaining_j(state.battery_wh * 3600.0))
+
+
+def mission_state(model, point: int, spent: int, landed: bool) -> UavState:
+    """The ``/uav/state`` content of a core state (``done`` once the battery is exhausted)."""
+    x, y = model.points_m[point]
+    return UavState(float(x), float(y), float(model.energy.remaining_j(spent)) / 3600.0,
+                    bool(landed), bool(model.is_landing_spot[point]),
+                    bool(model.energy.exhausted(spent)))
+
+
+class DataTally:
+    """Collected data from ``/sum_rate``, paired with ``/uav/state`` by order.
+
+    ``channel_node`` answers every state with one ``/sum_rate``, in order, and a step
+    collects ``dt * sum_rate`` of the state it ends in: the initial state's rate is not
+    collected. Rates published before this subscriber matched are missed at the *start*
+    of the stream (reliable delivery loses nothing later), so the tally is ``dt`` times the
+    sum of the last ``min(rates received, states after the initial one)`` rates: the
+    initial state's rate is dropped exactly when it was received.
+    """
+
+    def __init__(self, step_s: float):
+        self.step_s = step_s
+        self.rates: list[float] = []
+        self.states = 0            # states received, the initial one included
+        self.collecting_states = 0  # states that end a step (battery below full)
+
+    def add_state(self, collecting: bool) -> None:
+        """Count a received state; ``collecting`` is false for the initial (full) state."""
+        self.states += 1
+        self.collecting_states += bool(collecting)
+
+    def add_rate(self, sum_rate: float) -> None:
+        """Count a received ``/sum_rate``."""
+        self.rates.append(float(sum_rate))
+
+    @property
+    def complete(self) -> bool:
+        """Whether a rate has arrived for every state received."""
+        return len(self.rates) >= self.states
+
+    @property
+    def paired_steps(self) -> int:
+        """How many steps the tally covers."""
+        return min(len(self.rates), self.collecting_states)
+
+    @property
+    def collected(self) -> float:
+        """Collected data so far, bit/Hz."""
+        count = self.paired_steps
+        return self.step_s * float(sum(self.rates[len(self.rates) - count:])) if count else 0.0

@@ -1,0 +1,86 @@
+# Copyright 2026 The uav_ls_rl authors
+# SPDX-License-Identifier: Apache-2.0
+"""Helpers of the node tests: private domains, test weights, bounded waits, orphan checks."""
+
+from __future__ import annotations
+
+import os
+import random
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+#: ROS_DOMAIN_IDs of the node tests (the MAVLink tests use 80..120).
+DOMAINS = range(40, 80)
+REPO = Path(__file__).resolve().parent.parent
+
+
+def free_domain() -> int:
+    """A random domain of this suite's range, so parallel runs rarely share one."""
+    return random.choice(DOMAINS)
+
+
+def make_weights(path: Path, scenario_name: str, seed: int = 0,
+                 prefer: int | None = None) -> Path:
+    """An untrained Q-network bound to a scenario, in the real weights format.
+
+    The node tests check wiring, not learning: the same weights on both sides of a
+    comparison are all they need, and the shield still brings the UAV back. ``prefer``
+    makes every state's Q-values favour that action, for a known decision.
+    """
+    import torch
+
+    from uav_ls_rl.env import observation_size
+    from uav_ls_rl.mission import MissionModel
+    from uav_ls_rl.policy import QNetwork, save_policy
+    from uav_ls_rl.scenario import load_scenario
+
+    scenario = load_scenario(scenario_name)
+    torch.manual_seed(seed)
+    network = QNetwork(observation_size(MissionModel(scenario), "onehot"), (32,))
+    if prefer is not None:
+        with torch.no_grad():
+            last = network.layers[-1]
+            last.weight.zero_()
+            last.bias.zero_()
+            last.bias[prefer] = 1.0
+    save_policy(path, network, {"scenario_hash": scenario.content_hash,
+                                "scenario_name": scenario.name, "encoding": "onehot"})
+    return path
+
+
+def wait_for(condition, timeout: float, what: str, step: float = 0.01):
+    """Poll until ``condition()`` is truthy; fail the test after ``timeout`` seconds."""
+    deadline = time.monotonic() + timeout
+    while True:
+        value = condition()
+        if value:
+            return value
+        if time.monotonic() > deadline:
+            raise AssertionError(f"timed out after {timeout:g} s waiting for {what}")
+        time.sleep(step)
+
+
+def group_alive(pid: int) -> bool:
+    """Whether any process is left in the process group led by ``pid``."""
+    try:
+        os.killpg(pid, 0)
+    except ProcessLookupError:
+        return False
+    return True
+
+
+def node_command(name: str, *params: str) -> list[str]:
+    """Command line of a node module with ``-p`` parameters."""
+    cmd = [sys.executable, "-m", f"uav_ls_rl.nodes.{name}", "--ros-args"]
+    for param in params:
+        cmd += ["-p", param]
+    return cmd
+
+
+def run_node(cmd: list[str], domain: int, timeout: float = 30.0) -> subprocess.CompletedProcess:
+    """Run a node that is expected to exit by itself (e.g. refusing to start)."""
+    from uav_ls_rl.commands.demo import ros_env
+    return subprocess.run(cmd, env=ros_env(domain), capture_output=True, text=True,
+                          timeout=timeout, stdin=subprocess.DEVNULL, start_new_session=True)

@@ -1,0 +1,67 @@
+# Copyright 2026 The uav_ls_rl authors
+# SPDX-License-Identifier: Apache-2.0
+"""``launch/mission.launch.py`` and ``config/params.yaml`` agree with the nodes.
+
+``launch`` and ``launch_ros`` are not installable here, so the launch file is read, not
+run: every executable it names is a console script of the package, every parameter it
+or the params file sets is one the node declares. ``test_colcon_build`` checks that the
+executables are installed.
+"""
+
+from __future__ import annotations
+
+import ast
+import re
+
+import yaml
+
+from nodes_support import REPO
+
+LAUNCH = REPO / "launch" / "mission.launch.py"
+
+
+def module_constant(path, name):
+    """The value of a literal module-level assignment ``name = ...``."""
+    for node in ast.parse(path.read_text()).body:
+        if isinstance(node, ast.Assign) and any(
+                isinstance(t, ast.Name) and t.id == name for t in node.targets):
+            return ast.literal_eval(node.value)
+    raise AssertionError(f"{path.name} has no literal {name}")
+
+
+def console_scripts() -> dict[str, str]:
+    """``name -> module:function`` of setup.py's console scripts."""
+    text = (REPO / "setup.py").read_text()
+    return dict(re.findall(r'"([\w-]+) = ([\w.]+:\w+)"', text))
+
+
+def declared_parameters(executable: str) -> set[str]:
+    """Parameter names the node's module declares."""
+    module = console_scripts()[executable].split(":")[0]
+    source = (REPO / (module.replace(".", "/") + ".py")).read_text()
+    return set(re.findall(r'declare\(\s*self,\s*"(\w+)"', source))
+
+
+def test_launch_file_names_console_scripts_and_declared_parameters():
+    """Each node of the launch file is an entry point; each argument it passes is declared."""
+    ast.parse(LAUNCH.read_text())   # valid Python
+    nodes = module_constant(LAUNCH, "NODES")
+    assert set(nodes) == {"uav_sim_node", "channel_node", "policy_node"}
+    scripts = console_scripts()
+    for executable, params in nodes.items():
+        assert scripts.get(executable) == f"uav_ls_rl.nodes.{executable}:main"
+        missing = set(params) - declared_parameters(executable)
+        assert not missing, f"{executable} does not declare {missing}"
+    text = LAUNCH.read_text()
+    for params in nodes.values():
+        for name in params:
+            assert f'"{name}": (' in text, f"launch argument {name} is not declared"
+
+
+def test_params_file_sets_only_declared_parameters():
+    """A typo in ``config/params.yaml`` would be silently ignored by rclpy: catch it here."""
+    params = yaml.safe_load((REPO / "config" / "params.yaml").read_text())
+    for executable in ("uav_sim_node", "channel_node", "policy_node"):
+        values = params[executable]["ros__parameters"]
+        assert set(values) <= declared_parameters(executable), executable
+        assert values["scenario"] == "paper_fig3_snr10"

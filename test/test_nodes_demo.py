@@ -1,0 +1,112 @@
+# Copyright 2026 The uav_ls_rl authors
+# SPDX-License-Identifier: Apache-2.0
+"""``uav-ls-rl demo`` end to end: the figures and the PNG, and teardown on crash and Ctrl-C."""
+
+from __future__ import annotations
+
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from nodes_support import free_domain, group_alive, make_weights, wait_for
+
+SCENARIO = "paper_fig3_snr10"
+
+
+@pytest.fixture(scope="module")
+def weights(tmp_path_factory) -> Path:
+    """Untrained weights for the scenario."""
+    return make_weights(tmp_path_factory.mktemp("demo") / "w.pt", SCENARIO, seed=1)
+
+
+def demo(*args: str) -> subprocess.Popen:
+    """Start ``uav-ls-rl demo`` on a private domain, in its own process group."""
+    return subprocess.Popen(
+        [sys.executable, "-m", "uav_ls_rl.cli", "demo", "--scenario", SCENARIO,
+         "--domain-id", str(free_domain()), *args],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, stdin=subprocess.DEVNULL,
+        start_new_session=True)
+
+
+def children(pid: int) -> list[int]:
+    """Pids whose parent is ``pid``."""
+    found = []
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                stat = Path(f"/proc/{entry}/stat").read_text()
+            except OSError:
+                continue
+            if int(stat.rsplit(")", 1)[1].split()[1]) == pid:
+                found.append(int(entry))
+    return found
+
+
+def finish(process: subprocess.Popen, timeout: float = 60) -> tuple[str, str]:
+    """Wait for the demo; kill its group if it hangs (never leave it running)."""
+    try:
+        return process.communicate(timeout=timeout)
+    finally:
+        if process.poll() is None:
+            os.killpg(process.pid, signal.SIGKILL)
+            process.wait()
+
+
+def test_demo_flies_a_mission_and_prints_the_figures(weights, tmp_path):
+    """Exit 0, the collected data equal to the in-process evaluation, and the figure."""
+    png = tmp_path / "out" / "mission.png"
+    process = demo("--weights", str(weights), "--out", str(png))
+    out, err = finish(process)
+    assert process.returncode == 0, out + err
+    for text in ("collected data", "% of the optimum", "landed steps", "returned        yes",
+                 "steps/s over DDS", str(png)):
+        assert text in out, out
+    difference = float(re.search(r"relative difference ([0-9.e+-]+)", out).group(1))
+    assert difference < 1e-3
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "step " in err   # progress
+
+
+@pytest.mark.parametrize("how", ["node crash", "ctrl-c"])
+def test_demo_tears_the_nodes_down(weights, tmp_path, how):
+    """A node killed mid-mission, or Ctrl-C: a clear message, and no process left."""
+    process = demo("--weights", str(weights), "--out", str(tmp_path / "m.png"),
+                   "--step-period", "0.2")
+    try:
+        nodes = wait_for(lambda: len(children(process.pid)) == 3 and children(process.pid),
+                         30, "the three node processes")
+        time.sleep(1.0)
+        if how == "node crash":
+            policy = [pid for pid in nodes
+                      if b"policy_node" in Path(f"/proc/{pid}/cmdline").read_bytes()]
+            os.kill(policy[0], signal.SIGKILL)
+        else:
+            process.send_signal(signal.SIGINT)
+        out, err = finish(process, timeout=30)
+    finally:
+        finish(process, timeout=30)
+    if how == "node crash":
+        assert process.returncode == 1, out + err
+        assert "policy_node exited with code -9 before the mission ended" in err, err
+    else:
+        assert process.returncode == 130, out + err
+        assert "interrupted" in err
+    assert "Traceback" not in err, err
+    for pid in nodes:
+        assert not group_alive(pid), f"node process {pid} outlived the demo"
+
+
+def test_demo_refuses_foreign_weights_before_starting_nodes(tmp_path):
+    """Weights of another scenario: one line, exit 2, no node started."""
+    foreign = make_weights(tmp_path / "other.pt", "paper_fig3_snr-15")
+    process = demo("--weights", str(foreign))
+    out, err = finish(process)
+    assert process.returncode == 2
+    assert err.count("\n") == 1 and "trained for scenario 'paper_fig3_snr-15'" in err, err
+    assert "starting" not in out

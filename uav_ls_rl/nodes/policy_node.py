@@ -1,0 +1,189 @@
+# Copyright 2026 The uav_ls_rl authors
+# SPDX-License-Identifier: Apache-2.0
+"""``policy_node``: the trained Q-network deciding each move from ``/uav/state``.
+
+On every state that is not ``done`` it publishes the action on ``/uav/cmd`` and the grid
+point it leads to on ``/uav/waypoint`` (z = altitude, 0 for a landed stay). It tallies
+collected data from ``/sum_rate`` (see :class:`DataTally` for how rates pair with states)
+and logs it, with its decision latency, when the mission is done. Without a state for
+``state_timeout_s`` it warns and stops commanding until states come back.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+import numpy as np
+from geometry_msgs.msg import PoseStamped
+from rclpy.node import Node
+from std_msgs.msg import Float64, Float64MultiArray, UInt8
+
+from uav_ls_rl.mission import ACTION_NAMES
+from uav_ls_rl.nodes.common import (DEFAULT_SCENARIO, declare, LATCHED_QUEUE, RELIABLE,
+                                    RELIABLE_QUEUE, run)
+from uav_ls_rl.nodes.messages import DataTally, grid_point, spent_of, state_from_msg
+from uav_ls_rl.scenario import load_scenario
+
+
+class PolicyNode(Node):
+    """Wires ``QPolicy.act`` between ``/uav/state`` and ``/uav/cmd`` + ``/uav/waypoint``."""
+
+    def __init__(self):
+        super().__init__("policy_node")
+        scenario = load_scenario(declare(
+            self, "scenario", DEFAULT_SCENARIO, "scenario YAML path or shipped name"))
+        weights = declare(self, "weights", "",
+                          "weights file; empty: the shipped weights matching the scenario")
+        self.shield = declare(self, "shield", True,
+                              "only take actions after which the final point stays reachable")
+        self.timeout_s = declare(self, "state_timeout_s", 5.0,
+                                 "warn and stop commanding after this long without /uav/state",
+                                 0.05, 3600.0)
+        self.tally_wait_s = declare(self, "tally_wait_s", 1.0,
+                                    "at done, how long to wait for the last /sum_rate", 0.0, 60.0)
+        self.min_subscribers = declare(
+            self, "min_subscribers", 1, "send the first command once /uav/cmd has this many "
+            "subscribers (the simulator; more to let observers see every command)", 1, 100)
+        self.channel_wait_s = declare(
+            self, "channel_wait_s", 2.0, "before the first command, wait this long for a "
+            "/sum_rate publisher so that the tally is complete", 0.0, 60.0)
+        import torch
+
+        from uav_ls_rl.policy import QPolicy  # torch is heavy: only the policy node needs it
+        torch.set_num_threads(1)  # one small forward pass per step: threads only add latency
+        self.policy = QPolicy.load(weights or None, scenario)
+        self.model = self.policy.model
+        self.tally = DataTally(self.model.step_s)
+        self.latency_s: list[float] = []
+        self.last_state = time.monotonic()
+        self.stale = self.finished = False
+        self.done_at: float | None = None
+        self.pending: tuple[int, int, float] | None = None
+        self.first_state: float | None = None
+
+        self.cmd_pub = self.create_publisher(UInt8, "/uav/cmd", RELIABLE)
+        self.waypoint_pub = self.create_publisher(PoseStamped, "/uav/waypoint", RELIABLE)
+        self.create_subscription(Float64MultiArray, "/uav/state", self.on_state, LATCHED_QUEUE)
+        self.sum_sub = self.create_subscription(Float64, "/sum_rate", self.on_sum_rate,
+                                                RELIABLE_QUEUE)
+        self.gate = self.create_timer(0.01, self.open_gate)
+        self.create_timer(min(0.1, self.timeout_s / 2), self.on_timer)
+        self.get_logger().info(
+            f"scenario {scenario.name}: weights {self.policy.path}, "
+            f"shield {'on' if self.shield else 'off'}; waiting for /uav/state")
+
+    def on_state(self, msg: Float64MultiArray) -> None:
+        """Decide and publish one action; drop what is malformed."""
+        received = time.perf_counter()
+        try:
+            state = state_from_msg(msg)
+            point = grid_point(self.model, state.x_m, state.y_m)
+            spent = spent_of(self.model, state)
+        except ValueError as exc:
+            self.get_logger().warn(f"dropped /uav/state: {exc}")
+            return
+        self.last_state = time.monotonic()
+        if self.stale:
+            self.stale = False
+            self.get_logger().info("/uav/state is back: commanding again")
+        if self.finished or self.done_at is not None:
+            return
+        self.tally.add_state(collecting=spent > 0)
+        if state.done:
+            self.done_at = time.monotonic()
+            self.on_timer()
+            return
+        self.pending = (point, spent, received)
+        if self.gate is None:
+            self.decide()
+        elif self.first_state is None:
+            self.first_state = time.monotonic()
+
+    def open_gate(self) -> None:
+        """Before the first command: wait until it cannot be lost and rates can be tallied.
+
+        A command published before ``/uav/cmd`` matches the simulator's subscription is lost
+        (the topic is volatile) and the mission would stall; a ``/sum_rate`` answer sent
+        before ours matches would be missing from the tally. States arriving meanwhile
+        replace each other: a policy that joins a running mission gets the simulator's
+        latched history and must answer only the newest state, or several commands would
+        be in flight.
+        """
+        if self.pending is None:
+            return
+        if self.cmd_pub.get_subscription_count() < self.min_subscribers:
+            return
+        if self.sum_sub.get_publisher_count() == 0:
+            if time.monotonic() - self.first_state < self.channel_wait_s:
+                return
+            self.get_logger().warn("no /sum_rate publisher: collected data is not tallied")
+        self.gate.cancel()
+        self.destroy_timer(self.gate)
+        self.gate = None
+        self.decide(gated=True)
+
+    def decide(self, gated: bool = False) -> None:
+        """Publish the action and waypoint for the pending state."""
+        point, spent, received = self.pending
+        self.pending = None
+        action = int(self.policy.act(point, spent, shield=self.shield))
+        self.cmd_pub.publish(UInt8(data=action))
+        waypoint = PoseStamped()
+        waypoint.header.frame_id = "map"
+        waypoint.header.stamp = self.get_clock().now().to_msg()
+        target = int(self.model.next_point[point, action])
+        waypoint.pose.position.x, waypoint.pose.position.y = map(
+            float, self.model.points_m[target])
+        waypoint.pose.position.z = (0.0 if self.model.lands[point, action]
+                                    else float(self.model.scenario.altitude_m))
+        waypoint.pose.orientation.w = 1.0
+        self.waypoint_pub.publish(waypoint)
+        if not gated:   # the first decision's wait for matching is not decision latency
+            self.latency_s.append(time.perf_counter() - received)
+        self.get_logger().debug(f"point {point}, spent {spent} -> {action} "
+                                f"{ACTION_NAMES[action]}")
+
+    def on_sum_rate(self, msg: Float64) -> None:
+        """Add a rate to the tally (finite ones only)."""
+        if not np.isfinite(msg.data) or msg.data < 0:
+            self.get_logger().warn(f"dropped /sum_rate {msg.data}: not a finite rate >= 0")
+            return
+        if not self.finished:
+            self.tally.add_rate(msg.data)
+            if self.done_at is not None and self.tally.complete:
+                self.finish()
+
+    def on_timer(self) -> None:
+        """Watchdog for ``/uav/state``; at done, log the tally once the last rate is in."""
+        now = time.monotonic()
+        if self.done_at is not None and not self.finished:
+            if self.tally.complete or now - self.done_at >= self.tally_wait_s:
+                self.finish()
+            return
+        if not self.finished and not self.stale and now - self.last_state > self.timeout_s:
+            self.stale = True
+            self.get_logger().warn(f"no /uav/state for {self.timeout_s:g} s: stopped "
+                                   f"commanding until a state arrives")
+
+    def finish(self) -> None:
+        """Log the mission's collected data and the decision latency, then stop."""
+        self.finished = True
+        tally = self.tally
+        if tally.paired_steps < tally.collecting_states:
+            self.get_logger().warn(f"/sum_rate: got {len(tally.rates)} of {tally.states} "
+                                   f"rates; the tally covers {tally.paired_steps} steps")
+        lat = np.array(self.latency_s or [float("nan")]) * 1e3
+        self.get_logger().info(
+            f"mission done: collected {tally.collected:.6f} bit/Hz over "
+            f"{tally.paired_steps} steps; decision latency p50 {np.percentile(lat, 50):.3f} "
+            f"ms p99 {np.percentile(lat, 99):.3f} ms over {len(self.latency_s)} decisions")
+
+
+def main(args: list[str] | None = None) -> int:
+    """Console script ``policy_node``."""
+    return run(PolicyNode, args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
