@@ -26,10 +26,11 @@ import select
 import socket
 import threading
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Callable
 
 from uav_ls_rl.errors import UserError
+from uav_ls_rl.mission import UavState
 
 # Speak MAVLink 2 from the first byte (ArduPilot and PX4 both do); set before the import.
 os.environ.setdefault("MAVLINK20", "1")
@@ -1208,24 +1209,7 @@ class FlightController:
             self._log("warn", "land acknowledged but not confirmed by HEARTBEAT")
 
 
-def copy_config(config: BridgeConfig, **changes) -> BridgeConfig:
-    """Return a changed copy of a config (for tests and the benchmark)."""
-    return replace(config, **changes)
-
-
-@dataclass(frozen=True)
-class GridState:
-    """The ``/uav/state`` fields from the real vehicle (the node wraps it in a message)."""
-
-    x_m: float
-    y_m: float
-    battery_wh: float
-    landed: bool
-    ls_available: bool
-    done: bool
-
-
-def grid_state(model, telemetry: Telemetry, mapping: GridMapping) -> GridState | None:
+def grid_state(model, telemetry: Telemetry, mapping: GridMapping) -> UavState | None:
     """Snap the vehicle to the grid and read its battery as MODEL.md's state.
 
     ``model`` is a :class:`uav_ls_rl.mission.MissionModel`. The battery is the autopilot's
@@ -1241,5 +1225,5 @@ def grid_state(model, telemetry: Telemetry, mapping: GridMapping) -> GridState |
     battery_wh = max(telemetry.battery_fraction, 0.0) * scenario.battery_wh
     spent = model.energy.spent_from_remaining_j(battery_wh * 3600.0)
     done = bool(model.energy.exhausted(spent))
-    return GridState(float(gx), float(gy), battery_wh, bool(telemetry.on_ground and at_spot),
-                     at_spot, done)
+    return UavState(float(gx), float(gy), battery_wh, bool(telemetry.on_ground and at_spot),
+                    at_spot, done)

@@ -179,6 +179,18 @@ class MissionModel:
         return self.step_s * self.rates.expected_sum_rate[np.asarray(point)]
 
 
+@dataclass(frozen=True)
+class UavState:
+    """One UAV state as ROS carries it on ``/uav/state`` (simulated or from a real vehicle)."""
+
+    x_m: float
+    y_m: float
+    battery_wh: float
+    landed: bool
+    ls_available: bool
+    done: bool
+
+
 @dataclass
 class MissionResult:
     """One flown mission: what ``optimal`` and ``evaluate`` print."""

@@ -9,23 +9,12 @@ by ``policy_node`` and ``channel_node``; one encoder and one validating decoder 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
+from uav_ls_rl.mission import UavState
+
 STATE_LABELS = ("x_m", "y_m", "battery_wh", "landed", "ls_available", "done")
-
-
-@dataclass(frozen=True)
-class UavState:
-    """One UAV state as carried on ``/uav/state``."""
-
-    x_m: float
-    y_m: float
-    battery_wh: float
-    landed: bool
-    ls_available: bool
-    done: bool
 
 
 def state_to_msg(state: UavState) -> Float64MultiArray:
