@@ -25,6 +25,10 @@ from uav_ls_rl.nodes.common import (DEFAULT_SCENARIO, declare, LATCHED_QUEUE, RE
 from uav_ls_rl.nodes.messages import DataTally, grid_point, spent_of, state_from_msg
 from uav_ls_rl.scenario import load_scenario
 
+#: Before the first command, ``/uav/state`` must have been quiet this long (s), so that the
+#: whole latched history has arrived (a simulator waiting for a command sends nothing).
+HISTORY_SETTLE_S = 0.2
+
 
 class PolicyNode(Node):
     """Wires ``QPolicy.act`` between ``/uav/state`` and ``/uav/cmd`` + ``/uav/waypoint``."""
@@ -108,9 +112,10 @@ class PolicyNode(Node):
         before ours matches would be missing from the tally. States arriving meanwhile
         replace each other: a policy that joins a running mission gets the simulator's
         latched history and must answer only the newest state, or several commands would
-        be in flight.
+        be in flight; the history comes as one burst, so the gate also waits until
+        ``/uav/state`` has been quiet for ``HISTORY_SETTLE_S``.
         """
-        if self.pending is None:
+        if self.pending is None or time.monotonic() - self.last_state < HISTORY_SETTLE_S:
             return
         if self.cmd_pub.get_subscription_count() < self.min_subscribers:
             return
