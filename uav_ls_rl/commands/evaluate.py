@@ -1,19 +1,94 @@
 # Copyright 2026 The uav_ls_rl authors
 # SPDX-License-Identifier: Apache-2.0
-"""``uav-ls-rl evaluate``: placeholder until its issue lands."""
+"""``uav-ls-rl evaluate``: fly the greedy policy of trained weights, compare with the optimum.
+
+The mission is flown with expected rates (MODEL.md's evaluation); ``--episodes N`` adds the
+mean and standard deviation of the collected data over N missions under sampled fading.
+Without ``--weights`` the shipped weights whose scenario hash matches are used.
+"""
 
 from __future__ import annotations
 
 import argparse
+import json
+from pathlib import Path
 
 from uav_ls_rl.errors import UserError
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of the subcommand."""
-    parser.add_argument("--scenario", default="paper_fig3_snr10")
+    parser.add_argument("--scenario", required=True,
+                        help="scenario YAML file, or a shipped name such as paper_fig3_snr10")
+    parser.add_argument("--weights", metavar="W",
+                        help="weights file, or a train output folder holding policy.pt "
+                             "(default: the shipped weights for this scenario)")
+    parser.add_argument("--json", action="store_true", help="print the result as JSON")
+    parser.add_argument("--episodes", type=int, metavar="N",
+                        help="also fly N missions under sampled fading: mean and std")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the sampled fading")
+    shield = parser.add_mutually_exclusive_group()
+    shield.add_argument("--shield", dest="shield", action="store_true", default=None,
+                        help="mask actions with the battery shield (default: as trained)")
+    shield.add_argument("--no-shield", dest="shield", action="store_false",
+                        help="plain greedy on Q, no battery shield")
+    parser.add_argument("--plot", metavar="PNG", help="also draw the greedy mission here")
+
+
+def sampled_missions(policy, episodes: int, seed: int, shield: bool):
+    """Collected data and return flags of ``episodes`` greedy missions under sampled fading."""
+    import numpy as np
+
+    from uav_ls_rl.env import BatchedMissionEnv
+
+    env = BatchedMissionEnv(policy.model, episodes, rates="sampled",
+                            encoding=policy.encoding, seed=seed)
+    env.reset()
+    while not env.done.all():
+        env.step(np.asarray(policy.act(env.point, env.spent, shield=shield)))
+    return env.collected.copy(), env.point == policy.model.final
 
 
 def run(args: argparse.Namespace) -> int:
-    """Not built yet."""
-    raise UserError("'evaluate' is not available yet")
+    """Load, fly, print."""
+    if args.episodes is not None and args.episodes < 1:
+        raise UserError(f"--episodes must be at least 1, got {args.episodes}")
+    from uav_ls_rl.commands.optimal import describe
+    from uav_ls_rl.mission import fly
+    from uav_ls_rl.planner import optimal_mission
+    from uav_ls_rl.policy import QPolicy
+    from uav_ls_rl.scenario import load_scenario
+
+    scenario = load_scenario(args.scenario)
+    weights = args.weights
+    if weights is not None and Path(weights).is_dir():
+        weights = Path(weights) / "policy.pt"
+    policy = QPolicy.load(weights, scenario)
+    shield = policy.metadata.get("shield", True) if args.shield is None else args.shield
+    optimal, _ = optimal_mission(policy.model)
+    result = fly(policy.model, lambda p, s: policy.act(p, s, shield=shield))
+    ratio = result.collected_data / optimal.collected_data
+    out = {"scenario": scenario.name, "weights": str(policy.path), "shield": bool(shield),
+           **result.to_json(), "optimal": optimal.collected_data, "ratio": ratio}
+    if args.episodes is not None:
+        collected, returned = sampled_missions(policy, args.episodes, args.seed, shield)
+        out["sampled"] = {"episodes": args.episodes, "mean": float(collected.mean()),
+                          "std": float(collected.std()),
+                          "returned_fraction": float(returned.mean())}
+    if args.plot:
+        from uav_ls_rl.plots import plot_mission
+        plot_mission(policy.model, result, args.plot,
+                     title=f"{scenario.name}: greedy policy, {100 * ratio:.1f}% of the optimum")
+    if args.json:
+        print(json.dumps(out))
+        return 0
+    print(describe(scenario.name, result))
+    print(f"{100 * ratio:.2f}% of the optimum {optimal.collected_data:.3f} bit/Hz "
+          f"(weights {policy.path}, shield {'on' if shield else 'off'})")
+    if args.episodes is not None:
+        s = out["sampled"]
+        print(f"sampled fading, {args.episodes} missions: {s['mean']:.1f} +- {s['std']:.1f} "
+              f"bit/Hz, {100 * s['returned_fraction']:.0f}% returned")
+    if args.plot:
+        print(f"plot written to {args.plot}")
+    return 0

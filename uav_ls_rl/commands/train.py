@@ -1,19 +1,186 @@
 # Copyright 2026 The uav_ls_rl authors
 # SPDX-License-Identifier: Apache-2.0
-"""``uav-ls-rl train``: placeholder until its issue lands."""
+"""``uav-ls-rl train``: train the Q-network policy of a scenario (see :mod:`uav_ls_rl.dqn`).
+
+Writes, each atomically, ``DIR/policy.pt`` (the weights with the best greedy mission, plus
+metadata), ``DIR/metrics.csv``, ``DIR/learning_curve.png``, ``DIR/trajectory.png`` and
+``DIR/checkpoint.pt`` (everything ``--resume DIR`` needs). Ctrl-C stops training, writes
+all of them and exits 130.
+"""
 
 from __future__ import annotations
 
 import argparse
+import datetime
+from pathlib import Path
 
 from uav_ls_rl.errors import UserError
+
+#: Budget when neither ``--episodes`` nor ``--time-limit`` is given.
+DEFAULT_TIME_LIMIT_S = 300.0
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of the subcommand."""
-    parser.add_argument("--scenario", default="paper_fig3_snr10")
+    parser.add_argument("--scenario", required=True,
+                        help="scenario YAML file, or a shipped name such as paper_fig3_snr10")
+    parser.add_argument("--out", metavar="DIR",
+                        help="output folder (default: the --resume folder)")
+    parser.add_argument("--episodes", type=int, metavar="N",
+                        help="stop after N finished missions in total (counted over resumes)")
+    parser.add_argument("--time-limit", type=float, metavar="S",
+                        help=f"stop after S seconds of this run (default "
+                             f"{DEFAULT_TIME_LIMIT_S:g} when --episodes is not given)")
+    parser.add_argument("--stop-ratio", type=float, metavar="R",
+                        help="stop once the greedy mission collects R x the optimum (e.g. 0.995)")
+    parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    parser.add_argument("--preset", choices=("default", "paper"), default=None,
+                        help="'default': our best configuration; 'paper': the paper's "
+                             "Algorithm 1 as written (default: default, or the resumed run's)")
+    parser.add_argument("--resume", metavar="DIR",
+                        help="continue the run whose checkpoint.pt is in DIR")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def _check_args(args: argparse.Namespace) -> None:
+    if args.out is None and args.resume is None:
+        raise UserError("--out DIR is required (or --resume DIR)")
+    if args.episodes is not None and args.episodes < 1:
+        raise UserError(f"--episodes must be at least 1, got {args.episodes}")
+    if args.time_limit is not None and not args.time_limit > 0:
+        raise UserError(f"--time-limit must be positive, got {args.time_limit:g}")
+    if args.stop_ratio is not None and not 0 < args.stop_ratio <= 1:
+        raise UserError(f"--stop-ratio must be in (0, 1], got {args.stop_ratio:g}")
+    if args.seed < 0:
+        raise UserError(f"--seed must not be negative, got {args.seed}")
+
+
+def load_checkpoint(folder: Path, scenario) -> dict:
+    """The checkpoint of a run folder, checked against the scenario (UserError otherwise)."""
+    import torch
+
+    path = folder / "checkpoint.pt"
+    if not path.is_file():
+        raise UserError(f"{path}: no checkpoint to resume from")
+    try:
+        saved = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:  # noqa: BLE001 - any failure to unpickle is a corrupt file
+        raise UserError(f"{path}: corrupt checkpoint ({exc.__class__.__name__})") from None
+    if not isinstance(saved, dict) or saved.get("format") != "uav_ls_rl.checkpoint":
+        raise UserError(f"{path}: not a uav_ls_rl training checkpoint")
+    if saved.get("scenario_hash") != scenario.content_hash:
+        raise UserError(f"{path}: checkpoint is for another scenario (hash "
+                        f"{str(saved.get('scenario_hash'))[:12]}), not '{scenario.name}' "
+                        f"(hash {scenario.content_hash[:12]})")
+    return saved
 
 
 def run(args: argparse.Namespace) -> int:
-    """Not built yet."""
-    raise UserError("'train' is not available yet")
+    """Train, then write weights, metrics and figures."""
+    _check_args(args)
+    import torch
+    from tqdm import tqdm
+
+    from uav_ls_rl import dqn
+    from uav_ls_rl.files import atomic_write_text
+    from uav_ls_rl.mission import MissionModel
+    from uav_ls_rl.planner import optimal_mission
+    from uav_ls_rl.plots import plot_learning_curve, plot_mission
+    from uav_ls_rl.policy import QNetwork, save_policy
+    from uav_ls_rl.scenario import load_scenario
+
+    scenario = load_scenario(args.scenario)
+    model = MissionModel(scenario)
+    optimal, _ = optimal_mission(model)
+    out = Path(args.out if args.out is not None else args.resume)
+    if out.exists() and not out.is_dir():
+        raise UserError(f"{out}: exists and is not a folder")
+
+    if args.resume is not None:
+        saved = load_checkpoint(Path(args.resume), scenario)
+        cfg, state = dqn.state_from_checkpoint(model, saved)
+        if args.preset is not None and args.preset != cfg.preset:
+            raise UserError(f"--preset {args.preset} does not match the resumed run's "
+                            f"preset '{cfg.preset}'")
+        seed = int(saved.get("seed", args.seed))
+    else:
+        cfg = dqn.preset(args.preset or "default")
+        state = dqn.new_state(model, cfg, args.seed)
+        seed = args.seed
+    time_limit = args.time_limit
+    if time_limit is None and args.episodes is None:
+        time_limit = DEFAULT_TIME_LIMIT_S
+
+    bar = tqdm(total=args.episodes, initial=state.episodes, unit="ep", dynamic_ncols=True,
+               disable=args.no_progress, desc=f"train {cfg.preset}")
+
+    def progress(st, epsilon, ratio):
+        bar.update(st.episodes - bar.n)
+        bar.set_postfix_str(f"eps={epsilon:.3f} greedy={100 * ratio:.1f}% of opt "
+                            f"best={100 * st.best_ratio:.1f}%")
+
+    reason = dqn.train(model, cfg, state, optimal_data=optimal.collected_data,
+                       episodes=args.episodes, time_limit_s=time_limit,
+                       stop_ratio=args.stop_ratio, progress=progress)
+    bar.update(state.episodes - bar.n)
+    bar.close()
+
+    # Outputs: best greedy weights, metrics, figures, checkpoint.
+    network = QNetwork(state.q_network.obs_size, cfg.hidden)
+    network.load_state_dict(state.best_state or dqn.q_state(state.q_network))
+    encode = dqn.TorchObservation(model, cfg.encoding)
+    result = dqn.greedy_mission(model, network, encode, cfg.shield)
+    ratio = result.collected_data / optimal.collected_data
+    metadata = {
+        "scenario_hash": scenario.content_hash, "scenario_name": scenario.name,
+        "scenario": scenario.to_dict(), "encoding": cfg.encoding, "shield": cfg.shield,
+        "preset": cfg.preset, "config": cfg.to_dict(),
+        "reward_scale": dqn.reward_scale(model, cfg), "versions": dqn.versions(),
+        "created_utc": datetime.datetime.now(datetime.timezone.utc).isoformat(
+            timespec="seconds"),
+        "training": {"seed": seed, "episodes": state.episodes, "env_steps": state.env_steps,
+                     "gradient_steps": state.gradient_steps, "wall_s": state.wall_s,
+                     "stopped": reason, "greedy_collected_data": result.collected_data,
+                     "greedy_returned": result.returned,
+                     "optimal_data": optimal.collected_data, "ratio": ratio,
+                     "first_ratio_99_s": state.first_ratio_99_s,
+                     "first_ratio_99_episode": state.first_ratio_99_episode},
+    }
+    save_policy(out / "policy.pt", network, metadata)
+    lines = [",".join(dqn.METRIC_COLUMNS)]
+    lines += [",".join(str(v) for v in row) for row in state.metrics]
+    atomic_write_text(out / "metrics.csv", "\n".join(lines) + "\n")
+    greedy_lines = [",".join(dqn.GREEDY_COLUMNS)]
+    greedy_lines += [",".join(str(v) for v in row) for row in state.greedy]
+    atomic_write_text(out / "greedy.csv", "\n".join(greedy_lines) + "\n")
+    from_start = [row for row in state.metrics if row[3] == "start"]
+    plot_learning_curve([r[0] for r in from_start], [r[4] for r in from_start],
+                        optimal.collected_data, out / "learning_curve.png",
+                        title=f"{scenario.name}: {cfg.preset} preset (missions from the start, "
+                              f"sampled fading)",
+                        greedy_episodes=[g[0] for g in state.greedy],
+                        greedy_collected=[g[3] for g in state.greedy])
+    plot_mission(model, result, out / "trajectory.png",
+                 title=f"{scenario.name}: greedy policy, {100 * ratio:.1f}% of the optimum")
+    checkpoint = dqn.checkpoint_dict(state, cfg, scenario.content_hash)
+    checkpoint["seed"] = seed
+    from uav_ls_rl.files import atomic_path
+    with atomic_path(out / "checkpoint.pt") as tmp:
+        torch.save(checkpoint, tmp)
+
+    status = "returned" if result.returned else "DID NOT RETURN"
+    print(f"{scenario.name}: {state.episodes} episodes, {state.env_steps} env steps in "
+          f"{state.wall_s:.1f} s (stopped: {reason}); greedy mission collects "
+          f"{result.collected_data:.1f} bit/Hz = {100 * ratio:.2f}% of the optimum "
+          f"{optimal.collected_data:.1f}, landed {result.landed_steps} steps, {status}")
+    first = state.first_ratio_99_s
+    if first is not None:
+        print(f"greedy first reached 99% of the optimum after {first:.1f} s, "
+              f"{state.first_ratio_99_episode} episodes")
+    print(f"wrote {out}/policy.pt, metrics.csv, greedy.csv, learning_curve.png, "
+          f"trajectory.png, checkpoint.pt")
+    if reason == "interrupted":
+        print(f"interrupted: continue with 'uav-ls-rl train --scenario {args.scenario} "
+              f"--resume {out}'")
+        return 130
+    return 0

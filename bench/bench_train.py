@@ -1,0 +1,184 @@
+# Copyright 2026 The uav_ls_rl authors
+# SPDX-License-Identifier: Apache-2.0
+"""Benchmark of the trainer: time and episodes to 99% of the optimum, env steps per second.
+
+Runs the ``default`` preset on the paper's four scenarios and on scenarios it was never
+tuned on (other grids, batteries, SNRs, obstacles, several landing spots, another fading
+model, start != (0, 0)), each for a few seeds, stopping at ``--stop-ratio`` of the
+dynamic-programming optimum or the time limit; then the ``paper`` preset for the same time
+on the paper's 10 dB scenario; then the raw speed of the batched environment.
+
+    python bench/bench_train.py                        # everything (long: tens of minutes)
+    python bench/bench_train.py --only unseen_grid6 --seeds 0 1 2 --time-limit 300
+    python bench/bench_train.py --json bench/results_train.json
+
+Wall-clock figures depend on the machine and on what else runs on it; the README states
+the machine they were measured on.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import sys
+import time
+
+import numpy as np
+
+from uav_ls_rl import dqn
+from uav_ls_rl.env import BatchedMissionEnv
+from uav_ls_rl.mission import MissionModel
+from uav_ls_rl.planner import optimal_mission
+from uav_ls_rl.scenario import load_scenario, scenario_from_dict
+
+PAPER = ("paper_fig3_snr10", "paper_fig3_snr-15", "paper_fig4_beta0.01", "paper_fig4_beta0.1")
+
+
+def _uav(start, final, battery_wh, speed_mps=12.5, flight_power_w=400, comm_power_w=40):
+    return {"start_m": start, "final_m": final, "altitude_m": 40, "speed_mps": speed_mps,
+            "battery_wh": battery_wh, "flight_power_w": flight_power_w,
+            "comm_power_w": comm_power_w}
+
+
+#: Scenarios the default preset was not tuned on.
+UNSEEN = {
+    "unseen_grid6": {   # 6 x 6 grid, start mid-edge, final in another corner, two spots
+        "name": "unseen_grid6", "grid": {"size_m": 500, "cell_m": 100},
+        "uav": _uav([200, 0], [0, 500], 14),
+        "channel": {"cell_edge_snr_db": 5},
+        "users_m": [[450, 450], [500, 300], [100, 100], [350, 500], [420, 380]],
+        "landing_spots_m": [[300, 300], [0, 200]],
+    },
+    "unseen_grid16": {   # 16 x 16 grid, three spots, two buildings
+        "name": "unseen_grid16", "grid": {"size_m": 1500, "cell_m": 100},
+        "uav": _uav([0, 0], [1500, 1500], 45),
+        "channel": {"cell_edge_snr_db": 10, "nlos_factor": 0.05},
+        "users_m": [[1200, 200], [1300, 300], [1250, 100], [1400, 250], [200, 1300],
+                    [300, 1400], [800, 800], [700, 900], [1100, 1200], [500, 300]],
+        "landing_spots_m": [[1100, 400], [400, 1100], [800, 600]],
+        "obstacles": [{"x_m": [1000, 1080], "y_m": [250, 330], "height_m": 120},
+                      {"x_m": [450, 520], "y_m": [1150, 1250], "height_m": 80}],
+    },
+    "unseen_snr-5_obstacles": {   # -5 dB, start and final swapped corners, two buildings
+        "name": "unseen_snr-5_obstacles", "grid": {"size_m": 1000, "cell_m": 100},
+        "uav": _uav([1000, 0], [0, 1000], 28),
+        "channel": {"cell_edge_snr_db": -5, "nlos_factor": 0.1},
+        "users_m": [[200, 200], [100, 300], [300, 100], [800, 800], [900, 700], [500, 500],
+                    [600, 200], [150, 850]],
+        "landing_spots_m": [[300, 300], [700, 700], [100, 900]],
+        "obstacles": [{"x_m": [380, 460], "y_m": [380, 460], "height_m": 150},
+                      {"x_m": [620, 680], "y_m": [720, 790], "height_m": 60}],
+    },
+    "unseen_round_trip": {   # 8 x 8, back to base, other powers and speed, rayleigh fading
+        "name": "unseen_round_trip", "grid": {"size_m": 700, "cell_m": 100},
+        "uav": _uav([0, 0], [0, 0], 20, speed_mps=10, flight_power_w=300, comm_power_w=60),
+        "channel": {"cell_edge_snr_db": 0, "fading": "rayleigh", "path_loss_exponent": 2.5},
+        "users_m": [[600, 600], [700, 500], [500, 700], [100, 600]],
+        "landing_spots_m": [[400, 500]],
+    },
+    "unseen_no_spot": {   # no landing spot at all: hover by the users and return
+        "name": "unseen_no_spot", "grid": {"size_m": 1000, "cell_m": 100},
+        "uav": _uav([0, 500], [1000, 500], 31),
+        "channel": {"cell_edge_snr_db": 0},
+        "users_m": [[500, 900], [600, 1000], [400, 950], [900, 100]],
+    },
+}
+
+
+def scenario(name: str):
+    """A paper scenario by name, or one of :data:`UNSEEN`."""
+    return scenario_from_dict(UNSEEN[name]) if name in UNSEEN else load_scenario(name)
+
+
+def run_training(name: str, preset: str, seed: int, time_limit_s: float,
+                 stop_ratio: float | None) -> dict:
+    """One training run; the time and episodes at which the greedy mission first hit 99%."""
+    model = MissionModel(scenario(name))
+    optimal, _ = optimal_mission(model)
+    cfg = dqn.preset(preset)
+    state = dqn.new_state(model, cfg, seed)
+    reason = dqn.train(model, cfg, state, optimal_data=optimal.collected_data,
+                       time_limit_s=time_limit_s, stop_ratio=stop_ratio)
+    best = state.best_result or {}
+    return {"scenario": name, "preset": preset, "seed": seed, "stopped": reason,
+            "optimal": optimal.collected_data, "best_ratio": state.best_ratio,
+            "best_returned": best.get("returned"), "best_landed_steps": best.get("landed_steps"),
+            "best_collected_data": best.get("collected_data"),
+            "time_to_99_s": state.first_ratio_99_s,
+            "episodes_to_99": state.first_ratio_99_episode,
+            "wall_s": state.wall_s, "episodes": state.episodes, "env_steps": state.env_steps,
+            "train_env_steps_per_s": state.env_steps / max(state.wall_s, 1e-9)}
+
+
+def env_speed(name: str, num_envs: int, seconds: float = 3.0) -> float:
+    """Env steps per second of :class:`BatchedMissionEnv` alone (random actions, sampled)."""
+    env = BatchedMissionEnv(MissionModel(scenario(name)), num_envs, rates="sampled", seed=0)
+    rng = np.random.default_rng(0)
+    env.reset()
+    steps, start = 0, time.perf_counter()
+    while time.perf_counter() - start < seconds:
+        env.step(rng.integers(0, 9, num_envs))
+        env.observe()
+        if env.done.any():
+            env.reset(env.done)
+        steps += num_envs
+    return steps / (time.perf_counter() - start)
+
+
+def _fmt(value, spec):
+    return "-" if value is None else format(value, spec)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the benchmark and print a Markdown table."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--only", nargs="*", help="scenario names (default: all)")
+    parser.add_argument("--seeds", nargs="*", type=int, default=[0, 1, 2])
+    parser.add_argument("--time-limit", type=float, default=300.0)
+    parser.add_argument("--stop-ratio", type=float, default=0.99)
+    parser.add_argument("--paper-time-limit", type=float, default=300.0,
+                        help="budget of the paper preset run (0: skip)")
+    parser.add_argument("--json", help="also write all results here")
+    args = parser.parse_args(argv)
+    names = args.only or list(PAPER) + list(UNSEEN)
+
+    results = []
+    print("| scenario | seed | time to 99% [s] | episodes to 99% | best % of optimum | "
+          "returned | train env steps/s |")
+    print("|---|---|---|---|---|---|---|")
+    for name in names:
+        for seed in args.seeds:
+            r = run_training(name, "default", seed, args.time_limit, args.stop_ratio)
+            results.append(r)
+            print(f"| {name} | {seed} | {_fmt(r['time_to_99_s'], '.1f')} | "
+                  f"{_fmt(r['episodes_to_99'], 'd')} | {100 * r['best_ratio']:.2f} | "
+                  f"{r['best_returned']} | {r['train_env_steps_per_s']:.0f} |", flush=True)
+    reached = [r for r in results if r["time_to_99_s"] is not None]
+    if reached:
+        times = [r["time_to_99_s"] for r in reached]
+        episodes = [r["episodes_to_99"] for r in reached]
+        print(f"\nreached 99% in {len(reached)}/{len(results)} runs; time to 99%: median "
+              f"{statistics.median(times):.1f} s, max {max(times):.1f} s; episodes: median "
+              f"{statistics.median(episodes):.0f}, max {max(episodes)}")
+
+    if args.paper_time_limit > 0:
+        r = run_training("paper_fig3_snr10", "paper", 0, args.paper_time_limit, None)
+        results.append(r)
+        print(f"\npaper preset (Algorithm 1), paper_fig3_snr10, {args.paper_time_limit:g} s: "
+              f"best greedy {100 * r['best_ratio']:.1f}% of the optimum (collected "
+              f"{r['best_collected_data']:.0f} bit/Hz, returned: {r['best_returned']}, landed "
+              f"{r['best_landed_steps']} steps; a mission that does not return scores 0), "
+              f"{r['episodes']} episodes, {r['env_steps']} env steps")
+
+    speeds = {n: env_speed("paper_fig3_snr10", n) for n in (1, 32, 1024)}
+    for n, speed in speeds.items():
+        print(f"BatchedMissionEnv alone, {n} missions: {speed:,.0f} env steps/s")
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump({"runs": results, "env_steps_per_s": speeds}, f, indent=1)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,191 @@
+# Copyright 2026 The uav_ls_rl authors
+# SPDX-License-Identifier: Apache-2.0
+"""Tests of ``uav-ls-rl train`` and ``uav-ls-rl evaluate``: outputs, resume, Ctrl-C, bad input."""
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+import torch
+import yaml
+
+from uav_ls_rl import dqn
+from uav_ls_rl.cli import main
+from uav_ls_rl.mission import MissionModel
+from uav_ls_rl.planner import optimal_mission
+from uav_ls_rl.policy import read_metadata
+from uav_ls_rl.scenario import load_scenario
+
+TINY = {
+    "name": "tiny", "grid": {"size_m": 400, "cell_m": 100},
+    "uav": {"start_m": [0, 0], "final_m": [400, 400], "altitude_m": 40, "speed_mps": 12.5,
+            "battery_wh": 8, "flight_power_w": 400, "comm_power_w": 40},
+    "channel": {"cell_edge_snr_db": 10}, "users_m": [[400, 0], [300, 100], [0, 400]],
+    "landing_spots_m": [[100, 300]],
+}
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    """A tiny scenario file and a short default training run on it."""
+    folder = tmp_path_factory.mktemp("run")
+    scenario_file = folder / "tiny.yaml"
+    scenario_file.write_text(yaml.safe_dump(TINY))
+    out = folder / "out"
+    code = main(["train", "--scenario", str(scenario_file), "--out", str(out),
+                 "--time-limit", "40", "--stop-ratio", "0.99", "--seed", "1",
+                 "--no-progress"])
+    assert code == 0
+    return scenario_file, out
+
+
+def test_train_writes_every_output(trained):
+    scenario_file, out = trained
+    for name in ("policy.pt", "metrics.csv", "greedy.csv", "learning_curve.png",
+                 "trajectory.png", "checkpoint.pt"):
+        assert (out / name).stat().st_size > 0, name
+    assert not [p for p in out.iterdir() if p.name.startswith(".")], "temporary files left"
+    with open(out / "metrics.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert {"episode", "collected_data", "epsilon", "loss", "steps"} <= set(rows[0])
+    assert [int(r["episode"]) for r in rows] == list(range(1, len(rows) + 1))
+    epsilons = [float(r["epsilon"]) for r in rows]
+    assert epsilons[0] > epsilons[-1]
+    meta = read_metadata(out / "policy.pt")
+    scenario = load_scenario(scenario_file)
+    assert meta["scenario_hash"] == scenario.content_hash
+    assert (meta["encoding"], meta["shield"], meta["preset"]) == ("onehot", True, "default")
+    assert meta["hidden"] == [100, 100] and meta["obs_size"] == 27
+    assert meta["versions"]["torch"] == torch.__version__
+    assert meta["config"] == dqn.DEFAULT.to_dict()
+    assert meta["training"]["episodes"] == len(rows)
+    assert meta["training"]["stopped"] == "ratio" and meta["training"]["ratio"] >= 0.99
+
+
+def test_evaluate_reports_the_greedy_mission_against_the_optimum(trained, capsys):
+    scenario_file, out = trained
+    capsys.readouterr()
+    assert main(["evaluate", "--scenario", str(scenario_file), "--weights",
+                 str(out / "policy.pt"), "--json", "--episodes", "30"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    optimal, _ = optimal_mission(MissionModel(load_scenario(scenario_file)))
+    assert report["optimal"] == pytest.approx(optimal.collected_data)
+    assert report["ratio"] == pytest.approx(report["collected_data"] / optimal.collected_data)
+    assert report["ratio"] <= 1 + 1e-9
+    assert report["trajectory"][0] == [0, 0]
+    assert report["returned"] is True and report["trajectory"][-1] == [400, 400]
+    stays_on_spot = sum(1 for a, p in zip(report["actions"], report["trajectory"][1:])
+                        if a == 0 and p == [100, 300])
+    assert report["landed_steps"] == stays_on_spot > 0
+    sampled = report["sampled"]
+    assert sampled["episodes"] == 30 and sampled["std"] > 0
+    assert sampled["returned_fraction"] == 1.0
+    assert 0.5 * report["collected_data"] < sampled["mean"] < 1.5 * report["collected_data"]
+    # A train folder works as --weights too, and the text report names the ratio.
+    assert main(["evaluate", "--scenario", str(scenario_file), "--weights", str(out)]) == 0
+    assert "% of the optimum" in capsys.readouterr().out
+
+
+def test_resume_continues_the_run(trained, tmp_path):
+    scenario_file, out = trained
+    copy = tmp_path / "copy"
+    copy.mkdir()
+    for name in ("checkpoint.pt",):
+        (copy / name).write_bytes((out / name).read_bytes())
+    before = read_metadata(out / "policy.pt")["training"]
+    total = before["episodes"] + 100
+    assert main(["train", "--scenario", str(scenario_file), "--resume", str(copy),
+                 "--episodes", str(total), "--no-progress"]) == 0
+    after = read_metadata(copy / "policy.pt")["training"]
+    assert after["episodes"] >= total
+    assert after["env_steps"] > before["env_steps"]
+    with open(copy / "metrics.csv") as f:
+        episodes = [int(r["episode"]) for r in csv.DictReader(f)]
+    assert episodes == list(range(1, len(episodes) + 1)) and len(episodes) >= total
+
+
+def _fails(capsys, argv, match):
+    capsys.readouterr()
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and err.startswith(f"uav-ls-rl {argv[0]}: error:"), err
+    assert match in err, err
+
+
+def test_bad_input_is_one_line_and_exit_2(trained, tmp_path, capsys):
+    scenario_file, out = trained
+    target = tmp_path / "never"
+    base = ["train", "--scenario", str(scenario_file), "--out", str(target)]
+    _fails(capsys, base + ["--episodes", "0"], "--episodes must be at least 1")
+    _fails(capsys, base + ["--time-limit", "-3"], "--time-limit must be positive")
+    _fails(capsys, ["train", "--scenario", str(scenario_file)], "--out DIR is required")
+    _fails(capsys, ["train", "--scenario", str(tmp_path / "none.yaml"), "--out", str(target)],
+           "no such scenario file")
+    _fails(capsys, ["train", "--scenario", str(scenario_file), "--resume", str(tmp_path)],
+           "no checkpoint to resume from")
+    _fails(capsys, ["train", "--scenario", str(scenario_file), "--resume", str(out),
+                    "--out", str(target), "--preset", "paper"], "does not match the resumed")
+    _fails(capsys, ["train", "--scenario", "paper_fig3_snr10", "--resume", str(out),
+                    "--out", str(target)], "checkpoint is for another scenario")
+    assert not target.exists(), "nothing may be written on bad input"
+
+    _fails(capsys, ["evaluate", "--scenario", "paper_fig3_snr10", "--weights",
+                    str(out / "policy.pt")], "trained for scenario 'tiny'")
+    _fails(capsys, ["evaluate", "--scenario", str(scenario_file)], "no shipped weights")
+    corrupt = tmp_path / "corrupt.pt"
+    corrupt.write_bytes(b"\x80\x02garbage")
+    _fails(capsys, ["evaluate", "--scenario", str(scenario_file), "--weights", str(corrupt)],
+           "not a readable weights file")
+    foreign = tmp_path / "foreign.pt"
+    torch.save({"weights": torch.ones(2)}, foreign)
+    _fails(capsys, ["evaluate", "--scenario", str(scenario_file), "--weights", str(foreign)],
+           "foreign torch file")
+
+
+def test_paper_preset_trains_the_four_input_network(trained, tmp_path, capsys):
+    scenario_file, _ = trained
+    out = tmp_path / "paper"
+    assert main(["train", "--scenario", str(scenario_file), "--out", str(out), "--preset",
+                 "paper", "--episodes", "60", "--no-progress"]) == 0
+    meta = read_metadata(out / "policy.pt")
+    assert (meta["encoding"], meta["shield"], meta["obs_size"]) == ("paper", False, 4)
+    assert meta["config"]["n_step"] == 1 and meta["config"]["landing_bonus"] > 0
+    capsys.readouterr()
+    assert main(["evaluate", "--scenario", str(scenario_file), "--weights", str(out),
+                 "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["shield"] is False   # as trained
+
+
+def test_ctrl_c_saves_a_checkpoint_that_resumes(trained, tmp_path):
+    scenario_file, _ = trained
+    out = tmp_path / "interrupted"
+    cmd = [sys.executable, "-m", "uav_ls_rl.cli", "train", "--scenario", str(scenario_file),
+           "--out", str(out), "--time-limit", "120"]
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env,
+                            text=True)
+    try:
+        seen = ""
+        while "train default" not in seen:          # the progress bar is up: training runs
+            char = proc.stderr.read(1)
+            assert char, f"trainer exited early: {seen}"
+            seen += char
+        time.sleep(1.5)
+        proc.send_signal(signal.SIGINT)
+        stdout, _ = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, stdout
+    assert "interrupted: continue with" in stdout
+    saved = torch.load(out / "checkpoint.pt", weights_only=True)
+    done = saved["counters"]["episodes"]
+    assert done > 0 and (out / "policy.pt").is_file()
+    assert main(["train", "--scenario", str(scenario_file), "--resume", str(out),
+                 "--episodes", str(done + 40), "--no-progress"]) == 0
+    assert read_metadata(out / "policy.pt")["training"]["episodes"] >= done + 40

@@ -1,0 +1,579 @@
+# Copyright 2026 The uav_ls_rl authors
+# SPDX-License-Identifier: Apache-2.0
+"""Offline deep Q-learning of the UAV policy (the paper's Algorithm 1 and our faster variant).
+
+CleanRL style: the hyperparameters of each preset are one frozen dataclass, and the whole
+training loop is visible in one function, :func:`train`. ``paper`` is Algorithm 1 as
+written: the ``(x, y, battery, landing-spot flag)`` input, experience replay, a target
+network, exponentially decaying epsilon-greedy, one-step targets and the paper's rewards
+(sum rate, out-of-grid and failed-return penalties, a one-off landing reward), shield off.
+``default`` adds what makes it reach the dynamic-programming optimum fast: a one-hot grid
+position input, the battery shield as an action mask (in acting *and* in the bootstrap
+max), 32-step returns cut at exploratory actions, double DQN, exploring starts (random
+feasible grid point and battery level, a quarter of them on landing spots), undiscounted
+returns, rewards scaled to O(1) and four gradient updates per batched environment step.
+
+Training uses sampled fading (``BatchedMissionEnv(rates="sampled")``); the greedy checks
+fly the mission with expected rates (:func:`uav_ls_rl.mission.fly`). The weights with the
+best greedy mission so far are the ones written to ``policy.pt``.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+import numpy as np
+import torch
+from torch import nn
+
+from uav_ls_rl import __version__
+from uav_ls_rl.env import BatchedMissionEnv, RewardConfig, observation_size
+from uav_ls_rl.mission import NUM_ACTIONS, MissionModel, MissionResult, fly
+from uav_ls_rl.policy import QNetwork
+
+PRESETS = ("default", "paper")
+
+
+@dataclass(frozen=True)
+class DqnConfig:
+    """Every hyperparameter of one training run (see :data:`DEFAULT` and :data:`PAPER`)."""
+
+    preset: str = "default"
+    encoding: str = "onehot"          # network input, see uav_ls_rl.env.encode_observation
+    hidden: tuple[int, ...] = (100, 100)
+    shield: bool = True               # battery shield as action mask, acting and bootstrap
+    num_envs: int = 32                # missions stepped together
+    gamma: float = 1.0                # the objective is the undiscounted collected data
+    n_step: int = 32                  # n-step returns
+    n_step_cut: bool = True           # cut n-step returns at exploratory actions
+    double_dqn: bool = True
+    exploring_starts: float = 0.75    # fraction of missions started in a random feasible state
+    spot_starts: float = 0.25         # fraction of those started on a landing spot
+    learning_rate: float = 1e-3
+    adam_eps: float = 1e-8
+    batch_size: int = 256
+    buffer_size: int = 200_000        # transitions
+    learning_starts: int = 2_000      # transitions in the buffer before the first update
+    gradient_steps: int = 4           # per batched env step
+    target_update_steps: int = 100    # gradient steps between hard target-network copies
+    huber_delta: float = 1.0
+    max_grad_norm: float = 10.0
+    eps_start: float = 1.0            # epsilon = end + (start - end) exp(-episode / decay)
+    eps_end: float = 0.02
+    eps_decay_episodes: float = 600.0
+    # Rewards, in units of the largest expected data one step can collect (x 1/divisor).
+    reward_divisor: float = 10.0
+    off_grid_penalty: float = 0.0
+    failed_return_penalty: float = 0.0
+    landing_bonus: float = 0.0
+    eval_every_episodes: int = 100    # greedy check with expected rates
+    torch_threads: int = 1
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain values for the weights metadata and checkpoints."""
+        out = dataclasses.asdict(self)
+        out["hidden"] = list(self.hidden)
+        return out
+
+
+#: Our best configuration.
+DEFAULT = DqnConfig()
+
+#: The paper's Algorithm 1 as written (values it does not state are ours, documented in README).
+PAPER = DqnConfig(
+    preset="paper", encoding="paper", shield=False, num_envs=16, gamma=0.99, n_step=1,
+    n_step_cut=False, double_dqn=False, exploring_starts=0.0, spot_starts=0.0,
+    learning_rate=1e-4, batch_size=32, gradient_steps=1, buffer_size=100_000,
+    learning_starts=1_000, target_update_steps=1_000, eps_start=1.0, eps_end=0.01,
+    eps_decay_episodes=5_000.0, reward_divisor=1.0, off_grid_penalty=1.0,
+    failed_return_penalty=100.0, landing_bonus=10.0,
+)
+
+
+def preset(name: str) -> DqnConfig:
+    """The configuration of a named preset."""
+    return {"default": DEFAULT, "paper": PAPER}[name]
+
+
+def config_from_dict(values: dict[str, Any]) -> DqnConfig:
+    """Rebuild a configuration stored by :meth:`DqnConfig.to_dict` (checkpoints)."""
+    known = {f.name for f in dataclasses.fields(DqnConfig)}
+    kwargs = {k: v for k, v in values.items() if k in known}
+    kwargs["hidden"] = tuple(kwargs.get("hidden", DEFAULT.hidden))
+    return DqnConfig(**kwargs)
+
+
+def reward_scale(model: MissionModel, cfg: DqnConfig) -> float:
+    """Reward per bit/Hz: the best single step's expected data is ``1 / reward_divisor``."""
+    best_step = float(model.collected(np.arange(model.num_points)).max())
+    return 1.0 / (best_step * cfg.reward_divisor) if best_step > 0 else 1.0
+
+
+def reward_config(model: MissionModel, cfg: DqnConfig) -> RewardConfig:
+    """The environment's rewards: scaled data plus the preset's penalties and bonus."""
+    return RewardConfig(scale=reward_scale(model, cfg), off_grid_penalty=cfg.off_grid_penalty,
+                        failed_return_penalty=cfg.failed_return_penalty,
+                        landing_bonus=cfg.landing_bonus)
+
+
+class TorchObservation:
+    """The observation encodings of :mod:`uav_ls_rl.env`, as one table look-up in torch."""
+
+    def __init__(self, model: MissionModel, encoding: str):
+        from uav_ls_rl.env import encode_observation
+        points = np.arange(model.num_points)
+        full = encode_observation(model, points, np.zeros_like(points), encoding)
+        self.battery_column = 2 if encoding == "paper" else observation_size(model, encoding) - 2
+        full[:, self.battery_column] = 0.0
+        self.table = torch.from_numpy(full)
+        self.battery_units = float(model.energy.battery_units)
+
+    def __call__(self, point: np.ndarray, spent: np.ndarray) -> torch.Tensor:
+        """Observations ``(N, obs_size)`` for grid points and spent units."""
+        obs = self.table[torch.from_numpy(np.asarray(point, dtype=np.int64))].clone()
+        battery = (self.battery_units - np.asarray(spent, dtype=np.float32)) / self.battery_units
+        obs[:, self.battery_column] = torch.from_numpy(
+            np.clip(battery, 0.0, 1.0).astype(np.float32))
+        return obs
+
+
+class ReplayBuffer:
+    """Uniform experience replay of n-step transitions, stored as integers and returns.
+
+    A state is ``(grid point, spent units)``; observations are encoded when sampled, so a
+    transition costs a few dozen bytes whatever the encoding.
+    """
+
+    FIELDS = ("point", "spent", "action", "ret", "discount", "next_point", "next_spent")
+
+    def __init__(self, capacity: int):
+        self.capacity = int(capacity)
+        self.point = np.zeros(capacity, dtype=np.int64)
+        self.spent = np.zeros(capacity, dtype=np.int64)
+        self.action = np.zeros(capacity, dtype=np.int64)
+        self.ret = np.zeros(capacity, dtype=np.float32)
+        self.discount = np.zeros(capacity, dtype=np.float32)   # gamma^k, 0 when terminal
+        self.next_point = np.zeros(capacity, dtype=np.int64)
+        self.next_spent = np.zeros(capacity, dtype=np.int64)
+        self.size = 0
+        self.cursor = 0
+
+    def add(self, point, spent, action, ret, discount, next_point, next_spent) -> None:
+        """Append a batch of transitions, overwriting the oldest once full."""
+        count = len(point)
+        if count == 0:
+            return
+        idx = (self.cursor + np.arange(count)) % self.capacity
+        for name, values in zip(self.FIELDS, (point, spent, action, ret, discount,
+                                              next_point, next_spent)):
+            getattr(self, name)[idx] = values
+        self.cursor = int((self.cursor + count) % self.capacity)
+        self.size = int(min(self.size + count, self.capacity))
+
+    def sample(self, rng: np.random.Generator, batch_size: int) -> dict[str, np.ndarray]:
+        """A uniform minibatch (with replacement)."""
+        idx = rng.integers(0, self.size, size=batch_size)
+        return {name: getattr(self, name)[idx] for name in self.FIELDS}
+
+    def state_dict(self) -> dict[str, Any]:
+        """Tensors of the filled part, for checkpoints."""
+        out: dict[str, Any] = {"capacity": self.capacity, "size": self.size,
+                               "cursor": self.cursor}
+        for name in self.FIELDS:
+            out[name] = torch.from_numpy(getattr(self, name)[:self.size].copy())
+        return out
+
+    @classmethod
+    def from_state_dict(cls, state: dict[str, Any]) -> "ReplayBuffer":
+        """Inverse of :meth:`state_dict`."""
+        buffer = cls(int(state["capacity"]))
+        size = int(state["size"])
+        for name in cls.FIELDS:
+            getattr(buffer, name)[:size] = state[name].numpy()
+        buffer.size, buffer.cursor = size, int(state["cursor"])
+        return buffer
+
+
+class NStepAccumulator:
+    """Turns the lock-step stream of one-step rewards into n-step transitions per mission.
+
+    All missions step together, so slot ``t % n`` of a ring holds step ``t`` of every
+    mission; ``episode_start`` says where each mission's current episode began.
+    """
+
+    def __init__(self, num_envs: int, n_step: int, gamma: float):
+        self.n, self.gamma = n_step, gamma
+        self.point = np.zeros((n_step, num_envs), dtype=np.int64)
+        self.spent = np.zeros((n_step, num_envs), dtype=np.int64)
+        self.action = np.zeros((n_step, num_envs), dtype=np.int64)
+        self.reward = np.zeros((n_step, num_envs), dtype=np.float64)
+        self.episode_start = np.zeros(num_envs, dtype=np.int64)
+        self.t = 0
+
+    def _cut(self, cut: np.ndarray, point: np.ndarray, spent: np.ndarray) -> list[tuple]:
+        """Close the pending transitions of the ``cut`` missions, bootstrapping at step t."""
+        out = []
+        ret = np.zeros(len(point))
+        for j in range(1, self.n):       # step tau = t - j, rewards tau .. t-1
+            tau = self.t - j
+            s = tau % self.n
+            ret = self.reward[s] + self.gamma * ret
+            emit = cut & (tau >= self.episode_start)
+            if emit.any():
+                out.append((self.point[s][emit], self.spent[s][emit], self.action[s][emit],
+                            ret[emit], np.full(int(emit.sum()), self.gamma ** j),
+                            point[emit], spent[emit]))
+        self.episode_start[cut] = self.t
+        return out
+
+    def push(self, point, spent, action, reward, next_point, next_spent, terminated,
+             exploratory=None):
+        """Record step ``t`` of every mission; return the transitions that are now complete.
+
+        A transition from step ``tau`` is complete when ``n`` rewards follow it, or when its
+        mission terminated (then it is a shorter, terminal transition). A step whose action
+        was ``exploratory`` (not the greedy one) cuts the pending returns first, so that no
+        n-step return mixes in the reward of a random action (Watkins' cut for Q-learning).
+        """
+        out = []
+        if exploratory is not None and exploratory.any() and self.n > 1:
+            out += self._cut(np.asarray(exploratory), point, spent)
+        slot = self.t % self.n
+        self.point[slot], self.spent[slot] = point, spent
+        self.action[slot], self.reward[slot] = action, reward
+        ret = np.zeros(len(point))
+        for j in range(self.n):          # step tau = t - j
+            tau = self.t - j
+            s = tau % self.n
+            ret = self.reward[s] + self.gamma * ret
+            valid = tau >= self.episode_start
+            emit = valid & (terminated | (j == self.n - 1))
+            if emit.any():
+                discount = np.where(terminated, 0.0, self.gamma ** (j + 1))
+                out.append((self.point[s][emit], self.spent[s][emit], self.action[s][emit],
+                            ret[emit], discount[emit], next_point[emit], next_spent[emit]))
+        self.t += 1
+        self.episode_start[terminated] = self.t
+        if not out:
+            return None
+        return tuple(np.concatenate(parts) for parts in zip(*out))
+
+
+def sample_feasible_states(model: MissionModel, rng: np.random.Generator, count: int,
+                           spot_fraction: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """Exploring starts: uniform feasible states (grid point, battery level).
+
+    From each, the final point is still reachable and another step can start.
+    ``spot_fraction`` of them start on a landing spot (the observation's flag tells the
+    agent where those are), where the long landed rests need their values learned.
+    """
+    points = np.empty(0, dtype=np.int64)
+    spent = np.empty(0, dtype=np.int64)
+    spots = np.flatnonzero(model.is_landing_spot)
+    while len(points) < count:
+        p = rng.integers(0, model.num_points, size=2 * count + 8)
+        if len(spots) and spot_fraction > 0:
+            on_spot = rng.random(len(p)) < spot_fraction
+            p[on_spot] = rng.choice(spots, size=int(on_spot.sum()))
+        s = rng.integers(0, model.energy.last_spent + 1, size=2 * count + 8)
+        ok = model.can_return(p, s) & ~model.energy.exhausted(s)
+        points, spent = np.concatenate([points, p[ok]]), np.concatenate([spent, s[ok]])
+    return points[:count], spent[:count]
+
+
+def greedy_mission(model: MissionModel, network: QNetwork, encode: TorchObservation,
+                   shield: bool) -> MissionResult:
+    """Fly the greedy policy of ``network`` with expected rates (the evaluation mission)."""
+    def choose(point: int, spent: int) -> int:
+        with torch.inference_mode():
+            q = network(encode(np.array([point]), np.array([spent])))[0].numpy()
+        if shield:
+            safe = model.safe_actions(point, spent)
+            if safe.any():
+                q = np.where(safe, q, -np.inf)
+        return int(np.argmax(q))
+    return fly(model, choose)
+
+
+@dataclass
+class TrainState:
+    """Everything a run needs to continue after a checkpoint."""
+
+    q_network: QNetwork
+    target_network: QNetwork
+    optimizer: torch.optim.Optimizer
+    buffer: ReplayBuffer
+    rng: np.random.Generator
+    episodes: int = 0
+    env_steps: int = 0
+    gradient_steps: int = 0
+    wall_s: float = 0.0
+    best_ratio: float = -math.inf               # of the kept weights; 0 if it failed to return
+    best_score: float = -math.inf
+    best_state: dict[str, torch.Tensor] | None = None
+    best_result: dict[str, Any] | None = None
+    first_ratio_99_s: float | None = None       # wall-clock when greedy first reached 99%
+    first_ratio_99_episode: int | None = None
+    metrics: list[tuple] = field(default_factory=list)      # per finished mission
+    greedy: list[tuple] = field(default_factory=list)       # per greedy check
+
+
+METRIC_COLUMNS = ("episode", "env_steps", "wall_s", "start", "collected_data", "steps",
+                  "epsilon", "loss")
+GREEDY_COLUMNS = ("episode", "env_steps", "wall_s", "collected_data", "ratio", "returned")
+
+
+def new_state(model: MissionModel, cfg: DqnConfig, seed: int) -> TrainState:
+    """Fresh networks, optimizer and buffer for a run."""
+    torch.manual_seed(seed)
+    q_network = QNetwork(observation_size(model, cfg.encoding), cfg.hidden)
+    target = copy.deepcopy(q_network)
+    try:   # the fused CPU kernel is ~20% faster per step than the default
+        optimizer = torch.optim.Adam(q_network.parameters(), lr=cfg.learning_rate,
+                                     eps=cfg.adam_eps, fused=True)
+    except (RuntimeError, TypeError):
+        optimizer = torch.optim.Adam(q_network.parameters(), lr=cfg.learning_rate,
+                                     eps=cfg.adam_eps)
+    return TrainState(q_network, target, optimizer, ReplayBuffer(cfg.buffer_size),
+                      np.random.default_rng(seed))
+
+
+def epsilon_at(cfg: DqnConfig, episode: int) -> float:
+    """Exponentially decaying exploration rate."""
+    decay = math.exp(-episode / cfg.eps_decay_episodes)
+    return cfg.eps_end + (cfg.eps_start - cfg.eps_end) * decay
+
+
+def train(model: MissionModel, cfg: DqnConfig, state: TrainState, *, optimal_data: float,
+          episodes: int | None = None, time_limit_s: float | None = None,
+          stop_ratio: float | None = None,
+          progress: Callable[[TrainState, float, float], None] | None = None) -> str:
+    """Run Algorithm 1 (with ``cfg``'s extensions) until a budget is spent.
+
+    Budgets: ``episodes`` (total finished missions, counted over resumes), ``time_limit_s``
+    (this call's wall-clock) and ``stop_ratio`` (stop once the greedy mission collects this
+    fraction of ``optimal_data``). Returns why it stopped: ``"episodes"``, ``"time"``,
+    ``"ratio"`` or ``"interrupted"`` (Ctrl-C; ``state`` is consistent and can be saved).
+    """
+    torch.set_num_threads(cfg.torch_threads)
+    rng = state.rng
+    q_net, target_net, optimizer, buffer = (state.q_network, state.target_network,
+                                            state.optimizer, state.buffer)
+    encode = TorchObservation(model, cfg.encoding)
+    env = BatchedMissionEnv(model, cfg.num_envs, rates="sampled", encoding=cfg.encoding,
+                            rewards=reward_config(model, cfg), seed=int(rng.integers(2 ** 63)))
+    nstep = NStepAccumulator(cfg.num_envs, cfg.n_step, cfg.gamma)
+    all_safe = np.ones((cfg.num_envs, NUM_ACTIONS), dtype=bool)
+
+    def reset(mask: np.ndarray) -> np.ndarray:
+        """Restart finished missions: at the start, or (exploring starts) anywhere feasible."""
+        env.reset(mask)
+        explore = mask & (rng.random(cfg.num_envs) < cfg.exploring_starts)
+        if explore.any():
+            env.point[explore], env.spent[explore] = sample_feasible_states(
+                model, rng, int(explore.sum()), cfg.spot_starts)
+        return explore
+
+    explored = reset(np.ones(cfg.num_envs, dtype=bool))
+    start_time = time.perf_counter()
+    base_wall = state.wall_s
+    last_loss = float("nan")
+    next_eval = (state.episodes // cfg.eval_every_episodes + 1) * cfg.eval_every_episodes
+    reason = "episodes"
+    try:
+        while True:
+            elapsed = time.perf_counter() - start_time
+            state.wall_s = base_wall + elapsed
+            if episodes is not None and state.episodes >= episodes:
+                reason = "episodes"
+                break
+            if time_limit_s is not None and elapsed >= time_limit_s:
+                reason = "time"
+                break
+
+            # Act: epsilon-greedy among the actions the shield allows.
+            epsilon = epsilon_at(cfg, state.episodes)
+            point, spent = env.point.copy(), env.spent.copy()
+            safe = model.safe_actions(point, spent) if cfg.shield else all_safe
+            safe = safe | ~safe.any(axis=1, keepdims=True)
+            with torch.inference_mode():
+                q = q_net(encode(point, spent)).numpy()
+            greedy = np.where(safe, q, -np.inf).argmax(axis=1)
+            random_action = (rng.random(safe.shape) * safe).argmax(axis=1)  # uniform in safe
+            explore = rng.random(cfg.num_envs) < epsilon
+            action = np.where(explore, random_action, greedy)
+            _, reward, terminated, _ = env.step(action)
+            state.env_steps += cfg.num_envs
+
+            # Store n-step transitions.
+            done_transitions = nstep.push(point, spent, action, reward, env.point, env.spent,
+                                          terminated, explore & (action != greedy)
+                                          if cfg.n_step_cut else None)
+            if done_transitions is not None:
+                buffer.add(*done_transitions)
+
+            # Learn: double DQN, bootstrap max over shielded actions only.
+            if buffer.size >= cfg.learning_starts:
+                for _ in range(cfg.gradient_steps):
+                    batch = buffer.sample(rng, cfg.batch_size)
+                    obs = encode(batch["point"], batch["spent"])
+                    next_obs = encode(batch["next_point"], batch["next_spent"])
+                    if cfg.shield:
+                        next_safe = model.safe_actions(batch["next_point"], batch["next_spent"])
+                        next_safe |= ~next_safe.any(axis=1, keepdims=True)
+                        next_mask = torch.from_numpy(next_safe)
+                    else:
+                        next_mask = torch.ones(cfg.batch_size, NUM_ACTIONS, dtype=torch.bool)
+                    with torch.no_grad():
+                        next_target = target_net(next_obs).masked_fill(~next_mask, -math.inf)
+                        if cfg.double_dqn:
+                            pick = q_net(next_obs).masked_fill(~next_mask, -math.inf).argmax(1)
+                            next_value = next_target.gather(1, pick[:, None])[:, 0]
+                        else:
+                            next_value = next_target.max(1).values
+                        discount = torch.from_numpy(batch["discount"])
+                        next_value = torch.where(discount > 0, next_value, 0.0)
+                        target = torch.from_numpy(batch["ret"]) + discount * next_value
+                    taken = q_net(obs).gather(
+                        1, torch.from_numpy(batch["action"])[:, None])[:, 0]
+                    loss = nn.functional.huber_loss(taken, target, delta=cfg.huber_delta)
+                    optimizer.zero_grad(set_to_none=True)
+                    loss.backward()
+                    nn.utils.clip_grad_norm_(q_net.parameters(), cfg.max_grad_norm)
+                    optimizer.step()
+                    state.gradient_steps += 1
+                    last_loss = float(loss.detach())
+                    if state.gradient_steps % cfg.target_update_steps == 0:
+                        target_net.load_state_dict(q_net.state_dict())
+
+            # Finished missions: record, restart.
+            if terminated.any():
+                wall = base_wall + time.perf_counter() - start_time
+                for i in np.flatnonzero(terminated):
+                    state.episodes += 1
+                    state.metrics.append((state.episodes, state.env_steps, round(wall, 3),
+                                          "explore" if explored[i] else "start",
+                                          float(env.collected[i]), int(env.steps[i]),
+                                          epsilon, last_loss))
+                explored = np.where(terminated, reset(terminated), explored)
+
+            # Greedy check with expected rates; keep the best weights.
+            if state.episodes >= next_eval:
+                next_eval = (state.episodes // cfg.eval_every_episodes + 1) \
+                    * cfg.eval_every_episodes
+                ratio = greedy_check(model, cfg, state, encode, optimal_data,
+                                     base_wall + time.perf_counter() - start_time)
+                if progress is not None:
+                    progress(state, epsilon, ratio)
+                if stop_ratio is not None and ratio >= stop_ratio:
+                    reason = "ratio"
+                    break
+    except KeyboardInterrupt:
+        reason = "interrupted"
+    state.wall_s = base_wall + time.perf_counter() - start_time
+    if not state.greedy or state.greedy[-1][0] != state.episodes:
+        greedy_check(model, cfg, state, encode, optimal_data, state.wall_s)
+    return reason
+
+
+def greedy_check(model: MissionModel, cfg: DqnConfig, state: TrainState,
+                 encode: TorchObservation, optimal_data: float, wall_s: float) -> float:
+    """Fly the current greedy policy with expected rates; record it, keep the best weights.
+
+    Returns its collected data as a fraction of the optimum (0 for a mission that does not
+    return: a failed mission).
+    """
+    result = greedy_mission(model, state.q_network, encode, cfg.shield)
+    ratio = result.collected_data / optimal_data if result.returned else 0.0
+    state.greedy.append((state.episodes, state.env_steps, round(wall_s, 3),
+                         result.collected_data, ratio, result.returned))
+    # Any returned mission beats any failed one; among failed ones, more data is better.
+    score = ratio if result.returned else result.collected_data / optimal_data - 1.0
+    if score > state.best_score or state.best_state is None:
+        state.best_score = score
+        state.best_ratio = ratio
+        state.best_state = q_state(state.q_network)
+        state.best_result = result.to_json()
+    if ratio >= 0.99 and state.first_ratio_99_s is None:
+        state.first_ratio_99_s = wall_s
+        state.first_ratio_99_episode = state.episodes
+    return ratio
+
+
+def _rng_state(rng: np.random.Generator) -> dict[str, Any]:
+    """A numpy generator's state with its big integers as strings (weights_only-safe)."""
+    raw = rng.bit_generator.state
+    return {"bit_generator": raw["bit_generator"],
+            "state": {k: str(v) for k, v in raw["state"].items()},
+            "has_uint32": int(raw["has_uint32"]), "uinteger": int(raw["uinteger"])}
+
+
+def _rng_from_state(saved: dict[str, Any]) -> np.random.Generator:
+    rng = np.random.default_rng()
+    rng.bit_generator.state = {"bit_generator": saved["bit_generator"],
+                               "state": {k: int(v) for k, v in saved["state"].items()},
+                               "has_uint32": saved["has_uint32"], "uinteger": saved["uinteger"]}
+    return rng
+
+
+def checkpoint_dict(state: TrainState, cfg: DqnConfig, scenario_hash: str) -> dict[str, Any]:
+    """Everything :func:`state_from_checkpoint` needs, in weights_only-loadable types."""
+    return {
+        "format": "uav_ls_rl.checkpoint", "format_version": 1,
+        "scenario_hash": scenario_hash, "config": cfg.to_dict(),
+        "q_network": q_state(state.q_network), "target_network": q_state(state.target_network),
+        "optimizer": state.optimizer.state_dict(), "buffer": state.buffer.state_dict(),
+        "rng": _rng_state(state.rng), "torch_rng": torch.get_rng_state(),
+        "counters": {"episodes": state.episodes, "env_steps": state.env_steps,
+                     "gradient_steps": state.gradient_steps, "wall_s": state.wall_s,
+                     "best_ratio": state.best_ratio, "best_score": state.best_score,
+                     "first_ratio_99_s": state.first_ratio_99_s,
+                     "first_ratio_99_episode": state.first_ratio_99_episode},
+        "best_state": state.best_state, "best_result": state.best_result,
+        "metrics": [list(row) for row in state.metrics],
+        "greedy": [list(row) for row in state.greedy],
+    }
+
+
+def q_state(network: nn.Module) -> dict[str, torch.Tensor]:
+    """A detached copy of a network's parameters."""
+    return {k: v.detach().clone() for k, v in network.state_dict().items()}
+
+
+def state_from_checkpoint(model: MissionModel, saved: dict[str, Any]) -> tuple[DqnConfig,
+                                                                               TrainState]:
+    """Rebuild configuration and training state from :func:`checkpoint_dict`."""
+    cfg = config_from_dict(saved["config"])
+    state = new_state(model, cfg, 0)
+    state.q_network.load_state_dict(saved["q_network"])
+    state.target_network.load_state_dict(saved["target_network"])
+    state.optimizer.load_state_dict(saved["optimizer"])
+    state.buffer = ReplayBuffer.from_state_dict(saved["buffer"])
+    state.rng = _rng_from_state(saved["rng"])
+    torch.set_rng_state(saved["torch_rng"])
+    counters = saved["counters"]
+    state.episodes = int(counters["episodes"])
+    state.env_steps = int(counters["env_steps"])
+    state.gradient_steps = int(counters["gradient_steps"])
+    state.wall_s = float(counters["wall_s"])
+    state.best_ratio = float(counters["best_ratio"])
+    state.best_score = float(counters.get("best_score", state.best_ratio))
+    state.first_ratio_99_s = counters["first_ratio_99_s"]
+    state.first_ratio_99_episode = counters["first_ratio_99_episode"]
+    state.best_state = saved["best_state"]
+    state.best_result = saved["best_result"]
+    state.metrics = [tuple(row) for row in saved["metrics"]]
+    state.greedy = [tuple(row) for row in saved["greedy"]]
+    return cfg, state
+
+
+def versions() -> dict[str, str]:
+    """Versions recorded in the weights metadata."""
+    import gymnasium
+    return {"uav_ls_rl": str(__version__), "torch": str(torch.__version__),
+            "numpy": str(np.__version__), "gymnasium": str(gymnasium.__version__)}
