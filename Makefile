@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-stamp
 PIP_FLAGS ?= -q
 
-.PHONY: demo test bench venv colcon-check clean
+.PHONY: demo test bench venv clean
 
 venv: $(STAMP)
 
@@ -20,9 +20,14 @@ demo: $(STAMP)
 test: $(STAMP)
 	$(VENV)/bin/python -m pytest -q
 
+# Benchmarks (not tests): minutes for the first three, tens of minutes for training.
 bench: $(STAMP)
 	$(PY) -m pip install $(PIP_FLAGS) -c constraints-ci.txt -e '.[ros,test,bench]'
-	$(PY) bench/run_all.py
+	$(PY) bench/bench_core.py
+	$(PY) bench/bench_ros.py --missions 5
+	$(PY) bench/bench_mavlink.py
+	$(PY) bench/bench_sb3.py --seconds 60
+	$(PY) bench/bench_train.py
 
 clean:
 	rm -rf $(VENV) build install log *.egg-info

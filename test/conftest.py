@@ -28,6 +28,15 @@ BASE = {
     "landing_spots_m": [[100, 600]],
 }
 
+#: A 5 x 5 scenario for short training runs: its optimum lands for 24 of 30 steps.
+TINY = {
+    "name": "tiny", "grid": {"size_m": 400, "cell_m": 100},
+    "uav": {"start_m": [0, 0], "final_m": [400, 400], "altitude_m": 40, "speed_mps": 12.5,
+            "battery_wh": 8, "flight_power_w": 400, "comm_power_w": 40},
+    "channel": {"cell_edge_snr_db": 10}, "users_m": [[400, 0], [300, 100], [0, 400]],
+    "landing_spots_m": [[100, 300]],
+}
+
 
 def base_dict(**sections) -> dict:
     """A valid scenario dictionary (the paper's Fig. 3 at 10 dB), with sections replaced."""

@@ -9,6 +9,7 @@ import pytest
 import torch
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from conftest import TINY
 
 from uav_ls_rl.errors import UserError
 from uav_ls_rl.mission import NUM_ACTIONS, MissionModel, fly
@@ -16,13 +17,6 @@ from uav_ls_rl.planner import optimal_mission
 from uav_ls_rl.policy import QNetwork, QPolicy, read_metadata, save_policy, shipped_weights
 from uav_ls_rl.scenario import load_scenario, scenario_from_dict
 
-TINY = {
-    "name": "tiny", "grid": {"size_m": 400, "cell_m": 100},
-    "uav": {"start_m": [0, 0], "final_m": [400, 400], "altitude_m": 40, "speed_mps": 12.5,
-            "battery_wh": 8, "flight_power_w": 400, "comm_power_w": 40},
-    "channel": {"cell_edge_snr_db": 10}, "users_m": [[400, 0], [300, 100], [0, 400]],
-    "landing_spots_m": [[100, 300]],
-}
 PAPER_SCENARIOS = ("paper_fig3_snr10", "paper_fig3_snr-15", "paper_fig4_beta0.01",
                    "paper_fig4_beta0.1")
 

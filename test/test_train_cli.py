@@ -13,6 +13,7 @@ import time
 import pytest
 import torch
 import yaml
+from conftest import TINY
 
 from uav_ls_rl import dqn
 from uav_ls_rl.cli import main
@@ -20,14 +21,6 @@ from uav_ls_rl.mission import MissionModel
 from uav_ls_rl.planner import optimal_mission
 from uav_ls_rl.policy import read_metadata
 from uav_ls_rl.scenario import load_scenario
-
-TINY = {
-    "name": "tiny", "grid": {"size_m": 400, "cell_m": 100},
-    "uav": {"start_m": [0, 0], "final_m": [400, 400], "altitude_m": 40, "speed_mps": 12.5,
-            "battery_wh": 8, "flight_power_w": 400, "comm_power_w": 40},
-    "channel": {"cell_edge_snr_db": 10}, "users_m": [[400, 0], [300, 100], [0, 400]],
-    "landing_spots_m": [[100, 300]],
-}
 
 
 @pytest.fixture(scope="module")

@@ -90,7 +90,6 @@ def save_policy(path: str | os.PathLike, network: QNetwork, metadata: dict) -> N
                "metadata": meta, "state_dict": state}
     with atomic_path(path) as tmp:
         torch.save(payload, tmp)
-        os.chmod(tmp, 0o644)   # readable by the ROS nodes' user, like any installed file
 
 
 def _read(path: Path) -> dict[str, Any]:
