@@ -18,6 +18,7 @@ from hypothesis import strategies as st
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from mav_vehicle import GUIDED, LOITER, PX4_OFFBOARD, MavVehicle, mav2  # noqa: E402
+from nodes_support import wait_for  # noqa: E402
 
 from uav_ls_rl.errors import UserError  # noqa: E402
 from uav_ls_rl.mavlink_bridge import (POSITION_ONLY_MASK, BridgeConfig,  # noqa: E402
@@ -77,21 +78,11 @@ def fleet():
     assert not any(c.running for c in controllers)
 
 
-def wait_until(predicate, timeout: float, what: str) -> None:
-    """Poll ``predicate`` (bounded)."""
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if predicate():
-            return
-        time.sleep(0.01)
-    raise AssertionError(f"timed out after {timeout} s waiting for {what}")
-
-
 def airborne(vehicle: MavVehicle, controller: FlightController, timeout: float = 15.0):
     """Wait for the bridge's own start-up: armed, at altitude, holding."""
     vehicle.wait_for(lambda: vehicle.armed and vehicle.altitude > ALT - 1.5, timeout,
                      "take-off to altitude")
-    wait_until(lambda: controller.telemetry().phase == "holding", timeout, "holding")
+    wait_for(lambda: controller.telemetry().phase == "holding", timeout, "holding")
 
 
 def at(vehicle: MavVehicle, x: float, y: float, radius: float = 2.0) -> bool:
@@ -129,7 +120,7 @@ def test_full_sequence_ardupilot_tcp(fleet):
     assert beats and all(r.msg.type == mav2.MAV_TYPE_ONBOARD_CONTROLLER for r in beats)
     span = beats[-1].time - beats[0].time
     assert span > 0 and 0.6 <= (len(beats) - 1) / span <= 1.6
-    wait_until(lambda: controller.steps, 3, "the first step, after take-off")
+    wait_for(lambda: controller.steps, 3, "the first step, after take-off")
     assert controller.steps[0].position_ned[2] == pytest.approx(-ALT, abs=2.0)
 
     t0 = time.monotonic()
@@ -142,7 +133,7 @@ def test_full_sequence_ardupilot_tcp(fleet):
     assert (target.coordinate_frame, target.type_mask) == (mav2.MAV_FRAME_LOCAL_NED,
                                                            POSITION_ONLY_MASK)
     assert (target.x, target.y, target.z) == pytest.approx((200.0, 300.0, -ALT))
-    wait_until(lambda: len(controller.steps) >= 2, 5, "step after reaching the waypoint")
+    wait_for(lambda: len(controller.steps) >= 2, 5, "step after reaching the waypoint")
 
     # Re-sent at setpoint_rate_hz (10) until reached; then ArduPilot gets a 1 Hz keep-alive.
     flying_s = t_reached - t0
@@ -155,7 +146,7 @@ def test_full_sequence_ardupilot_tcp(fleet):
     assert controller.set_goal(300.0, 300.0, 0.0)
     vehicle.wait_for(lambda: not vehicle.armed and vehicle.on_ground, 10, "landed")
     assert at(vehicle, 300, 300) and len(vehicle.commands(LAND_CMD)) == 1
-    wait_until(lambda: controller.telemetry().phase == "landed", 5, "landed phase")
+    wait_for(lambda: controller.telemetry().phase == "landed", 5, "landed phase")
     t_landed = time.monotonic()
 
     # The next flying waypoint takes off again first.
@@ -246,16 +237,16 @@ def test_denied_command_is_reported_and_retried_later(fleet):
     vehicle = fleet.vehicle(transport="tcp", arm_refusal_s=0.0)
     vehicle.reject_always[TAKEOFF] = mav2.MAV_RESULT_DENIED
     controller = fleet.controller(fast_config(vehicle.url))
-    wait_until(lambda: "MAV_CMD_NAV_TAKEOFF refused: DENIED" in
-               controller.telemetry().last_error, 10, "the denial reported")
+    wait_for(lambda: "MAV_CMD_NAV_TAKEOFF refused: DENIED" in
+             controller.telemetry().last_error, 10, "the denial reported")
     tel = controller.telemetry()
     assert tel.error_active and tel.link_up and controller.running
     assert vehicle.on_ground and vehicle.altitude == 0.0
     first = len(vehicle.commands(TAKEOFF))
-    wait_until(lambda: len(vehicle.commands(TAKEOFF)) > first, 5, "a later retry")
+    wait_for(lambda: len(vehicle.commands(TAKEOFF)) > first, 5, "a later retry")
     del vehicle.reject_always[TAKEOFF]
     airborne(vehicle, controller)
-    wait_until(lambda: not controller.telemetry().error_active, 5, "error cleared")
+    wait_for(lambda: not controller.telemetry().error_active, 5, "error cleared")
 
 
 def test_no_ack_fails_after_retries_and_telemetry_falls_back(fleet):
@@ -296,13 +287,13 @@ def test_link_loss_and_recovery_resumes_holding(fleet, transport):
     vehicle.wait_for(lambda: at(vehicle, 200, 100), 10, "waypoint (200, 100)")
 
     vehicle.drop_link()
-    wait_until(lambda: not controller.telemetry().link_up, 3, "link loss detected")
-    wait_until(lambda: "link lost" in controller.telemetry().last_error, 3, "error")
+    wait_for(lambda: not controller.telemetry().link_up, 3, "link loss detected")
+    wait_for(lambda: "link lost" in controller.telemetry().last_error, 3, "error")
     assert controller.set_goal(500.0, 500.0, ALT) is False    # no new targets
     time.sleep(0.5)
     t_back = time.monotonic()
     vehicle.restore_link()
-    wait_until(lambda: controller.telemetry().link_up, 10, "reconnect")
+    wait_for(lambda: controller.telemetry().link_up, 10, "reconnect")
     vehicle.wait_for(lambda: len(setpoints(vehicle, t_back)) >= 2, 5, "setpoints resumed")
     resumed = setpoints(vehicle, t_back)
     assert all((r.msg.x, r.msg.y) == pytest.approx((100.0, 200.0)) for r in resumed)
@@ -318,7 +309,7 @@ def test_pilot_mode_change_suspends_the_bridge(fleet):
     controller = fleet.controller(fast_config(vehicle.url))
     airborne(vehicle, controller)
     vehicle.set_mode_external(LOITER)
-    wait_until(lambda: controller.telemetry().suspended, 3, "suspension")
+    wait_for(lambda: controller.telemetry().suspended, 3, "suspension")
     t0 = time.monotonic() + 0.2
     controller.set_goal(500.0, 0.0, ALT)
     time.sleep(0.6)
@@ -336,8 +327,8 @@ def test_pilot_takeover_during_landing_is_respected(fleet):
     vehicle.wait_for(lambda: vehicle.commands(LAND_CMD) and vehicle.altitude < ALT - 3, 5,
                      "descending")
     vehicle.set_mode_external(LOITER)
-    wait_until(lambda: "during the landing" in controller.telemetry().suspended, 3,
-               "suspension")
+    wait_for(lambda: "during the landing" in controller.telemetry().suspended, 3,
+             "suspension")
     t0 = time.monotonic()
     time.sleep(0.6)
     assert len(vehicle.commands(LAND_CMD)) == 1 and setpoints(vehicle, t0) == []
@@ -367,8 +358,8 @@ def test_waits_for_a_late_tcp_autopilot(fleet):
         sock.bind(("127.0.0.1", 0))
         port = sock.getsockname()[1]
     controller = fleet.controller(fast_config(f"tcp:127.0.0.1:{port}"))
-    wait_until(lambda: "Connection refused" in controller.telemetry().last_error, 3,
-               "refused connection reported")
+    wait_for(lambda: "Connection refused" in controller.telemetry().last_error, 3,
+             "refused connection reported")
     assert controller.running and not controller.telemetry().link_up
 
 

@@ -1077,13 +1077,17 @@ class FlightController:
             self._set_phase("landed")
             self._wait_landed_stay(goal)
 
-    def _land_here(self) -> bool:
-        """Land where we are; ``False`` if the pilot or a failsafe took over meanwhile."""
+    def _start_landing(self) -> None:
+        """Stop streaming setpoints and command MAV_CMD_NAV_LAND where the vehicle is."""
         with self._lock:
             self._controlling = False
             self._stream = None
         self._set_phase("landing")
         self._command(mavlink.MAV_CMD_NAV_LAND, 0, 0, 0, math.nan, 0, 0, 0)
+
+    def _land_here(self) -> bool:
+        """Land where we are; ``False`` if the pilot or a failsafe took over meanwhile."""
+        self._start_landing()
         ap = self._autopilot
         confirm = max(2.5, 2 * self.config.heartbeat_timeout_s)
         if not self._wait(lambda: ap.is_landing(self._custom_mode) or self._on_ground_locked(),
@@ -1197,11 +1201,7 @@ class FlightController:
             self._close()
 
     def _land_on_exit(self) -> None:
-        with self._lock:
-            self._controlling = False
-            self._stream = None
-        self._set_phase("landing")
-        self._command(mavlink.MAV_CMD_NAV_LAND, 0, 0, 0, math.nan, 0, 0, 0)
+        self._start_landing()
         if self._wait(lambda: self._autopilot.is_landing(self._custom_mode),
                       max(2.5, 2 * self.config.heartbeat_timeout_s)):
             self._log("info", "land mode confirmed; the autopilot finishes the landing")
