@@ -16,7 +16,7 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
-        ("share/" + package_name + "/config", glob("config/*.yaml")),
+        ("share/" + package_name + "/config", glob("config/*.yaml") + glob("config/*.xml")),
         ("share/" + package_name + "/config/scenarios", glob("config/scenarios/*.yaml")),
         ("share/" + package_name + "/launch", glob("launch/*.launch.py")),
     ],
@@ -38,6 +38,8 @@ setup(
             "ros-jazzy-rclpy",
             "ros-jazzy-common-interfaces",
             "ros-jazzy-rmw-fastrtps-cpp",
+            "mcap>=1.1",
+            "mcap-ros2-support>=0.5",
         ],
         "test": [
             "pytest>=7",
@@ -64,6 +66,7 @@ setup(
             "channel_node = uav_ls_rl.nodes.channel_node:main",
             "policy_node = uav_ls_rl.nodes.policy_node:main",
             "mavlink_bridge_node = uav_ls_rl.nodes.mavlink_bridge_node:main",
+            "mission_recorder = uav_ls_rl.nodes.mission_recorder:main",
         ],
     },
 )

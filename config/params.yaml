@@ -5,6 +5,7 @@ uav_sim_node:
     scenario: paper_fig3_snr10
     step_period_s: 0.0         # 0: step as soon as /uav/cmd arrives; > 0: real-time pace
     battery_voltage_v: 14.8    # nominal pack voltage, only for /uav/battery charge in Ah
+    frame_id: map              # frame of the published poses, paths and markers
 channel_node:
   ros__parameters:
     scenario: paper_fig3_snr10
@@ -19,6 +20,7 @@ policy_node:
     tally_wait_s: 1.0          # at done, wait this long for the last /sum_rate
     min_subscribers: 1         # first command once /uav/cmd has this many subscribers
     channel_wait_s: 2.0        # before the first command, wait this long for /sum_rate
+    frame_id: map              # frame of the published waypoints
 mavlink_bridge_node:
   ros__parameters:
     scenario: paper_fig3_snr10

@@ -1,6 +1,10 @@
 # Copyright 2026 The uav_ls_rl authors
 # SPDX-License-Identifier: Apache-2.0
-"""Helpers of the node tests: private domains, test weights, bounded waits, orphan checks."""
+"""Helpers of the node tests: private domains, test weights, bounded waits, orphan checks.
+
+The process harness (:mod:`uav_ls_rl.nodes.harness`) is re-exported here, so that tests
+import node groups, observers and the DDS environment from one place.
+"""
 
 from __future__ import annotations
 
@@ -10,6 +14,9 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+
+from uav_ls_rl.nodes.harness import (NodeFailed, NodeGroup, Observing, ros_env,  # noqa: F401
+                                     start_mission, wait_until)
 
 #: ROS_DOMAIN_IDs of the node tests (the MAVLink tests use 80..120).
 DOMAINS = range(40, 80)
@@ -81,6 +88,5 @@ def node_command(name: str, *params: str) -> list[str]:
 
 def run_node(cmd: list[str], domain: int, timeout: float = 30.0) -> subprocess.CompletedProcess:
     """Run a node that is expected to exit by itself (e.g. refusing to start)."""
-    from uav_ls_rl.commands.demo import ros_env
     return subprocess.run(cmd, env=ros_env(domain), capture_output=True, text=True,
                           timeout=timeout, stdin=subprocess.DEVNULL, start_new_session=True)

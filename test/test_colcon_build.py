@@ -20,7 +20,7 @@ import pytest
 
 from nodes_support import free_domain, REPO, wait_for
 from test_launch_file import console_scripts, LAUNCH, module_constant
-from uav_ls_rl.commands.demo import Observing, ros_env
+from uav_ls_rl.nodes.harness import Observing, ros_env
 from uav_ls_rl.mission import MissionModel
 from uav_ls_rl.scenario import load_scenario
 

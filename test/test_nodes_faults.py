@@ -19,7 +19,7 @@ import yaml
 from std_msgs.msg import Float64, Float64MultiArray, UInt8
 
 from nodes_support import free_domain, group_alive, make_weights, node_command, wait_for
-from uav_ls_rl.commands.demo import NodeGroup, Observing, ros_env
+from uav_ls_rl.nodes.harness import NodeGroup, Observing, ros_env
 from uav_ls_rl.mission import MissionModel
 from uav_ls_rl.nodes.common import LATCHED, RELIABLE
 from uav_ls_rl.nodes.messages import state_to_msg, UavState

@@ -21,7 +21,7 @@ import pytest
 from std_msgs.msg import UInt8
 
 from nodes_support import free_domain, group_alive, make_weights, wait_for
-from uav_ls_rl.commands.demo import NodeGroup, Observing, start_mission
+from uav_ls_rl.nodes.harness import NodeGroup, Observing, start_mission
 from uav_ls_rl.mission import fly, MissionModel
 from uav_ls_rl.scenario import load_scenario, resolve_scenario_path
 

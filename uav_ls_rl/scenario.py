@@ -13,7 +13,6 @@ import hashlib
 import json
 import math
 import os
-import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -21,6 +20,7 @@ from typing import Any
 import yaml
 
 from uav_ls_rl.errors import UserError
+from uav_ls_rl.share import share_paths
 
 FADING_MODELS = ("rayleigh_db", "rayleigh", "none")
 Point = tuple[float, float]
@@ -263,12 +263,7 @@ def scenario_from_dict(data: Any) -> Scenario:
 
 def scenario_dirs() -> list[Path]:
     """Where shipped scenarios live: the source tree, then installed ``share/`` folders."""
-    dirs = [Path(__file__).resolve().parent.parent / "config" / "scenarios",
-            Path(sys.prefix) / "share" / "uav_ls_rl" / "config" / "scenarios"]
-    for prefix in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep):
-        if prefix:
-            dirs.append(Path(prefix) / "share" / "uav_ls_rl" / "config" / "scenarios")
-    return dirs
+    return share_paths("config/scenarios")
 
 
 def shipped_scenarios() -> dict[str, Path]:

@@ -34,9 +34,9 @@ class ChannelNode(Node):
         seed = declare(self, "seed", 0, "seed of the fading generator", 0, 2 ** 31 - 1)
         self.model = MissionModel(scenario)
         self.rng = np.random.default_rng(seed)
-        self.rates_pub = self.create_publisher(Float64MultiArray, "/user_rates", RELIABLE)
-        self.sum_pub = self.create_publisher(Float64, "/sum_rate", RELIABLE)
-        self.create_subscription(Float64MultiArray, "/uav/state", self.on_state, LATCHED_QUEUE)
+        self.rates_pub = self.create_publisher(Float64MultiArray, "user_rates", RELIABLE)
+        self.sum_pub = self.create_publisher(Float64, "sum_rate", RELIABLE)
+        self.create_subscription(Float64MultiArray, "uav/state", self.on_state, LATCHED_QUEUE)
         self.get_logger().info(
             f"scenario {scenario.name}: {len(scenario.users_m)} users, "
             f"{'expected rates' if self.expected else f'{scenario.fading} fading, seed {seed}'}")

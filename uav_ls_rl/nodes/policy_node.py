@@ -52,6 +52,8 @@ class PolicyNode(Node):
         self.channel_wait_s = declare(
             self, "channel_wait_s", 2.0, "before the first command, wait this long for a "
             "/sum_rate publisher so that the tally is complete", 0.0, 60.0)
+        self.frame_id = declare(self, "frame_id", "map",
+                                "frame of the published poses, paths and markers")
         import torch
 
         from uav_ls_rl.policy import QPolicy  # torch is heavy: only the policy node needs it
@@ -66,10 +68,10 @@ class PolicyNode(Node):
         self.pending: tuple[int, int, float] | None = None
         self.first_state: float | None = None
 
-        self.cmd_pub = self.create_publisher(UInt8, "/uav/cmd", RELIABLE)
-        self.waypoint_pub = self.create_publisher(PoseStamped, "/uav/waypoint", RELIABLE)
-        self.create_subscription(Float64MultiArray, "/uav/state", self.on_state, LATCHED_QUEUE)
-        self.sum_sub = self.create_subscription(Float64, "/sum_rate", self.on_sum_rate,
+        self.cmd_pub = self.create_publisher(UInt8, "uav/cmd", RELIABLE)
+        self.waypoint_pub = self.create_publisher(PoseStamped, "uav/waypoint", RELIABLE)
+        self.create_subscription(Float64MultiArray, "uav/state", self.on_state, LATCHED_QUEUE)
+        self.sum_sub = self.create_subscription(Float64, "sum_rate", self.on_sum_rate,
                                                 RELIABLE_QUEUE)
         self.gate = self.create_timer(0.01, self.open_gate)
         self.create_timer(min(0.1, self.timeout_s / 2), self.on_timer)
@@ -135,7 +137,7 @@ class PolicyNode(Node):
         action = int(self.policy.act(point, spent, shield=self.shield))
         self.cmd_pub.publish(UInt8(data=action))
         waypoint = PoseStamped()
-        waypoint.header.frame_id = "map"
+        waypoint.header.frame_id = self.frame_id
         waypoint.header.stamp = self.get_clock().now().to_msg()
         target = int(self.model.next_point[point, action])
         waypoint.pose.position.x, waypoint.pose.position.y = map(

@@ -27,7 +27,6 @@ from uav_ls_rl.nodes.common import DEFAULT_SCENARIO, declare, LATCHED, RELIABLE,
 from uav_ls_rl.nodes.messages import mission_state, state_to_msg
 from uav_ls_rl.scenario import load_scenario
 
-FRAME = "map"
 PATH_PERIOD_S = 0.1
 
 
@@ -44,21 +43,23 @@ class UavSimNode(Node):
         self.voltage_v = declare(
             self, "battery_voltage_v", 14.8,
             "nominal pack voltage, only to report /uav/battery charge in Ah", 1.0, 100.0)
+        self.frame_id = declare(self, "frame_id", "map",
+                                "frame of the published poses, paths and markers")
         self.model = MissionModel(scenario)
         self.point, self.spent, self.landed = self.model.start, 0, False
         self.pending: int | None = None
         self.first_step_s = 0.0
 
-        self.state_pub = self.create_publisher(Float64MultiArray, "/uav/state", LATCHED)
-        self.pose_pub = self.create_publisher(PoseStamped, "/uav/pose", RELIABLE)
-        self.battery_pub = self.create_publisher(BatteryState, "/uav/battery", RELIABLE)
-        self.path_pub = self.create_publisher(Path, "/uav/path", LATCHED)
-        marker_pub = self.create_publisher(MarkerArray, "/scenario/markers", LATCHED)
+        self.state_pub = self.create_publisher(Float64MultiArray, "uav/state", LATCHED)
+        self.pose_pub = self.create_publisher(PoseStamped, "uav/pose", RELIABLE)
+        self.battery_pub = self.create_publisher(BatteryState, "uav/battery", RELIABLE)
+        self.path_pub = self.create_publisher(Path, "uav/path", LATCHED)
+        marker_pub = self.create_publisher(MarkerArray, "scenario/markers", LATCHED)
         self.path = Path()
-        self.path.header.frame_id = FRAME
+        self.path.header.frame_id = self.frame_id
         self.path_changed = False
         self.create_timer(PATH_PERIOD_S, self.publish_path)
-        self.create_subscription(UInt8, "/uav/cmd", self.on_cmd, RELIABLE)
+        self.create_subscription(UInt8, "uav/cmd", self.on_cmd, RELIABLE)
         if self.step_period_s > 0:
             self.create_timer(self.step_period_s, self.apply_pending)
         marker_pub.publish(self.markers())
@@ -120,7 +121,7 @@ class UavSimNode(Node):
         self.state_pub.publish(state_to_msg(state))
         stamp = self.get_clock().now().to_msg()
         pose = PoseStamped()
-        pose.header.frame_id, pose.header.stamp = FRAME, stamp
+        pose.header.frame_id, pose.header.stamp = self.frame_id, stamp
         pose.pose.position.x, pose.pose.position.y = state.x_m, state.y_m
         pose.pose.position.z = 0.0 if self.landed else float(self.model.scenario.altitude_m)
         pose.pose.orientation.w = 1.0
@@ -145,7 +146,7 @@ class UavSimNode(Node):
     def battery(self, battery_wh: float, done: bool, stamp: Time) -> BatteryState:
         """``/uav/battery``: percentage in [0, 1], charge and capacity in Ah at nominal volts."""
         msg = BatteryState()
-        msg.header.frame_id, msg.header.stamp = FRAME, stamp
+        msg.header.frame_id, msg.header.stamp = self.frame_id, stamp
         full_wh = self.model.energy.battery_j / 3600.0
         msg.voltage = self.voltage_v
         msg.temperature = msg.current = float("nan")
@@ -166,7 +167,7 @@ class UavSimNode(Node):
 
         def marker(ns, kind, x, y, z, scale, rgba):
             m = Marker()
-            m.header.frame_id = FRAME
+            m.header.frame_id = self.frame_id
             m.ns, m.id, m.type, m.action = ns, len(out.markers), kind, Marker.ADD
             m.pose = Pose(position=Point(x=float(x), y=float(y), z=float(z)))
             m.pose.orientation.w = 1.0
