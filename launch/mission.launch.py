@@ -3,7 +3,8 @@
 """One closed-loop mission: ``ros2 launch uav_ls_rl mission.launch.py [arg:=value ...]``.
 
 Starts ``uav_sim_node``, ``channel_node`` and ``policy_node`` with ``config/params.yaml``
-and the launch arguments below on top of it.
+and the launch arguments below on top of it, in ``namespace`` (e.g. ``namespace:=uav1``
+puts the topics under ``/uav1/``: several missions share one ROS graph).
 """
 
 from launch import LaunchDescription
@@ -21,12 +22,13 @@ ARGUMENTS = {
     "expected": ("false", bool, "channel_node publishes expected instead of sampled rates"),
     "seed": ("0", int, "channel_node fading seed"),
     "step_period_s": ("0.0", float, "uav_sim_node: 0 steps at once, > 0 paces in real time"),
+    "frame_id": ("map", str, "frame of the published poses, paths, markers and waypoints"),
 }
 #: The executables started, with the launch arguments each receives as parameters.
 NODES = {
-    "uav_sim_node": ("scenario", "step_period_s"),
+    "uav_sim_node": ("scenario", "step_period_s", "frame_id"),
     "channel_node": ("scenario", "expected", "seed"),
-    "policy_node": ("scenario", "weights", "shield"),
+    "policy_node": ("scenario", "weights", "shield", "frame_id"),
 }
 
 
@@ -35,15 +37,19 @@ def generate_launch_description():
     params_file = LaunchConfiguration("params_file")
     arg = {name: ParameterValue(LaunchConfiguration(name), value_type=kind)
            for name, (_, kind, _) in ARGUMENTS.items()}
-    declared = [DeclareLaunchArgument(
-        "params_file", description="node parameters",
-        default_value=PathJoinSubstitution([FindPackageShare("uav_ls_rl"), "config",
-                                            "params.yaml"]))]
+    declared = [
+        DeclareLaunchArgument(
+            "params_file", description="node parameters",
+            default_value=PathJoinSubstitution([FindPackageShare("uav_ls_rl"), "config",
+                                                "params.yaml"])),
+        DeclareLaunchArgument("namespace", default_value="",
+                              description="namespace of the nodes and their topics"),
+    ]
     declared += [DeclareLaunchArgument(name, default_value=default, description=text)
                  for name, (default, _, text) in ARGUMENTS.items()]
 
     nodes = [Node(package="uav_ls_rl", executable=executable, name=executable,
-                  output="screen", emulate_tty=True,
+                  namespace=LaunchConfiguration("namespace"), output="screen", emulate_tty=True,
                   parameters=[params_file, {name: arg[name] for name in names}])
              for executable, names in NODES.items()]
     return LaunchDescription(declared + nodes)

@@ -21,6 +21,18 @@ from uav_ls_rl.nodes.harness import (NodeFailed, NodeGroup, Observing, ros_env, 
 #: ROS_DOMAIN_IDs of the node tests (the MAVLink tests use 80..120).
 DOMAINS = range(40, 80)
 REPO = Path(__file__).resolve().parent.parent
+#: The topics of a mission in the root namespace, with their types, as the docs state them.
+CONTRACT = {
+    "/uav/state": "std_msgs/msg/Float64MultiArray",
+    "/uav/pose": "geometry_msgs/msg/PoseStamped",
+    "/uav/battery": "sensor_msgs/msg/BatteryState",
+    "/uav/cmd": "std_msgs/msg/UInt8",
+    "/uav/waypoint": "geometry_msgs/msg/PoseStamped",
+    "/user_rates": "std_msgs/msg/Float64MultiArray",
+    "/sum_rate": "std_msgs/msg/Float64",
+    "/uav/path": "nav_msgs/msg/Path",
+    "/scenario/markers": "visualization_msgs/msg/MarkerArray",
+}
 
 
 def free_domain() -> int:
@@ -90,3 +102,28 @@ def run_node(cmd: list[str], domain: int, timeout: float = 30.0) -> subprocess.C
     """Run a node that is expected to exit by itself (e.g. refusing to start)."""
     return subprocess.run(cmd, env=ros_env(domain), capture_output=True, text=True,
                           timeout=timeout, stdin=subprocess.DEVNULL, start_new_session=True)
+
+
+def read_recording(path) -> list[tuple[str, object]]:
+    """``(topic, decoded message)`` of an MCAP recording, in log-time order."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    with open(path, "rb") as stream:
+        reader = make_reader(stream, decoder_factories=[DecoderFactory()])
+        return [(channel.topic, msg) for _, channel, _, msg in
+                reader.iter_decoded_messages(log_time_order=True)]
+
+
+def retally(path, namespace: str, model) -> tuple[float, int, set]:
+    """Collected data, states and topics of a recording, from its uav/state and sum_rate."""
+    from uav_ls_rl.nodes.messages import DataTally, state_from_msg
+    tally, topics = DataTally(model.step_s), set()
+    for topic, msg in read_recording(path):
+        topics.add(topic)
+        if topic == f"{namespace}/uav/state":
+            state_from_msg(msg)
+            tally.add_state(collecting=tally.states > 0)
+        elif topic == f"{namespace}/sum_rate":
+            tally.add_rate(msg.data)
+    return tally.collected, tally.states, topics

@@ -58,6 +58,25 @@ def test_launch_file_names_console_scripts_and_declared_parameters():
             assert f'"{name}": (' in text, f"launch argument {name} is not declared"
 
 
+def test_launch_file_puts_every_node_in_the_namespace_argument():
+    """A ``namespace`` launch argument, default the root, given to each node it starts."""
+    tree = ast.parse(LAUNCH.read_text())
+    calls = [n for n in ast.walk(tree) if isinstance(n, ast.Call)
+             and isinstance(n.func, ast.Name)]
+    declared = [c for c in calls if c.func.id == "DeclareLaunchArgument"
+                and c.args and isinstance(c.args[0], ast.Constant)
+                and c.args[0].value == "namespace"]
+    assert len(declared) == 1
+    defaults = {k.arg: ast.literal_eval(k.value) for k in declared[0].keywords
+                if k.arg == "default_value"}
+    assert defaults == {"default_value": ""}
+    nodes = [c for c in calls if c.func.id == "Node"]
+    assert nodes
+    for node in nodes:
+        given = {k.arg: ast.unparse(k.value) for k in node.keywords}
+        assert given.get("namespace") == "LaunchConfiguration('namespace')"
+
+
 def test_params_file_sets_only_declared_parameters():
     """A typo in ``config/params.yaml`` would be silently ignored by rclpy: catch it here."""
     params = yaml.safe_load((REPO / "config" / "params.yaml").read_text())

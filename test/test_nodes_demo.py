@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from nodes_support import free_domain, group_alive, make_weights, wait_for
+from nodes_support import CONTRACT, free_domain, group_alive, make_weights, retally, wait_for
 
 SCENARIO = "paper_fig3_snr10"
 
@@ -59,18 +59,47 @@ def finish(process: subprocess.Popen, timeout: float = 60) -> tuple[str, str]:
 
 
 def test_demo_flies_a_mission_and_prints_the_figures(weights, tmp_path):
-    """Exit 0, the collected data equal to the in-process evaluation, and the figure."""
+    """Exit 0, the collected data equal to the in-process evaluation, the figure, the record.
+
+    The MCAP file read back re-tallies to the printed collected data, has every topic of
+    the contract with its ROS 2 message definition, and nothing is left beside it.
+    """
+    from mcap.reader import make_reader
+
+    from uav_ls_rl.mission import MissionModel
+    from uav_ls_rl.scenario import load_scenario
+
     png = tmp_path / "out" / "mission.png"
-    process = demo("--weights", str(weights), "--out", str(png))
+    record = tmp_path / "rec" / "mission.mcap"
+    process = demo("--weights", str(weights), "--out", str(png), "--record", str(record))
     out, err = finish(process)
     assert process.returncode == 0, out + err
     for text in ("collected data", "% of the optimum", "landed steps", "returned        yes",
-                 "steps/s over DDS", str(png)):
+                 "steps/s over DDS", str(png), f"messages to {record}"):
         assert text in out, out
     difference = float(re.search(r"relative difference ([0-9.e+-]+)", out).group(1))
     assert difference < 1e-3
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert "step " in err   # progress
+
+    printed = float(re.search(r"collected data +([0-9.]+) bit/Hz", out).group(1))
+    steps = int(re.search(r"landed steps +\d+ of (\d+)", out).group(1))
+    collected, states, topics = retally(record, "", MissionModel(load_scenario(SCENARIO)))
+    assert states == steps + 1
+    assert abs(collected - printed) < 1e-3
+    assert set(CONTRACT) <= topics
+    with open(record, "rb") as stream:
+        reader = make_reader(stream)
+        assert reader.get_header().profile == "ros2"
+        summary = reader.get_summary()
+    channels = {c.topic: c for c in summary.channels.values()}
+    for topic, type_name in CONTRACT.items():
+        schema = summary.schemas[channels[topic].schema_id]
+        assert (schema.name, schema.encoding, channels[topic].message_encoding) == (
+            type_name, "ros2msg", "cdr")
+    assert b"MSG: std_msgs/msg/Header" in summary.schemas[
+        channels["/uav/pose"].schema_id].data
+    assert sorted(p.name for p in record.parent.iterdir()) == ["mission.mcap"]
 
 
 @pytest.mark.parametrize("how", ["node crash", "ctrl-c"])
@@ -100,6 +129,15 @@ def test_demo_tears_the_nodes_down(weights, tmp_path, how):
     assert "Traceback" not in err, err
     for pid in nodes:
         assert not group_alive(pid), f"node process {pid} outlived the demo"
+
+
+def test_demo_refuses_a_record_name_that_is_not_mcap(weights, tmp_path):
+    """``--record x.bag``: one line, exit 2, nothing written."""
+    process = demo("--weights", str(weights), "--record", str(tmp_path / "x.bag"))
+    out, err = finish(process)
+    assert process.returncode == 2
+    assert err.count("\n") == 1 and "must end in .mcap" in err, err
+    assert "starting" not in out and not list(tmp_path.iterdir())
 
 
 def test_demo_refuses_foreign_weights_before_starting_nodes(tmp_path):

@@ -9,6 +9,7 @@ simulator's behaviour after ``done`` and a clean shutdown.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import re
@@ -20,23 +21,12 @@ from types import SimpleNamespace
 import pytest
 from std_msgs.msg import UInt8
 
-from nodes_support import free_domain, group_alive, make_weights, wait_for
+from nodes_support import CONTRACT, free_domain, group_alive, make_weights, retally, wait_for
 from uav_ls_rl.nodes.harness import NodeGroup, Observing, start_mission
 from uav_ls_rl.mission import fly, MissionModel
 from uav_ls_rl.scenario import load_scenario, resolve_scenario_path
 
 SCENARIO = "paper_fig3_snr10"
-CONTRACT = {
-    "/uav/state": "std_msgs/msg/Float64MultiArray",
-    "/uav/pose": "geometry_msgs/msg/PoseStamped",
-    "/uav/battery": "sensor_msgs/msg/BatteryState",
-    "/uav/cmd": "std_msgs/msg/UInt8",
-    "/uav/waypoint": "geometry_msgs/msg/PoseStamped",
-    "/user_rates": "std_msgs/msg/Float64MultiArray",
-    "/sum_rate": "std_msgs/msg/Float64",
-    "/uav/path": "nav_msgs/msg/Path",
-    "/scenario/markers": "visualization_msgs/msg/MarkerArray",
-}
 
 
 @pytest.fixture(scope="module")
@@ -146,3 +136,86 @@ def test_nodes_shut_down_cleanly_on_sigint(mission):
     for node in mission.group.nodes:
         assert not group_alive(node.process.pid), node.name
         assert "Traceback" not in node.output(), node.output()
+
+
+def evaluate_collected(scenario: str, weights) -> float:
+    """``uav-ls-rl evaluate --json``'s collected data for these weights (expected rates)."""
+    run = subprocess.run(
+        [sys.executable, "-m", "uav_ls_rl.cli", "evaluate", "--scenario", scenario,
+         "--weights", str(weights), "--json"], capture_output=True, text=True, timeout=60)
+    assert run.returncode == 0, run.stderr
+    return json.loads(run.stdout)["collected_data"]
+
+
+def test_two_namespaced_missions_fly_at_once_on_one_domain(tmp_path):
+    """``/uav1`` and ``/uav2`` on one domain: each tally right, no topic crosses over.
+
+    The policies are held back (``min_subscribers``) until both missions are up, then
+    released together; paced steps make the missions overlap. ``/uav2`` also runs the
+    ``mission_recorder`` process, which stops by itself at done.
+    """
+    from uav_ls_rl.nodes.common import RELIABLE
+    from uav_ls_rl.policy import QPolicy
+
+    domain = free_domain()
+    missions = {"/uav1": SimpleNamespace(scenario="paper_fig3_snr10", seed=5),
+                "/uav2": SimpleNamespace(scenario="paper_fig3_snr-15", seed=6)}
+    recording = tmp_path / "uav2.mcap"
+    with contextlib.ExitStack() as stack:
+        for ns, m in missions.items():
+            m.weights = make_weights(tmp_path / f"{ns[1:]}.pt", m.scenario, seed=m.seed)
+            m.model = MissionModel(load_scenario(m.scenario))
+            m.reference = fly(m.model, QPolicy.load(m.weights, load_scenario(m.scenario)).act)
+            m.observer, _ = stack.enter_context(Observing(domain, m.model, namespace=ns))
+            (tmp_path / ns[1:]).mkdir()
+            m.group = stack.enter_context(NodeGroup(domain, tmp_path / ns[1:], namespace=ns))
+        recorder = missions["/uav2"].group.start("mission_recorder", {"output": recording})
+        wait_for(lambda: "recording 10 topics of namespace /uav2" in recorder.output(), 30,
+                 "the recorder")
+        for ns, m in missions.items():
+            path = str(resolve_scenario_path(m.scenario))
+            held = 3 + (ns == "/uav2")   # simulator, observer, (recorder,) the release
+            start_mission(m.group, m.observer, {
+                "uav_sim_node": {"scenario": path, "step_period_s": 0.02},
+                "channel_node": {"scenario": path, "expected": True},
+                "policy_node": {"scenario": path, "weights": m.weights,
+                                "min_subscribers": held}}, time.monotonic() + 60)
+        for ns, m in missions.items():
+            wait_for(lambda: m.observer.matched("uav/cmd"), 30, f"{ns} policy_node")
+        for m in missions.values():   # the release: one more uav/cmd subscriber each
+            m.observer.create_subscription(UInt8, "uav/cmd", lambda msg: None, RELIABLE)
+        for ns, m in missions.items():
+            wait_for(lambda: m.observer.done, 60, f"the end of the {ns} mission")
+        wait_for(lambda: recorder.process.poll() is not None, 30, "the recorder to stop")
+        assert recorder.process.returncode == 0, recorder.output()
+
+        names = dict(missions["/uav1"].observer.get_topic_names_and_types())
+        for ns, m in missions.items():
+            other = "/uav2" if ns == "/uav1" else "/uav1"
+            result, expected, _ = m.observer.result()
+            reported = evaluate_collected(m.scenario, m.weights)
+            assert result.steps == m.reference.steps > 10
+            assert abs(result.collected_data - reported) / reported < 1e-3, ns
+            assert abs(expected - reported) / reported < 1e-3, ns
+            assert result.actions == m.reference.actions, ns
+            assert result.trajectory == m.reference.trajectory, ns
+            assert len(m.observer.commands) == result.steps   # none from the other policy
+            for topic in CONTRACT:
+                assert names.get(ns + topic) == [CONTRACT[topic]], ns + topic
+            commanders = m.observer.get_publishers_info_by_topic(f"{ns}/uav/cmd")
+            assert [(c.node_namespace, c.node_name) for c in commanders] == [
+                (ns, "policy_node")]
+            listeners = m.observer.get_subscriptions_info_by_topic(f"{other}/uav/cmd")
+            assert ns not in {c.node_namespace for c in listeners}
+            assert {c.node_namespace for c in m.observer.get_publishers_info_by_topic(
+                f"{ns}/uav/state")} == {ns}
+        assert not {topic for topic in names if topic.startswith("/uav/")}
+        first = {ns: m.observer.states[1][0] for ns, m in missions.items()}
+        last = {ns: m.observer.states[-1][0] for ns, m in missions.items()}
+        assert first["/uav1"] < last["/uav2"] and first["/uav2"] < last["/uav1"]   # at once
+
+    uav2 = missions["/uav2"]
+    collected, states, topics = retally(recording, "/uav2", uav2.model)
+    assert states == uav2.reference.steps + 1
+    assert abs(collected - uav2.observer.tally.collected) <= 1e-9 * collected
+    assert {t for t in topics if t != "/diagnostics"} == {f"/uav2{t}" for t in CONTRACT}

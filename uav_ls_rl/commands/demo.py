@@ -145,12 +145,8 @@ def _recorder_factory(args):
     """The in-process ``mission_recorder`` of ``--record``, if asked for."""
     if args.record is None:
         return []
-    from rclpy.parameter import Parameter
-
-    from uav_ls_rl.nodes.mission_recorder import MissionRecorder
-    overrides = [Parameter("output", value=str(args.record))]
-    return [lambda context: MissionRecorder(context=context, namespace=args.namespace or None,
-                                            parameter_overrides=overrides)]
+    from uav_ls_rl.nodes.mission_recorder import recorder_factory
+    return [recorder_factory(args.record, args.namespace)]
 
 
 def _fly(args, model, domain, node_params, log_dir):

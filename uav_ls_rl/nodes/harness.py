@@ -250,7 +250,8 @@ def start_mission(group: NodeGroup, observer, node_params: dict, deadline: float
     each other's first announcements and only meet at the next one, 3 s later. The
     observer (and each of ``also``, e.g. a recorder) matches ``sum_rate`` before the first
     step, so its tally is complete; the policy sends its first command only once the
-    simulator, the observer and ``also`` all subscribe to ``uav/cmd``.
+    simulator, the observer and ``also`` all subscribe to ``uav/cmd`` (unless
+    ``node_params["policy_node"]`` sets its own ``min_subscribers``).
     """
     watchers = (observer, *also)
     group.start("uav_sim_node", node_params["uav_sim_node"], params_file())
@@ -260,8 +261,8 @@ def start_mission(group: NodeGroup, observer, node_params: dict, deadline: float
     wait_until(group, deadline, "channel_node did not come up",
                lambda: all(w.matched("sum_rate") and w.matched("user_rates")
                            for w in watchers))
-    group.start("policy_node", {**node_params["policy_node"],
-                                "min_subscribers": 2 + len(also)}, params_file())
+    group.start("policy_node", {"min_subscribers": 2 + len(also),
+                                **node_params["policy_node"]}, params_file())
 
 
 def wait_until(group: NodeGroup, deadline: float, what: str, condition) -> None:

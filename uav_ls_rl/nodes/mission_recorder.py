@@ -201,6 +201,15 @@ class MissionRecorder(Node):
         super().destroy_node()
 
 
+def recorder_factory(output: str | Path, namespace: str = ""):
+    """``context -> MissionRecorder`` writing ``output``: the recorder of ``demo --record``."""
+    from rclpy.parameter import Parameter
+
+    overrides = [Parameter("output", value=str(output))]
+    return lambda context: MissionRecorder(context=context, namespace=namespace or None,
+                                           parameter_overrides=overrides)
+
+
 def main(args: list[str] | None = None) -> int:
     """Console script ``mission_recorder``."""
     return run(lambda: MissionRecorder(standalone=True), args)
