@@ -21,6 +21,11 @@ policy_node:
     min_subscribers: 1         # first command once /uav/cmd has this many subscribers
     channel_wait_s: 2.0        # before the first command, wait this long for /sum_rate
     frame_id: map              # frame of the published waypoints
+mission_recorder:
+  ros__parameters:
+    output: ""                 # MCAP file; empty: mission_<date>_<time>.mcap in the working dir
+    stop_at_done: true         # stop at the mission's done state; false: at SIGINT only
+    done_wait_s: 2.0           # at done, wait this long for the last sum_rate
 mavlink_bridge_node:
   ros__parameters:
     scenario: paper_fig3_snr10

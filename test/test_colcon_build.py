@@ -66,7 +66,8 @@ def test_executables_land_where_ros2_run_finds_them(install):
     for name in expected:
         assert (lib / name).is_file() and os.access(lib / name, os.X_OK), name
     share = install / "share" / "uav_ls_rl"
-    for path in ("package.xml", "config/params.yaml", "launch/mission.launch.py",
+    for path in ("package.xml", "config/params.yaml", "config/fastdds_profile.xml",
+                 "launch/mission.launch.py",
                  "config/scenarios/paper_fig3_snr10.yaml"):
         assert (share / path).is_file(), path
     index = install / "share" / "ament_index" / "resource_index" / "packages" / "uav_ls_rl"

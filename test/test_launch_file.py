@@ -84,3 +84,5 @@ def test_params_file_sets_only_declared_parameters():
         values = params[executable]["ros__parameters"]
         assert set(values) <= declared_parameters(executable), executable
         assert values["scenario"] == "paper_fig3_snr10"
+    assert set(params["mission_recorder"]["ros__parameters"]) == declared_parameters(
+        "mission_recorder")

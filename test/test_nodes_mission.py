@@ -151,8 +151,8 @@ def test_two_namespaced_missions_fly_at_once_on_one_domain(tmp_path):
     """``/uav1`` and ``/uav2`` on one domain: each tally right, no topic crosses over.
 
     The policies are held back (``min_subscribers``) until both missions are up, then
-    released together; paced steps make the missions overlap. ``/uav2`` also runs the
-    ``mission_recorder`` process, which stops by itself at done.
+    released together; paced steps (0.1 s, some 30 steps each) make the missions overlap.
+    ``/uav2`` also runs the ``mission_recorder`` process, which stops by itself at done.
     """
     from uav_ls_rl.nodes.common import RELIABLE
     from uav_ls_rl.policy import QPolicy
@@ -175,11 +175,13 @@ def test_two_namespaced_missions_fly_at_once_on_one_domain(tmp_path):
         for ns, m in missions.items():
             path = str(resolve_scenario_path(m.scenario))
             held = 3 + (ns == "/uav2")   # simulator, observer, (recorder,) the release
-            start_mission(m.group, m.observer, {
-                "uav_sim_node": {"scenario": path, "step_period_s": 0.02},
-                "channel_node": {"scenario": path, "expected": True},
-                "policy_node": {"scenario": path, "weights": m.weights,
-                                "min_subscribers": held}}, time.monotonic() + 60)
+            frame = f"{ns[1:]}/map"
+            params = {"uav_sim_node": {"scenario": path, "step_period_s": 0.1,
+                                       "frame_id": frame},
+                      "channel_node": {"scenario": path, "expected": True},
+                      "policy_node": {"scenario": path, "weights": m.weights,
+                                      "min_subscribers": held, "frame_id": frame}}
+            start_mission(m.group, m.observer, params, time.monotonic() + 60)
         for ns, m in missions.items():
             wait_for(lambda: m.observer.matched("uav/cmd"), 30, f"{ns} policy_node")
         for m in missions.values():   # the release: one more uav/cmd subscriber each
@@ -200,6 +202,11 @@ def test_two_namespaced_missions_fly_at_once_on_one_domain(tmp_path):
             assert result.actions == m.reference.actions, ns
             assert result.trajectory == m.reference.trajectory, ns
             assert len(m.observer.commands) == result.steps   # none from the other policy
+            for topic in ("uav/pose", "uav/waypoint", "uav/path", "uav/battery"):
+                assert {msg.header.frame_id for msg in m.observer.received[topic]} == {
+                    f"{ns[1:]}/map"}, topic
+            assert {marker.header.frame_id for marker in
+                    m.observer.received["scenario/markers"][0].markers} == {f"{ns[1:]}/map"}
             for topic in CONTRACT:
                 assert names.get(ns + topic) == [CONTRACT[topic]], ns + topic
             commanders = m.observer.get_publishers_info_by_topic(f"{ns}/uav/cmd")

@@ -1,11 +1,12 @@
 # Copyright 2026 The uav_ls_rl authors
 # SPDX-License-Identifier: Apache-2.0
-"""``channel_node``: the users' rates at the UAV's position, one answer per ``/uav/state``.
+"""``channel_node``: the users' rates at the UAV's position, one answer per ``uav/state``.
 
-For every state received it publishes the K rates on ``/user_rates`` and their sum on
-``/sum_rate``: under freshly drawn fading (``RateMaps.sample_rates``, seeded) or, with
-``expected:=true``, the exact expected rates that evaluation uses. A malformed or
-off-grid state is logged and dropped, so it gets no answer.
+For every state received it publishes the K rates on ``user_rates`` and their sum on
+``sum_rate`` (relative names: the node's namespace): under freshly drawn fading
+(``RateMaps.sample_rates``, seeded) or, with ``expected:=true``, the exact expected
+rates that evaluation uses. A malformed or off-grid state is logged and dropped, so it
+gets no answer.
 """
 
 from __future__ import annotations

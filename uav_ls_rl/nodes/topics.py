@@ -32,10 +32,3 @@ def message_class(type_name: str):
     """The Python class of ``pkg/msg/Name``."""
     package, kind, name = type_name.split("/")
     return getattr(importlib.import_module(f"{package}.{kind}"), name)
-
-
-def resolve(namespace: str, topic: str) -> str:
-    """Fully qualified name of a relative ``topic`` in ``namespace`` ("" or "/": root)."""
-    if topic.startswith("/"):
-        return topic
-    return f"{namespace.rstrip('/')}/{topic}" if namespace.strip("/") else f"/{topic}"

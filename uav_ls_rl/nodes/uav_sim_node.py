@@ -1,12 +1,13 @@
 # Copyright 2026 The uav_ls_rl authors
 # SPDX-License-Identifier: Apache-2.0
-"""``uav_sim_node``: the simulated UAV; owns the mission state and steps it on ``/uav/cmd``.
+"""``uav_sim_node``: the simulated UAV; owns the mission state and steps it on ``uav/cmd``.
 
 It publishes the initial state (latched), then steps once per valid command through
 :meth:`MissionModel.step` (the rules live there only) and publishes the new state, pose,
 battery and path. Once the battery is exhausted it publishes ``done = 1`` and ignores
 further commands. ``step_period_s > 0`` applies the latest command at that pace instead
-of at once, for a real-time view in RViz.
+of at once, for a real-time view in RViz. Topic names are relative (the node's namespace);
+poses, path and markers are stamped with ``frame_id``.
 """
 
 from __future__ import annotations
