@@ -104,9 +104,10 @@ def test_demo_flies_a_mission_and_prints_the_figures(weights, tmp_path):
 
 @pytest.mark.parametrize("how", ["node crash", "ctrl-c"])
 def test_demo_tears_the_nodes_down(weights, tmp_path, how):
-    """A node killed mid-mission, or Ctrl-C: a clear message, and no process left."""
+    """A node killed mid-mission, or Ctrl-C: a clear message, no process, no record left."""
+    record = tmp_path / "rec" / "m.mcap"
     process = demo("--weights", str(weights), "--out", str(tmp_path / "m.png"),
-                   "--step-period", "0.2")
+                   "--step-period", "0.2", "--record", str(record))
     try:
         nodes = wait_for(lambda: len(children(process.pid)) == 3 and children(process.pid),
                          30, "the three node processes")
@@ -129,6 +130,7 @@ def test_demo_tears_the_nodes_down(weights, tmp_path, how):
     assert "Traceback" not in err, err
     for pid in nodes:
         assert not group_alive(pid), f"node process {pid} outlived the demo"
+    assert not list(record.parent.iterdir())   # neither the record nor its temporary
 
 
 def test_demo_refuses_a_record_name_that_is_not_mcap(weights, tmp_path):

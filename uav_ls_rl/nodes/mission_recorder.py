@@ -140,12 +140,16 @@ class MissionRecorder(Node):
         definitions = {type_name: message_definition(type_name) for _, (type_name, _) in topics}
         self.recording = McapRecording(self.output)
         self.subscriptions_by_topic = {}
-        for topic, (type_name, latched) in topics:
-            sub = self.create_subscription(
-                message_class(type_name), topic, self._writer_for(topic), LATCHED_QUEUE
-                if latched else RELIABLE_QUEUE, raw=True)
-            self.recording.add_topic(sub.topic_name, type_name, definitions[type_name])
-            self.subscriptions_by_topic[topic] = sub
+        try:
+            for topic, (type_name, latched) in topics:
+                sub = self.create_subscription(
+                    message_class(type_name), topic, self._writer_for(topic), LATCHED_QUEUE
+                    if latched else RELIABLE_QUEUE, raw=True)
+                self.recording.add_topic(sub.topic_name, type_name, definitions[type_name])
+                self.subscriptions_by_topic[topic] = sub
+        except BaseException:
+            self.recording.close(commit=False)
+            raise
         self.create_timer(0.1, self.check_done)
         self.get_logger().info(f"recording {len(self.subscriptions_by_topic)} topics of "
                                f"namespace {self.get_namespace()} to {self.output}")
