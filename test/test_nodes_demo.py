@@ -62,7 +62,8 @@ def test_demo_flies_a_mission_and_prints_the_figures(weights, tmp_path):
     """Exit 0, the collected data equal to the in-process evaluation, the figure, the record.
 
     The MCAP file read back re-tallies to the printed collected data, has every topic of
-    the contract with its ROS 2 message definition, and nothing is left beside it.
+    the contract in the namespace with its ROS 2 message definition, and nothing is left
+    beside it.
     """
     from mcap.reader import make_reader
 
@@ -71,7 +72,8 @@ def test_demo_flies_a_mission_and_prints_the_figures(weights, tmp_path):
 
     png = tmp_path / "out" / "mission.png"
     record = tmp_path / "rec" / "mission.mcap"
-    process = demo("--weights", str(weights), "--out", str(png), "--record", str(record))
+    process = demo("--weights", str(weights), "--out", str(png), "--record", str(record),
+                   "--namespace", "uav7/")
     out, err = finish(process)
     assert process.returncode == 0, out + err
     for text in ("collected data", "% of the optimum", "landed steps", "returned        yes",
@@ -84,21 +86,22 @@ def test_demo_flies_a_mission_and_prints_the_figures(weights, tmp_path):
 
     printed = float(re.search(r"collected data +([0-9.]+) bit/Hz", out).group(1))
     steps = int(re.search(r"landed steps +\d+ of (\d+)", out).group(1))
-    collected, states, topics = retally(record, "", MissionModel(load_scenario(SCENARIO)))
+    collected, states, topics = retally(record, "/uav7", MissionModel(load_scenario(SCENARIO)))
     assert states == steps + 1
     assert abs(collected - printed) < 1e-3
-    assert set(CONTRACT) <= topics
+    assert topics - {"/diagnostics"} == {"/uav7" + topic for topic in CONTRACT}
     with open(record, "rb") as stream:
         reader = make_reader(stream)
         assert reader.get_header().profile == "ros2"
         summary = reader.get_summary()
     channels = {c.topic: c for c in summary.channels.values()}
     for topic, type_name in CONTRACT.items():
-        schema = summary.schemas[channels[topic].schema_id]
-        assert (schema.name, schema.encoding, channels[topic].message_encoding) == (
+        channel = channels["/uav7" + topic]
+        schema = summary.schemas[channel.schema_id]
+        assert (schema.name, schema.encoding, channel.message_encoding) == (
             type_name, "ros2msg", "cdr")
     assert b"MSG: std_msgs/msg/Header" in summary.schemas[
-        channels["/uav/pose"].schema_id].data
+        channels["/uav7/uav/pose"].schema_id].data
     assert sorted(p.name for p in record.parent.iterdir()) == ["mission.mcap"]
 
 
@@ -133,12 +136,15 @@ def test_demo_tears_the_nodes_down(weights, tmp_path, how):
     assert not list(record.parent.iterdir())   # neither the record nor its temporary
 
 
-def test_demo_refuses_a_record_name_that_is_not_mcap(weights, tmp_path):
-    """``--record x.bag``: one line, exit 2, nothing written."""
-    process = demo("--weights", str(weights), "--record", str(tmp_path / "x.bag"))
+@pytest.mark.parametrize("option, message", [
+    (["--record", "{tmp}/x.bag"], "must end in .mcap"),
+    (["--namespace", "/uav-1"], "--namespace /uav-1: names of letters")])
+def test_demo_refuses_a_bad_record_name_or_namespace(weights, tmp_path, option, message):
+    """``--record x.bag``, ``--namespace /uav-1``: one line, exit 2, nothing written."""
+    process = demo("--weights", str(weights), *[o.format(tmp=tmp_path) for o in option])
     out, err = finish(process)
     assert process.returncode == 2
-    assert err.count("\n") == 1 and "must end in .mcap" in err, err
+    assert err.count("\n") == 1 and message in err, err
     assert "starting" not in out and not list(tmp_path.iterdir())
 
 

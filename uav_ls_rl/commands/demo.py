@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import random
+import re
 import shutil
 import signal
 import sys
@@ -60,9 +61,14 @@ def _check(args: argparse.Namespace) -> None:
         raise UserError(f"--step-period {args.step_period:g}: must be in 0..60 s")
     if args.record is not None and not args.record.endswith(".mcap"):
         raise UserError(f"--record {args.record}: the file name must end in .mcap")
-    if args.namespace and not all(part.isidentifier() for part in
-                                  args.namespace.strip("/").split("/")):
-        raise UserError(f"--namespace {args.namespace}: letters, digits and _ between /")
+    if args.namespace.strip("/"):
+        if not all(re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", part)
+                   for part in args.namespace.strip("/").split("/")):
+            raise UserError(f"--namespace {args.namespace}: names of letters, digits and _ "
+                            "(not starting with a digit) between /")
+        args.namespace = "/" + args.namespace.strip("/")
+    else:
+        args.namespace = ""
 
 
 def run(args: argparse.Namespace) -> int:
