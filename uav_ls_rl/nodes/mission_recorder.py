@@ -6,9 +6,9 @@ It subscribes to the contract's topics (:data:`TOPICS`, relative: those of its o
 namespace) and ``/diagnostics``, keeps each message as it came off the wire (CDR, through
 a raw subscription: the bytes ``serialize_message`` would make, without decoding and
 encoding each message) with its ROS 2 message definition (``ros2msg`` schemas), in the
-layout rosbag2's MCAP storage and Foxglove read. It stops at the mission's ``done`` state once the last
-``sum_rate`` is in (or ``done_wait_s`` later), or at SIGINT; either way the file is
-closed and only then renamed into place. ``uav-ls-rl demo --record`` runs it in process.
+layout rosbag2's MCAP storage and Foxglove read. It stops at the mission's ``done`` state
+once the last ``sum_rate`` is in (or ``done_wait_s`` later), or at SIGINT; either way the
+file is closed and only then renamed into place. ``uav-ls-rl demo --record`` runs it in process.
 """
 
 from __future__ import annotations
