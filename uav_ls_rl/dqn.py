@@ -31,7 +31,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from uav_ls_rl import __version__
+from uav_ls_rl import __version__, features
 from uav_ls_rl.env import BatchedMissionEnv, RewardConfig, observation_size
 from uav_ls_rl.mission import NUM_ACTIONS, MissionModel, MissionResult, fly
 from uav_ls_rl.policy import QNetwork
@@ -46,6 +46,7 @@ class DqnConfig:
     preset: str = "default"
     encoding: str = "onehot"          # network input, see uav_ls_rl.env.encode_observation
     hidden: tuple[int, ...] = (100, 100)
+    dueling: bool = False             # value + advantage heads (uav_ls_rl.policy.QNetwork)
     shield: bool = True               # battery shield as action mask, acting and bootstrap
     num_envs: int = 32                # missions stepped together
     gamma: float = 1.0                # the objective is the undiscounted collected data
@@ -123,6 +124,12 @@ def reward_config(model: MissionModel, cfg: DqnConfig) -> RewardConfig:
 
 class TorchObservation:
     """The observation encodings of :mod:`uav_ls_rl.env`, as one table look-up in torch."""
+
+    def __new__(cls, model: MissionModel, encoding: str):
+        """The ``fourier`` encoding has its own torch form (two battery-dependent columns)."""
+        if encoding == "fourier":
+            return features.TorchFeatures(model)
+        return super().__new__(cls)
 
     def __init__(self, model: MissionModel, encoding: str):
         from uav_ls_rl.env import encode_observation
@@ -331,7 +338,8 @@ GREEDY_COLUMNS = ("episode", "env_steps", "wall_s", "collected_data", "ratio", "
 def new_state(model: MissionModel, cfg: DqnConfig, seed: int) -> TrainState:
     """Fresh networks, optimizer and buffer for a run."""
     torch.manual_seed(seed)
-    q_network = QNetwork(observation_size(model, cfg.encoding), cfg.hidden)
+    q_network = QNetwork(observation_size(model, cfg.encoding), cfg.hidden,
+                         dueling=cfg.dueling)
     target = copy.deepcopy(q_network)
     try:   # the fused CPU kernel is ~20% faster per step than the default
         optimizer = torch.optim.Adam(q_network.parameters(), lr=cfg.learning_rate,

@@ -15,10 +15,11 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from uav_ls_rl import features
 from uav_ls_rl.mission import NUM_ACTIONS, MissionModel
 from uav_ls_rl.scenario import Scenario
 
-OBSERVATION_ENCODINGS = ("paper", "onehot")
+OBSERVATION_ENCODINGS = ("paper", "onehot", "fourier")
 
 
 def observation_size(model: MissionModel, encoding: str) -> int:
@@ -27,6 +28,8 @@ def observation_size(model: MissionModel, encoding: str) -> int:
         return 4
     if encoding == "onehot":
         return model.num_points + 2
+    if encoding == "fourier":
+        return features.SIZE
     raise ValueError(f"unknown observation encoding {encoding!r}; "
                      f"choose from {', '.join(OBSERVATION_ENCODINGS)}")
 
@@ -37,7 +40,10 @@ def encode_observation(model: MissionModel, point: np.ndarray, spent: np.ndarray
 
     ``paper``: ``(x, y, battery, landing-spot flag)`` scaled to [0, 1], the paper's input.
     ``onehot``: a one-hot grid position, then battery fraction and landing-spot flag.
+    ``fourier``: the grid-independent features of :mod:`uav_ls_rl.features`.
     """
+    if encoding == "fourier":
+        return features.encode(model, point, spent)
     point = np.atleast_1d(np.asarray(point))
     battery = np.clip(model.energy.remaining_j(np.atleast_1d(spent)) / model.energy.battery_j,
                       0.0, 1.0)

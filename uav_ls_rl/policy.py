@@ -36,25 +36,39 @@ SHIPPED_WEIGHTS_DIR = Path(__file__).resolve().parent / "weights"
 
 
 class QNetwork(nn.Module):
-    """The paper's Q-net: observation -> hidden ReLU layers -> one Q-value per action."""
+    """The paper's Q-net: observation -> hidden ReLU layers -> one Q-value per action.
+
+    ``dueling`` splits the last layer into a state value and per-action advantages
+    (``Q = V + A - mean(A)``): on fine grids the actions' values differ by about 1% of the
+    value itself, and a separate advantage head learns those differences far more precisely.
+    """
 
     def __init__(self, obs_size: int, hidden: tuple[int, ...] = (100, 100),
-                 num_actions: int = NUM_ACTIONS):
+                 num_actions: int = NUM_ACTIONS, dueling: bool = False):
         super().__init__()
         layers: list[nn.Module] = []
         width = obs_size
         for size in hidden:
             layers += [nn.Linear(width, size), nn.ReLU()]
             width = size
-        layers.append(nn.Linear(width, num_actions))
+        if dueling:
+            self.value = nn.Linear(width, 1)
+            self.advantage = nn.Linear(width, num_actions)
+        else:
+            layers.append(nn.Linear(width, num_actions))
         self.layers = nn.Sequential(*layers)
         self.obs_size = obs_size
         self.hidden = tuple(int(h) for h in hidden)
         self.num_actions = num_actions
+        self.dueling = bool(dueling)
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         """Q-values ``(N, num_actions)`` for observations ``(N, obs_size)``."""
-        return self.layers(obs)
+        out = self.layers(obs)
+        if not self.dueling:
+            return out
+        advantage = self.advantage(out)
+        return self.value(out) + advantage - advantage.mean(dim=1, keepdim=True)
 
 
 def _plain(value: Any, key: str = "metadata") -> Any:
@@ -84,7 +98,7 @@ def save_policy(path: str | os.PathLike, network: QNetwork, metadata: dict) -> N
     """
     meta = _plain(dict(metadata))
     meta.update({"obs_size": int(network.obs_size), "hidden": list(network.hidden),
-                 "num_actions": int(network.num_actions)})
+                 "num_actions": int(network.num_actions), "dueling": network.dueling})
     state = {k: v.detach().cpu().clone() for k, v in network.state_dict().items()}
     payload = {"format": WEIGHTS_FORMAT, "format_version": WEIGHTS_FORMAT_VERSION,
                "metadata": meta, "state_dict": state}
@@ -186,7 +200,8 @@ class QPolicy:
             hidden = tuple(int(h) for h in meta["hidden"])
             if obs_size != observation_size(model, encoding):
                 raise ValueError("observation size does not match the scenario")
-            network = QNetwork(obs_size, hidden, int(meta["num_actions"]))
+            network = QNetwork(obs_size, hidden, int(meta["num_actions"]),
+                               bool(meta.get("dueling", False)))
             network.load_state_dict(payload["state_dict"])
         except (KeyError, TypeError, ValueError, RuntimeError) as exc:
             reason = str(exc).splitlines()[0] if str(exc) else exc.__class__.__name__
