@@ -2,7 +2,8 @@
 # SPDX-License-Identifier: Apache-2.0
 """Tests of the trainer: replay, n-step returns, target updates, exploring starts, learning.
 
-Training runs here are tiny (a 5 x 5 grid, seconds of budget); the long runs are in bench/.
+Training runs here are tiny (a 5 x 5 grid) with episode budgets, so a loaded machine only
+makes them slower, never different; the long runs and their timings are in bench/.
 """
 
 import dataclasses
@@ -169,7 +170,7 @@ def test_default_preset_reaches_the_optimum_on_a_small_scenario(tiny):
     model, optimal = tiny
     state = dqn.new_state(model, quick(), 0)
     reason = dqn.train(model, quick(), state, optimal_data=optimal.collected_data,
-                       time_limit_s=30, stop_ratio=0.99)
+                       episodes=2_400, stop_ratio=0.99)
     assert reason == "ratio", f"best greedy ratio only {state.best_ratio:.3f}"
     assert state.best_result["returned"]
     assert state.best_result["landed_steps"] > 0

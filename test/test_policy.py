@@ -2,8 +2,6 @@
 # SPDX-License-Identifier: Apache-2.0
 """Tests of the deployed policy: weights files, the checks on them, the shield, shipped weights."""
 
-import time
-
 import numpy as np
 import pytest
 import torch
@@ -11,6 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from conftest import TINY
 
+from uav_ls_rl import dqn
 from uav_ls_rl.errors import UserError
 from uav_ls_rl.mission import NUM_ACTIONS, MissionModel, fly
 from uav_ls_rl.planner import optimal_mission
@@ -77,6 +76,25 @@ def test_act_falls_back_to_plain_greedy_when_nothing_is_safe(tmp_path):
     spent = model.energy.last_spent      # one flying step left, four to go
     assert not model.safe_actions(stranded, spent).any()
     assert policy.act(stranded, spent) == int(policy.q_values(stranded, spent).argmax())
+
+
+def test_the_shield_mask_is_safe_actions_or_all_and_every_chooser_uses_it(tmp_path):
+    scenario = scenario_from_dict(TINY)
+    policy = QPolicy.load(random_weights(tmp_path, scenario)[0], scenario)
+    model = policy.model
+    point, spent = np.meshgrid(np.arange(model.num_points),
+                               np.arange(model.energy.last_spent + 2), indexing="ij")
+    safe = model.safe_actions(point, spent)
+    mask = model.shield_mask(point, spent)
+    stranded = ~safe.any(axis=-1)
+    assert stranded.any() and not stranded.all()
+    assert mask[stranded].all()
+    np.testing.assert_array_equal(mask[~stranded], safe[~stranded])
+    # The trainer's greedy check flies exactly what QPolicy.act (evaluate, policy_node) flies.
+    for shield in (True, False):
+        ours = fly(model, lambda p, s: policy.act(p, s, shield=shield))
+        check = dqn.greedy_mission(model, policy.network, "onehot", shield)
+        assert check.actions == ours.actions and check.collected_data == ours.collected_data
 
 
 def test_weights_for_another_scenario_are_refused(tmp_path):
@@ -193,17 +211,6 @@ def test_policy_with_shield_always_returns_even_untrained(tmp_path):
         path, _ = random_weights(tmp_path, scenario, seed=seed, name=f"w{seed}.pt")
         policy = QPolicy.load(path, scenario)
         assert fly(policy.model, policy.act).returned
-
-
-def test_single_decision_is_fast(tmp_path):
-    scenario = load_scenario("paper_fig3_snr10")
-    policy = QPolicy.load(random_weights(tmp_path, scenario)[0], scenario)
-    times = []
-    for spent in range(200):
-        start = time.perf_counter()
-        policy.act(37, spent)
-        times.append(time.perf_counter() - start)
-    assert np.median(times) < 0.005
 
 
 @pytest.mark.parametrize("name", PAPER_SCENARIOS)

@@ -8,7 +8,6 @@ import os
 import signal
 import subprocess
 import sys
-import time
 
 import pytest
 import torch
@@ -31,7 +30,7 @@ def trained(tmp_path_factory):
     scenario_file.write_text(yaml.safe_dump(TINY))
     out = folder / "out"
     code = main(["train", "--scenario", str(scenario_file), "--out", str(out),
-                 "--time-limit", "40", "--stop-ratio", "0.99", "--seed", "1",
+                 "--episodes", "3000", "--stop-ratio", "0.99", "--seed", "1",
                  "--no-progress"])
     assert code == 0
     return scenario_file, out
@@ -158,17 +157,16 @@ def test_ctrl_c_saves_a_checkpoint_that_resumes(trained, tmp_path):
     scenario_file, _ = trained
     out = tmp_path / "interrupted"
     cmd = [sys.executable, "-m", "uav_ls_rl.cli", "train", "--scenario", str(scenario_file),
-           "--out", str(out), "--time-limit", "120"]
+           "--out", str(out), "--episodes", "1000000"]
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env,
                             text=True)
     try:
         seen = ""
-        while "train default" not in seen:          # the progress bar is up: training runs
+        while "greedy=" not in seen:     # the bar shows a greedy check: episodes are done
             char = proc.stderr.read(1)
             assert char, f"trainer exited early: {seen}"
             seen += char
-        time.sleep(1.5)
         proc.send_signal(signal.SIGINT)
         stdout, _ = proc.communicate(timeout=60)
     finally:

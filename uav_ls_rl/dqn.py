@@ -34,7 +34,7 @@ from torch import nn
 from uav_ls_rl import __version__
 from uav_ls_rl.env import BatchedMissionEnv, RewardConfig, observation_size
 from uav_ls_rl.mission import NUM_ACTIONS, MissionModel, MissionResult, fly
-from uav_ls_rl.policy import QNetwork
+from uav_ls_rl.policy import QNetwork, QPolicy
 
 PRESETS = ("default", "paper")
 
@@ -286,18 +286,15 @@ def sample_feasible_states(model: MissionModel, rng: np.random.Generator, count:
     return points[:count], spent[:count]
 
 
-def greedy_mission(model: MissionModel, network: QNetwork, encode: TorchObservation,
+def greedy_mission(model: MissionModel, network: QNetwork, encoding: str,
                    shield: bool) -> MissionResult:
-    """Fly the greedy policy of ``network`` with expected rates (the evaluation mission)."""
-    def choose(point: int, spent: int) -> int:
-        with torch.inference_mode():
-            q = network(encode(np.array([point]), np.array([spent])))[0].numpy()
-        if shield:
-            safe = model.safe_actions(point, spent)
-            if safe.any():
-                q = np.where(safe, q, -np.inf)
-        return int(np.argmax(q))
-    return fly(model, choose)
+    """Fly the greedy policy of ``network`` with expected rates (the evaluation mission).
+
+    It chooses with :meth:`QPolicy.act`, so the trainer's checks fly exactly what
+    ``evaluate`` and ``policy_node`` fly.
+    """
+    policy = QPolicy(network, model, {"encoding": encoding})
+    return fly(model, lambda point, spent: policy.act(point, spent, shield=shield))
 
 
 @dataclass
@@ -399,8 +396,7 @@ def train(model: MissionModel, cfg: DqnConfig, state: TrainState, *, optimal_dat
             # Act: epsilon-greedy among the actions the shield allows.
             epsilon = epsilon_at(cfg, state.episodes)
             point, spent = env.point.copy(), env.spent.copy()
-            safe = model.safe_actions(point, spent) if cfg.shield else all_safe
-            safe = safe | ~safe.any(axis=1, keepdims=True)
+            safe = model.shield_mask(point, spent) if cfg.shield else all_safe
             with torch.inference_mode():
                 q = q_net(encode(point, spent)).numpy()
             greedy = np.where(safe, q, -np.inf).argmax(axis=1)
@@ -424,9 +420,8 @@ def train(model: MissionModel, cfg: DqnConfig, state: TrainState, *, optimal_dat
                     obs = encode(batch["point"], batch["spent"])
                     next_obs = encode(batch["next_point"], batch["next_spent"])
                     if cfg.shield:
-                        next_safe = model.safe_actions(batch["next_point"], batch["next_spent"])
-                        next_safe |= ~next_safe.any(axis=1, keepdims=True)
-                        next_mask = torch.from_numpy(next_safe)
+                        next_mask = torch.from_numpy(
+                            model.shield_mask(batch["next_point"], batch["next_spent"]))
                     else:
                         next_mask = torch.ones(cfg.batch_size, NUM_ACTIONS, dtype=torch.bool)
                     with torch.no_grad():
@@ -466,7 +461,7 @@ def train(model: MissionModel, cfg: DqnConfig, state: TrainState, *, optimal_dat
             if state.episodes >= next_eval:
                 next_eval = (state.episodes // cfg.eval_every_episodes + 1) \
                     * cfg.eval_every_episodes
-                ratio = greedy_check(model, cfg, state, encode, optimal_data,
+                ratio = greedy_check(model, cfg, state, optimal_data,
                                      base_wall + time.perf_counter() - start_time)
                 if progress is not None:
                     progress(state, epsilon, ratio)
@@ -477,18 +472,18 @@ def train(model: MissionModel, cfg: DqnConfig, state: TrainState, *, optimal_dat
         reason = "interrupted"
     state.wall_s = base_wall + time.perf_counter() - start_time
     if not state.greedy or state.greedy[-1][0] != state.episodes:
-        greedy_check(model, cfg, state, encode, optimal_data, state.wall_s)
+        greedy_check(model, cfg, state, optimal_data, state.wall_s)
     return reason
 
 
 def greedy_check(model: MissionModel, cfg: DqnConfig, state: TrainState,
-                 encode: TorchObservation, optimal_data: float, wall_s: float) -> float:
+                 optimal_data: float, wall_s: float) -> float:
     """Fly the current greedy policy with expected rates; record it, keep the best weights.
 
     Returns its collected data as a fraction of the optimum (0 for a mission that does not
     return: a failed mission).
     """
-    result = greedy_mission(model, state.q_network, encode, cfg.shield)
+    result = greedy_mission(model, state.q_network, cfg.encoding, cfg.shield)
     ratio = result.collected_data / optimal_data if result.returned else 0.0
     state.greedy.append((state.episodes, state.env_steps, round(wall_s, 3),
                          result.collected_data, ratio, result.returned))

@@ -108,8 +108,11 @@ class BatchedMissionEnv:
         return encode_observation(self.model, self.point, self.spent, self.encoding)
 
     def safe_action_mask(self) -> np.ndarray:
-        """Return the battery shield for every mission, ``(num_envs, 9)`` bool."""
-        return self.model.safe_actions(self.point, self.spent)
+        """Return the battery shield for every mission, ``(num_envs, 9)`` bool.
+
+        As :meth:`MissionModel.shield_mask`: never all false, as maskable algorithms need.
+        """
+        return self.model.shield_mask(self.point, self.spent)
 
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict]:
         """Step every mission that is not done; returns ``(obs, reward, terminated, info)``.

@@ -22,7 +22,9 @@ from fractions import Fraction
 import numpy as np
 
 from uav_ls_rl.channel import RateMaps
+from uav_ls_rl.grid import point_index
 from uav_ls_rl.scenario import Scenario
+from uav_ls_rl.units import wh_to_j
 
 #: Grid offsets of the nine actions, in MODEL.md's order.
 ACTION_OFFSETS = np.array([[0, 0], [1, 0], [1, 1], [0, 1], [-1, 1],
@@ -59,7 +61,7 @@ class Energy:
         flight_j = (_exact(scenario.flight_power_w) + _exact(scenario.comm_power_w)) * dt
         landed_j = _exact(scenario.comm_power_w) * dt
         unit = _gcd(flight_j, landed_j)
-        battery = _exact(scenario.battery_wh) * 3600 / unit
+        battery = wh_to_j(_exact(scenario.battery_wh)) / unit
         if battery > 2 ** 40:
             raise ValueError("battery and step energies share no unit coarse enough to count in")
         flight_units = int(flight_j / unit)
@@ -141,9 +143,7 @@ class MissionModel:
 
     def index_of(self, point_m) -> int:
         """Flat index of a grid point given in metres."""
-        ix = int(round(point_m[0] / self.scenario.cell_m))
-        iy = int(round(point_m[1] / self.scenario.cell_m))
-        return iy * self.n + ix
+        return point_index(point_m, self.scenario.cell_m, self.n)
 
     def step(self, point: np.ndarray, spent: np.ndarray, action: np.ndarray):
         """Apply actions; returns ``(next_point, next_spent, landed, off_grid)``.
@@ -173,6 +173,15 @@ class MissionModel:
         spent = np.asarray(spent)[..., None]
         return self.can_return(self.next_point[point, np.arange(NUM_ACTIONS)],
                                spent + self.step_cost[point, np.arange(NUM_ACTIONS)])
+
+    def shield_mask(self, point: np.ndarray, spent: np.ndarray) -> np.ndarray:
+        """The shield as every shielded chooser applies it: the one home of its fallback.
+
+        The safe actions of :meth:`safe_actions`; where none is safe (the state is already
+        beyond return), all nine, so that the chooser falls back to plain greedy.
+        """
+        safe = self.safe_actions(point, spent)
+        return safe | ~safe.any(axis=-1, keepdims=True)
 
     def collected(self, point: np.ndarray) -> np.ndarray:
         """Return the expected data of a step that ends at ``point``: ``dt * sum_k E[R_k]``."""

@@ -149,9 +149,9 @@ def find_shipped_weights(scenario: Scenario) -> Path:
 class QPolicy:
     """A trained Q-network bound to the scenario it was trained for.
 
-    ``act`` is greedy on Q; with ``shield`` it only picks among ``model.safe_actions``, so
-    the final point stays within battery reach. If the shield allows nothing (the state is
-    already beyond return), it falls back to the unshielded greedy action.
+    ``act`` is greedy on Q; with ``shield`` it only picks among ``model.shield_mask``, so
+    the final point stays within battery reach (beyond return, the mask falls back to plain
+    greedy).
     """
 
     def __init__(self, network: QNetwork, model: MissionModel, metadata: dict[str, Any],
@@ -207,8 +207,6 @@ class QPolicy:
         point_arr, spent_arr = np.broadcast_arrays(point_arr, spent_arr)
         q = self.q_values(point_arr, spent_arr)
         if shield:
-            safe = self.model.safe_actions(point_arr, spent_arr)
-            safe[~safe.any(axis=1)] = True   # beyond return already: plain greedy
-            q = np.where(safe, q, -np.inf)
+            q = np.where(self.model.shield_mask(point_arr, spent_arr), q, -np.inf)
         action = q.argmax(axis=1)
         return int(action[0]) if scalar else action

@@ -21,6 +21,7 @@ from typing import Any
 import yaml
 
 from uav_ls_rl.errors import UserError
+from uav_ls_rl.grid import grid_steps, on_grid, snap_m
 
 FADING_MODELS = ("rayleigh_db", "rayleigh", "none")
 Point = tuple[float, float]
@@ -61,7 +62,7 @@ class Scenario:
     @property
     def grid_points(self) -> int:
         """Grid points per axis, ``n = size_m / cell_m + 1``."""
-        return int(round(self.size_m / self.cell_m)) + 1
+        return grid_steps(self.size_m, self.cell_m) + 1
 
     @property
     def step_s(self) -> float:
@@ -178,15 +179,9 @@ def _in_area(point: Point, key: str, size_m: float) -> None:
 def _on_grid(point: Point, key: str, size_m: float, cell_m: float) -> None:
     _in_area(point, key, size_m)
     for axis, coord in zip("xy", point):
-        steps = coord / cell_m
-        if abs(steps - round(steps)) > 1e-9:
+        if not on_grid(coord, cell_m):
             raise _fail(key, f"{axis} = {coord:g} is not a grid point (multiple of cell_m "
                              f"= {cell_m:g})")
-
-
-def _snap(point: Point, cell_m: float) -> Point:
-    """Grid points stored as exact multiples of ``cell_m`` so that hashes agree."""
-    return (round(point[0] / cell_m) * cell_m, round(point[1] / cell_m) * cell_m)
 
 
 def scenario_from_dict(data: Any) -> Scenario:
@@ -201,7 +196,7 @@ def scenario_from_dict(data: Any) -> Scenario:
     cells = size_m / cell_m
     if not cells <= 400 + 1e-9:
         raise _fail("grid.cell_m", f"{cell_m:g} makes a grid of more than 401 points per axis")
-    if abs(cells - round(cells)) > 1e-9:
+    if not on_grid(size_m, cell_m):
         raise _fail("grid.cell_m", f"{cell_m:g} does not divide size_m = {size_m:g}")
 
     uav = _mapping(top["uav"], "uav", "uav")
@@ -209,7 +204,7 @@ def scenario_from_dict(data: Any) -> Scenario:
     for key in ("start_m", "final_m"):
         point = _pair(uav[key], f"uav.{key}")
         _on_grid(point, f"uav.{key}", size_m, cell_m)
-        points[key] = _snap(point, cell_m)
+        points[key] = snap_m(point, cell_m)
     uav_numbers = {key: _number(uav[key], f"uav.{key}", positive=True)
                    for key in ("altitude_m", "speed_mps", "battery_wh", "flight_power_w",
                                "comm_power_w")}
@@ -234,7 +229,7 @@ def scenario_from_dict(data: Any) -> Scenario:
     spots = _point_list(top.get("landing_spots_m") or [], "landing_spots_m")
     for i, spot in enumerate(spots):
         _on_grid(spot, f"landing_spots_m[{i}]", size_m, cell_m)
-    spots = sorted({_snap(spot, cell_m) for spot in spots})
+    spots = sorted({snap_m(spot, cell_m) for spot in spots})
 
     raw_obstacles = top.get("obstacles") or []
     if not isinstance(raw_obstacles, (list, tuple)):

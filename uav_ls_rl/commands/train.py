@@ -128,8 +128,7 @@ def run(args: argparse.Namespace) -> int:
     # Outputs: best greedy weights, metrics, figures, checkpoint.
     network = QNetwork(state.q_network.obs_size, cfg.hidden)
     network.load_state_dict(state.best_state or dqn.q_state(state.q_network))
-    encode = dqn.TorchObservation(model, cfg.encoding)
-    result = dqn.greedy_mission(model, network, encode, cfg.shield)
+    result = dqn.greedy_mission(model, network, cfg.encoding, cfg.shield)
     ratio = result.collected_data / optimal.collected_data
     metadata = {
         "scenario_hash": scenario.content_hash, "scenario_name": scenario.name,

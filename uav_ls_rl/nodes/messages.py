@@ -12,7 +12,9 @@ import math
 
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
+from uav_ls_rl.grid import checked_point_index
 from uav_ls_rl.mission import UavState
+from uav_ls_rl.units import j_to_wh, wh_to_j
 
 STATE_LABELS = ("x_m", "y_m", "battery_wh", "landed", "ls_available", "done")
 
@@ -49,28 +51,22 @@ def grid_point(model, x_m: float, y_m: float, tolerance_m: float = 1e-3) -> int:
     ``MissionModel.index_of`` rounds; a node must not silently move a UAV that reports
     a position between grid points or outside the area, so this checks both.
     """
-    cell = model.scenario.cell_m
-    ix, iy = round(x_m / cell), round(y_m / cell)
-    if not (0 <= ix < model.n and 0 <= iy < model.n) or max(
-            abs(x_m - ix * cell), abs(y_m - iy * cell)) > tolerance_m:
-        raise ValueError(f"position ({x_m:g}, {y_m:g}) m is not a grid point of the "
-                         f"{model.scenario.size_m:g} m grid with {cell:g} m cells")
-    return model.index_of((x_m, y_m))
+    return checked_point_index((x_m, y_m), model.scenario.cell_m, model.n, tolerance_m)
 
 
 def spent_of(model, state: UavState) -> int:
     """The core's integer battery count for a decoded state; ``ValueError`` if impossible."""
-    full_wh = model.energy.battery_j / 3600.0
+    full_wh = j_to_wh(model.energy.battery_j)
     if not -1e-9 <= state.battery_wh <= full_wh * (1 + 1e-9):
         raise ValueError(f"/uav/state battery_wh {state.battery_wh:g} is outside "
                          f"[0, {full_wh:g}]")
-    return int(model.energy.spent_from_remaining_j(state.battery_wh * 3600.0))
+    return int(model.energy.spent_from_remaining_j(wh_to_j(state.battery_wh)))
 
 
 def mission_state(model, point: int, spent: int, landed: bool) -> UavState:
     """The ``/uav/state`` content of a core state (``done`` once the battery is exhausted)."""
     x, y = model.points_m[point]
-    return UavState(float(x), float(y), float(model.energy.remaining_j(spent)) / 3600.0,
+    return UavState(float(x), float(y), j_to_wh(float(model.energy.remaining_j(spent))),
                     bool(landed), bool(model.is_landing_spot[point]),
                     bool(model.energy.exhausted(spent)))
 

@@ -26,6 +26,7 @@ from uav_ls_rl.mission import MissionModel, NUM_ACTIONS
 from uav_ls_rl.nodes.common import DEFAULT_SCENARIO, declare, LATCHED, RELIABLE, run
 from uav_ls_rl.nodes.messages import mission_state, state_to_msg
 from uav_ls_rl.scenario import load_scenario
+from uav_ls_rl.units import j_to_wh
 
 FRAME = "map"
 PATH_PERIOD_S = 0.1
@@ -146,7 +147,7 @@ class UavSimNode(Node):
         """``/uav/battery``: percentage in [0, 1], charge and capacity in Ah at nominal volts."""
         msg = BatteryState()
         msg.header.frame_id, msg.header.stamp = FRAME, stamp
-        full_wh = self.model.energy.battery_j / 3600.0
+        full_wh = j_to_wh(self.model.energy.battery_j)
         msg.voltage = self.voltage_v
         msg.temperature = msg.current = float("nan")
         msg.charge = battery_wh / self.voltage_v
