@@ -59,6 +59,83 @@ def test_train_writes_every_output(trained):
     assert meta["training"]["stopped"] == "ratio" and meta["training"]["ratio"] >= 0.99
 
 
+def test_training_writes_tensorboard_scalars_matching_the_csv_tables(trained):
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    _, out = trained
+    events = EventAccumulator(str(out))
+    events.Reload()
+    tags = set(events.Tags()["scalars"])
+    assert {"episode/collected_data", "episode/steps", "greedy/ratio", "greedy/collected_data",
+            "train/loss", "train/epsilon", "train/env_steps_per_s"} <= tags
+    with open(out / "metrics.csv", newline="") as f:
+        metrics = list(csv.DictReader(f))
+    with open(out / "greedy.csv", newline="") as f:
+        greedy = list(csv.DictReader(f))
+    episode_data = events.Scalars("episode/collected_data")
+    assert [e.step for e in episode_data] == [int(r["env_steps"]) for r in metrics]
+    assert [e.value for e in episode_data] == pytest.approx(
+        [float(r["collected_data"]) for r in metrics], rel=1e-6)
+    ratios = events.Scalars("greedy/ratio")
+    assert [e.value for e in ratios] == pytest.approx([float(r["ratio"]) for r in greedy],
+                                                      rel=1e-6)
+    assert ratios[-1].value >= 0.99
+    assert all(e.value > 0 for e in events.Scalars("train/env_steps_per_s"))
+    assert len(events.Scalars("train/loss")) == sum(r["loss"] != "nan" for r in metrics)
+
+
+def test_every_config_field_is_settable_from_a_file_and_the_command_line(trained, tmp_path,
+                                                                        capsys):
+    scenario_file, _ = trained
+    config = tmp_path / "run.yaml"
+    config.write_text("num_envs: 4\nhidden: [16, 8]\nn_step: 4\nshield: false\n")
+    out = tmp_path / "configured"
+    assert main(["train", "--scenario", str(scenario_file), "--out", str(out), "--episodes",
+                 "60", "--config", str(config), "--set", "n_step=2", "--set",
+                 "learning_rate=5e-4", "--no-progress"]) == 0
+    meta = read_metadata(out / "policy.pt")
+    expected = dict(dqn.DEFAULT.to_dict(), num_envs=4, hidden=[16, 8], n_step=2, shield=False,
+                    learning_rate=5e-4)
+    assert meta["config"] == expected          # --set applies after the file
+    assert meta["hidden"] == [16, 8] and meta["shield"] is False
+    # The printed configuration reads back as a config file and gives the same run setup.
+    capsys.readouterr()
+    assert main(["train", "--scenario", str(scenario_file), "--preset", "paper",
+                 "--set", "batch_size=48", "--print-config"]) == 0
+    printed = tmp_path / "printed.yaml"
+    printed.write_text(capsys.readouterr().out)
+    assert yaml.safe_load(printed.read_text()) == dict(dqn.PAPER.to_dict(), batch_size=48)
+    assert main(["train", "--scenario", str(scenario_file), "--config", str(printed),
+                 "--print-config"]) == 0
+    assert yaml.safe_load(capsys.readouterr().out) == dict(dqn.PAPER.to_dict(), batch_size=48)
+
+
+def test_bad_config_is_one_line_and_exit_2(trained, tmp_path, capsys):
+    scenario_file, out = trained
+    target = tmp_path / "never"
+    base = ["train", "--scenario", str(scenario_file), "--out", str(target)]
+    unknown = tmp_path / "unknown.yaml"
+    unknown.write_text("num_envs: 4\nlearning_rat: 0.1\n")
+    _fails(capsys, base + ["--config", str(unknown)], "unknown field 'learning_rat'")
+    broken = tmp_path / "broken.yaml"
+    broken.write_text("num_envs: [4\n")
+    _fails(capsys, base + ["--config", str(broken)], "not valid YAML")
+    listing = tmp_path / "list.yaml"
+    listing.write_text("- num_envs\n")
+    _fails(capsys, base + ["--config", str(listing)], "must be a mapping")
+    _fails(capsys, base + ["--config", str(tmp_path / "none.yaml")], "no such config file")
+    _fails(capsys, base + ["--set", "num_envs"], "expected FIELD=VALUE")
+    _fails(capsys, base + ["--set", "num_envs=4.5"], "num_envs: must be an integer")
+    _fails(capsys, base + ["--set", "shield=maybe"], "shield: must be true or false")
+    _fails(capsys, base + ["--set", "gamma=0"], "gamma: must be in (0, 1]")
+    _fails(capsys, base + ["--set", "hidden=[]"], "non-empty list of positive integers")
+    _fails(capsys, base + ["--set", "encoding=pixels"], "encoding: must be one of")
+    _fails(capsys, base + ["--preset", "default", "--set", "preset=paper"], "contradicts")
+    _fails(capsys, ["train", "--scenario", str(scenario_file), "--resume", str(out),
+                    "--set", "n_step=2"], "cannot change a resumed run")
+    assert not target.exists(), "nothing may be written on bad input"
+
+
 def test_evaluate_reports_the_greedy_mission_against_the_optimum(trained, capsys):
     scenario_file, out = trained
     capsys.readouterr()

@@ -5,4 +5,20 @@
 The core (everything in this package except ``uav_ls_rl.nodes``) imports no ROS.
 """
 
-__version__ = "0.1.0"
+
+def _version() -> str:
+    """The version of package.xml, as the installed distribution records it.
+
+    A source tree that was never installed reads package.xml itself.
+    """
+    from importlib.metadata import PackageNotFoundError, version
+    try:
+        return version("uav_ls_rl")
+    except PackageNotFoundError:
+        import xml.etree.ElementTree as ElementTree
+        from pathlib import Path
+        package_xml = Path(__file__).resolve().parent.parent / "package.xml"
+        return ElementTree.parse(package_xml).findtext("version").strip()
+
+
+__version__ = _version()

@@ -3,9 +3,11 @@
 """``uav-ls-rl train``: train the Q-network policy of a scenario (see :mod:`uav_ls_rl.dqn`).
 
 Writes, each atomically, ``DIR/policy.pt`` (the weights with the best greedy mission, plus
-metadata), ``DIR/metrics.csv``, ``DIR/learning_curve.png``, ``DIR/trajectory.png`` and
-``DIR/checkpoint.pt`` (everything ``--resume DIR`` needs). Ctrl-C stops training, writes
-all of them and exits 130.
+metadata), ``DIR/metrics.csv``, ``DIR/greedy.csv``, ``DIR/learning_curve.png``,
+``DIR/trajectory.png`` and ``DIR/checkpoint.pt`` (everything ``--resume DIR`` needs), and
+TensorBoard event files in ``DIR`` as training goes. Ctrl-C stops training, writes all of
+them and exits 130. Every ``DqnConfig`` field can be set with ``--config FILE.yaml`` and
+``--set FIELD=VALUE`` (applied in that order over the preset).
 """
 
 from __future__ import annotations
@@ -40,6 +42,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--resume", metavar="DIR",
                         help="continue the run whose checkpoint.pt is in DIR")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.add_argument("--config", metavar="FILE.yaml",
+                        help="YAML mapping of DqnConfig fields to values, over the preset")
+    parser.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
+                        dest="assignments",
+                        help="set one DqnConfig field (repeatable, after --config; the value "
+                             "is read as YAML: --set hidden=[64,64] --set shield=false)")
+    parser.add_argument("--print-config", action="store_true",
+                        help="print the resulting configuration as YAML and exit")
 
 
 def _check_args(args: argparse.Namespace) -> None:
@@ -75,14 +85,31 @@ def load_checkpoint(folder: Path, scenario) -> dict:
     return saved
 
 
+def config_layers(args: argparse.Namespace) -> list[tuple[str, dict]]:
+    """The ``--config`` file and the ``--set`` assignments, in the order they apply."""
+    from uav_ls_rl.train_config import parse_assignments, read_config_file
+
+    layers = []
+    if args.config is not None:
+        layers.append((str(args.config), read_config_file(args.config)))
+    if args.assignments:
+        layers.append(("--set", parse_assignments(args.assignments)))
+    return layers
+
+
 def run(args: argparse.Namespace) -> int:
     """Train, then write weights, metrics and figures."""
+    from uav_ls_rl.train_config import build_config, config_yaml
+
+    layers = config_layers(args)
+    if args.print_config:
+        print(config_yaml(build_config(args.preset, layers)), end="")
+        return 0
     _check_args(args)
     import torch
     from tqdm import tqdm
 
     from uav_ls_rl import dqn
-    from uav_ls_rl.files import atomic_write_text
     from uav_ls_rl.mission import MissionModel
     from uav_ls_rl.planner import optimal_mission
     from uav_ls_rl.plots import plot_learning_curve, plot_mission
@@ -99,12 +126,15 @@ def run(args: argparse.Namespace) -> int:
     if args.resume is not None:
         saved = load_checkpoint(Path(args.resume), scenario)
         cfg, state = dqn.state_from_checkpoint(model, saved)
+        if layers:
+            raise UserError("--config and --set cannot change a resumed run (it keeps the "
+                            "configuration in its checkpoint)")
         if args.preset is not None and args.preset != cfg.preset:
             raise UserError(f"--preset {args.preset} does not match the resumed run's "
                             f"preset '{cfg.preset}'")
         seed = int(saved.get("seed", args.seed))
     else:
-        cfg = dqn.preset(args.preset or "default")
+        cfg = build_config(args.preset, layers)
         state = dqn.new_state(model, cfg, args.seed)
         seed = args.seed
     time_limit = args.time_limit
@@ -114,7 +144,11 @@ def run(args: argparse.Namespace) -> int:
     bar = tqdm(total=args.episodes, initial=state.episodes, unit="ep", dynamic_ncols=True,
                disable=args.no_progress, desc=f"train {cfg.preset}")
 
+    from uav_ls_rl.training_log import TensorBoardLog, write_csv
+    board = TensorBoardLog(out, dqn.METRIC_COLUMNS, dqn.GREEDY_COLUMNS, state)
+
     def progress(st, epsilon, ratio):
+        board.update(st)
         bar.update(st.episodes - bar.n)
         bar.set_postfix_str(f"eps={epsilon:.3f} greedy={100 * ratio:.1f}% of opt "
                             f"best={100 * st.best_ratio:.1f}%")
@@ -124,6 +158,7 @@ def run(args: argparse.Namespace) -> int:
                        stop_ratio=args.stop_ratio, progress=progress)
     bar.update(state.episodes - bar.n)
     bar.close()
+    board.close(state)
 
     # Outputs: best greedy weights, metrics, figures, checkpoint.
     network = QNetwork(state.q_network.obs_size, cfg.hidden)
@@ -146,12 +181,8 @@ def run(args: argparse.Namespace) -> int:
                      "first_ratio_99_episode": state.first_ratio_99_episode},
     }
     save_policy(out / "policy.pt", network, metadata)
-    lines = [",".join(dqn.METRIC_COLUMNS)]
-    lines += [",".join(str(v) for v in row) for row in state.metrics]
-    atomic_write_text(out / "metrics.csv", "\n".join(lines) + "\n")
-    greedy_lines = [",".join(dqn.GREEDY_COLUMNS)]
-    greedy_lines += [",".join(str(v) for v in row) for row in state.greedy]
-    atomic_write_text(out / "greedy.csv", "\n".join(greedy_lines) + "\n")
+    write_csv(out / "metrics.csv", dqn.METRIC_COLUMNS, state.metrics)
+    write_csv(out / "greedy.csv", dqn.GREEDY_COLUMNS, state.greedy)
     from_start = [row for row in state.metrics if row[3] == "start"]
     plot_learning_curve([r[0] for r in from_start], [r[4] for r in from_start],
                         optimal.collected_data, out / "learning_curve.png",
@@ -177,7 +208,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"greedy first reached 99% of the optimum after {first:.1f} s, "
               f"{state.first_ratio_99_episode} episodes")
     print(f"wrote {out}/policy.pt, metrics.csv, greedy.csv, learning_curve.png, "
-          f"trajectory.png, checkpoint.pt")
+          f"trajectory.png, checkpoint.pt, TensorBoard events")
     if reason == "interrupted":
         print(f"interrupted: continue with 'uav-ls-rl train --scenario {args.scenario} "
               f"--resume {out}'")
