@@ -84,8 +84,7 @@ def test_training_writes_tensorboard_scalars_matching_the_csv_tables(trained):
     assert len(events.Scalars("train/loss")) == sum(r["loss"] != "nan" for r in metrics)
 
 
-def test_every_config_field_is_settable_from_a_file_and_the_command_line(trained, tmp_path,
-                                                                        capsys):
+def test_every_config_field_is_settable_from_file_and_command_line(trained, tmp_path, capsys):
     scenario_file, _ = trained
     config = tmp_path / "run.yaml"
     config.write_text("num_envs: 4\nhidden: [16, 8]\nn_step: 4\nshield: false\n")
