@@ -27,6 +27,7 @@ bench: $(STAMP)
 	$(PY) bench/bench_ros.py --missions 5
 	$(PY) bench/bench_mavlink.py
 	$(PY) bench/bench_sb3.py --seconds 60
+	$(PY) bench/bench_policy.py
 	$(PY) bench/bench_train.py
 
 clean:

@@ -1,16 +1,23 @@
 # Copyright 2026 The uav_ls_rl authors
 # SPDX-License-Identifier: Apache-2.0
-"""Side by side: Stable-Baselines3 DQN with its defaults against our default preset.
+"""Side by side: Stable-Baselines3 DQN, sb3-contrib MaskablePPO and our default preset.
 
-Both get the same wall-clock budget on the same scenario. SB3 trains on our Gymnasium env
-(:class:`uav_ls_rl.env.UavLsEnv`, one-hot observations, sampled fading, reward = collected
-data) with every DQN hyperparameter at its default; as its exploration schedule is a
-fraction of ``total_timesteps``, a short calibration run measures its steps per second so
-that ``total_timesteps`` matches the budget. Both greedy policies are then flown with
-expected rates and compared with the dynamic-programming optimum (a mission that does not
-end at the final point counts as failed).
+Each gets the same wall-clock budget on the same scenario, and each greedy policy is then
+flown with expected rates and compared with the dynamic-programming optimum (a mission
+that does not end at the final point counts as failed, 0 %).
 
-    pip install -c constraints-ci.txt 'stable-baselines3>=2.3'
+- SB3 ``DQN`` trains on our Gymnasium env (:class:`uav_ls_rl.env.UavLsEnv`, one-hot
+  observations, sampled fading, reward = collected data) with every hyperparameter at its
+  default. It cannot mask actions; it is also flown with our shield added at evaluation.
+  Its exploration schedule is a fraction of ``total_timesteps``, so a short calibration
+  run measures its steps per second and ``total_timesteps`` matches the budget.
+- sb3-contrib ``MaskablePPO`` is the fair peer: it gets the battery shield as its action
+  mask (``UavLsEnv.action_masks()``) in training and at evaluation, our reward scaling
+  (:func:`uav_ls_rl.dqn.reward_config`), ``--ppo-envs`` vectorized missions and the same
+  100 x 100 network as ours; every other hyperparameter is at its default.
+- ours: :data:`uav_ls_rl.dqn.DEFAULT`, the best greedy mission of the run.
+
+    pip install -c constraints-ci.txt -e '.[bench]'
     python bench/bench_sb3.py --scenario paper_fig3_snr10 --seconds 60
 """
 
@@ -23,107 +30,146 @@ import time
 
 import numpy as np
 
+ALGORITHMS = ("sb3_dqn", "maskable_ppo", "ours")
+
+
+def stop_after(seconds: float):
+    """An SB3 callback that stops ``learn()`` after a wall-clock budget."""
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class StopAfter(BaseCallback):
+        def __init__(self):
+            super().__init__()
+            self.start = time.perf_counter()
+
+        def _on_step(self) -> bool:
+            return time.perf_counter() - self.start < seconds
+
+    return StopAfter()
+
+
+def summary(mission, optimal_data: float, env_steps: int, wall_s: float) -> dict:
+    """The figures of one greedy mission."""
+    return {"collected_data": mission.collected_data, "returned": mission.returned,
+            "ratio": mission.collected_data / optimal_data if mission.returned else 0.0,
+            "landed_steps": mission.landed_steps, "env_steps": int(env_steps),
+            "wall_s": wall_s, "env_steps_per_s": env_steps / wall_s}
+
+
+def run_sb3_dqn(model, optimal_data: float, seconds: float, seed: int) -> dict:
+    """SB3 DQN with defaults; flown as trained and with our shield added."""
+    import torch
+    from stable_baselines3 import DQN
+
+    from uav_ls_rl.env import UavLsEnv, encode_observation
+    from uav_ls_rl.mission import fly
+
+    probe = DQN("MlpPolicy", UavLsEnv(model), seed=seed, verbose=0)
+    start = time.perf_counter()
+    probe.learn(total_timesteps=3_000)
+    total = int(3_000 / (time.perf_counter() - start) * seconds)
+    agent = DQN("MlpPolicy", UavLsEnv(model), seed=seed, verbose=0)
+    start = time.perf_counter()
+    agent.learn(total_timesteps=total, callback=stop_after(seconds))
+    wall = time.perf_counter() - start
+
+    def q_values(point, spent):
+        obs = torch.from_numpy(encode_observation(model, point, spent, "onehot"))
+        with torch.no_grad():
+            return agent.q_net(obs)[0].numpy()
+
+    plain = fly(model, lambda p, s: int(np.argmax(q_values(p, s))))
+    shielded = fly(model, lambda p, s: int(np.argmax(np.where(model.shield_mask(p, s),
+                                                              q_values(p, s), -np.inf))))
+    out = summary(plain, optimal_data, agent.num_timesteps, wall)
+    out["with_our_shield"] = summary(shielded, optimal_data, agent.num_timesteps, wall)
+    return out
+
+
+def run_maskable_ppo(model, optimal_data: float, seconds: float, seed: int,
+                     num_envs: int) -> dict:
+    """Train and fly sb3-contrib's MaskablePPO with the battery shield as its action mask."""
+    from sb3_contrib import MaskablePPO
+    from stable_baselines3.common.env_util import make_vec_env
+
+    from uav_ls_rl import dqn
+    from uav_ls_rl.env import UavLsEnv, encode_observation
+    from uav_ls_rl.mission import fly
+
+    rewards = dqn.reward_config(model, dqn.DEFAULT)
+    envs = make_vec_env(lambda: UavLsEnv(model, rewards=rewards), n_envs=num_envs, seed=seed)
+    agent = MaskablePPO("MlpPolicy", envs, seed=seed, verbose=0,
+                        policy_kwargs={"net_arch": list(dqn.DEFAULT.hidden)})
+    start = time.perf_counter()
+    agent.learn(total_timesteps=10 ** 12, callback=stop_after(seconds))
+    wall = time.perf_counter() - start
+
+    def choose(point, spent):
+        obs = encode_observation(model, point, spent, "onehot")[0]
+        action, _ = agent.predict(obs, action_masks=model.shield_mask(point, spent),
+                                  deterministic=True)
+        return int(action)
+
+    return summary(fly(model, choose), optimal_data, agent.num_timesteps, wall)
+
+
+def run_ours(model, optimal_data: float, seconds: float, seed: int) -> dict:
+    """Our default preset; its best greedy mission (the one policy.pt keeps)."""
+    from uav_ls_rl import dqn
+
+    state = dqn.new_state(model, dqn.DEFAULT, seed)
+    dqn.train(model, dqn.DEFAULT, state, optimal_data=optimal_data, time_limit_s=seconds)
+    best = state.best_result
+    return {"collected_data": best["collected_data"], "returned": best["returned"],
+            "ratio": state.best_ratio, "landed_steps": best["landed_steps"],
+            "env_steps": state.env_steps, "wall_s": state.wall_s,
+            "env_steps_per_s": state.env_steps / state.wall_s,
+            "time_to_99_s": state.first_ratio_99_s}
+
 
 def main(argv: list[str] | None = None) -> int:
-    """Train both for the same time, print the comparison."""
+    """Train each for the same time, print the comparison as a Markdown table."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scenario", default="paper_fig3_snr10")
     parser.add_argument("--seconds", type=float, default=60.0)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--ppo-envs", type=int, default=8,
+                        help="vectorized missions of MaskablePPO (default 8)")
+    parser.add_argument("--only", nargs="+", choices=ALGORITHMS, default=list(ALGORITHMS))
     parser.add_argument("--json", help="also write the results here")
     args = parser.parse_args(argv)
 
     import torch
-    from stable_baselines3 import DQN
-    from stable_baselines3.common.callbacks import BaseCallback
 
-    from uav_ls_rl import dqn
-    from uav_ls_rl.env import UavLsEnv, encode_observation
-    from uav_ls_rl.mission import MissionModel, fly
+    from uav_ls_rl.mission import MissionModel
     from uav_ls_rl.planner import optimal_mission
     from uav_ls_rl.scenario import load_scenario
 
+    torch.set_num_threads(1)
     scenario = load_scenario(args.scenario)
     model = MissionModel(scenario)
-    optimal, _ = optimal_mission(model)
-    torch.set_num_threads(1)
+    optimal_data = optimal_mission(model)[0].collected_data
+    out = {"scenario": scenario.name, "seconds": args.seconds, "optimal": optimal_data}
+    if "sb3_dqn" in args.only:
+        result = run_sb3_dqn(model, optimal_data, args.seconds, args.seed)
+        out["sb3_dqn_with_our_shield"] = result.pop("with_our_shield")
+        out["sb3_dqn"] = result
+    if "maskable_ppo" in args.only:
+        out["maskable_ppo"] = run_maskable_ppo(model, optimal_data, args.seconds, args.seed,
+                                               args.ppo_envs)
+    if "ours" in args.only:
+        out["ours"] = run_ours(model, optimal_data, args.seconds, args.seed)
 
-    class StopAfter(BaseCallback):
-        """Stop SB3's learn() after a wall-clock budget."""
-
-        def __init__(self, seconds: float):
-            super().__init__()
-            self.seconds, self.start = seconds, time.perf_counter()
-
-        def _on_step(self) -> bool:
-            return time.perf_counter() - self.start < self.seconds
-
-    # Calibrate SB3's speed so that its default schedule spans the budget.
-    probe = DQN("MlpPolicy", UavLsEnv(scenario), seed=args.seed, verbose=0)
-    start = time.perf_counter()
-    probe.learn(total_timesteps=3_000)
-    sb3_steps_per_s = 3_000 / (time.perf_counter() - start)
-    total = int(sb3_steps_per_s * args.seconds)
-
-    agent = DQN("MlpPolicy", UavLsEnv(scenario), seed=args.seed, verbose=0)
-    start = time.perf_counter()
-    agent.learn(total_timesteps=total, callback=StopAfter(args.seconds))
-    sb3_wall = time.perf_counter() - start
-
-    def sb3_choose(point, spent):
-        obs = encode_observation(model, point, spent, "onehot")[0]
-        return int(agent.predict(obs, deterministic=True)[0])
-
-    def sb3_shielded(point, spent):
-        obs = torch.from_numpy(encode_observation(model, point, spent, "onehot"))
-        with torch.no_grad():
-            q = agent.q_net(obs)[0].numpy()
-        safe = model.safe_actions(point, spent)
-        return int(np.argmax(np.where(safe, q, -np.inf))) if safe.any() else int(np.argmax(q))
-
-    sb3 = fly(model, sb3_choose)
-    sb3_data = sb3.collected_data if sb3.returned else 0.0
-    shielded = fly(model, sb3_shielded)
-
-    cfg = dqn.DEFAULT
-    state = dqn.new_state(model, cfg, args.seed)
-    dqn.train(model, cfg, state, optimal_data=optimal.collected_data,
-              time_limit_s=args.seconds)
-    ours = state.best_result
-
-    out = {
-        "scenario": scenario.name, "seconds": args.seconds, "optimal": optimal.collected_data,
-        "sb3": {"collected_data": sb3.collected_data, "returned": sb3.returned,
-                "ratio": sb3_data / optimal.collected_data, "landed_steps": sb3.landed_steps,
-                "env_steps": int(agent.num_timesteps), "wall_s": sb3_wall,
-                "env_steps_per_s": agent.num_timesteps / sb3_wall},
-        "sb3_with_our_shield": {"collected_data": shielded.collected_data,
-                                "returned": shielded.returned,
-                                "ratio": (shielded.collected_data / optimal.collected_data
-                                          if shielded.returned else 0.0),
-                                "landed_steps": shielded.landed_steps,
-                                "env_steps": int(agent.num_timesteps), "wall_s": sb3_wall},
-        "ours": {"collected_data": ours["collected_data"], "returned": ours["returned"],
-                 "ratio": state.best_ratio, "landed_steps": ours["landed_steps"],
-                 "env_steps": state.env_steps, "wall_s": state.wall_s,
-                 "env_steps_per_s": state.env_steps / state.wall_s,
-                 "time_to_99_s": state.first_ratio_99_s},
-    }
-    out["ours_over_sb3"] = (state.best_ratio / out["sb3"]["ratio"]
-                            if out["sb3"]["ratio"] > 0 else float("inf"))
-    out["ours_over_sb3_with_our_shield"] = (
-        state.best_ratio / out["sb3_with_our_shield"]["ratio"]
-        if out["sb3_with_our_shield"]["ratio"] > 0 else float("inf"))
-    out["ours_over_sb3_data_ignoring_return"] = ours["collected_data"] / sb3.collected_data
-    for who in ("sb3", "sb3_with_our_shield", "ours"):
-        r = out[who]
-        print(f"{who:>19}: {100 * r['ratio']:6.2f}% of the optimum "
-              f"({r['collected_data']:.0f} bit/Hz, returned {r['returned']}, landed "
-              f"{r['landed_steps']} steps), {r['env_steps']} env steps in {r['wall_s']:.0f} s")
-    print(f"ours / SB3 = {out['ours_over_sb3']:.2f}; ours / (SB3 + our shield at evaluation) "
-          f"= {out['ours_over_sb3_with_our_shield']:.2f}; collected data, return ignored: "
-          f"{out['ours_over_sb3_data_ignoring_return']:.2f} (same {args.seconds:g} s "
-          f"wall-clock, {args.scenario})")
+    print(f"\n{scenario.name}, {args.seconds:g} s wall-clock each, optimum "
+          f"{optimal_data:.1f} bit/Hz\n")
+    print("| learner | greedy mission, % of optimum | returned | landed steps | env steps "
+          "| env steps/s |")
+    print("|---|---|---|---|---|---|")
+    for who in ("sb3_dqn", "sb3_dqn_with_our_shield", "maskable_ppo", "ours"):
+        if who in out:
+            r = out[who]
+            print(f"| {who} | {100 * r['ratio']:.2f} | {'yes' if r['returned'] else 'no'} | "
+                  f"{r['landed_steps']} | {r['env_steps']:,} | {r['env_steps_per_s']:,.0f} |")
     if args.json:
         with open(args.json, "w") as f:
             json.dump(out, f, indent=1)

@@ -9,6 +9,8 @@ import sys
 import xml.etree.ElementTree as ElementTree
 from pathlib import Path
 
+from test_colcon_build import install  # noqa: F401 - the colcon-built package (fixture)
+
 import uav_ls_rl
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -52,3 +54,15 @@ def test_python_dependencies_without_a_rosdep_key_are_pip_requirements():
     for pip_only in ("torch", "gymnasium", "pymavlink", "tensorboard"):
         assert pip_only in requires
         assert f"python3-{pip_only}" not in {e.text for e in PACKAGE_XML.findall("exec_depend")}
+
+
+def test_colcon_run_by_the_venv_python_writes_it_into_every_executable(install):  # noqa: F811
+    """What docs/install.md relies on: ``ros2 run`` starts the venv's interpreter.
+
+    colcon builds with the interpreter it runs under (here the venv's, as after
+    ``source .venv/bin/activate; python -m colcon build``), and setuptools writes it into
+    the shebang of each installed console script.
+    """
+    for name in ("uav_sim_node", "channel_node", "policy_node", "mavlink_bridge_node"):
+        shebang = (install / "lib" / "uav_ls_rl" / name).read_text().splitlines()[0]
+        assert shebang == f"#!{sys.executable}", (name, shebang)

@@ -3,11 +3,13 @@
 """Tests of ``uav-ls-rl train`` and ``uav-ls-rl evaluate``: outputs, resume, Ctrl-C, bad input."""
 
 import csv
+import dataclasses
 import json
 import os
 import signal
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 import torch
@@ -256,3 +258,23 @@ def test_ctrl_c_saves_a_checkpoint_that_resumes(trained, tmp_path):
     assert main(["train", "--scenario", str(scenario_file), "--resume", str(out),
                  "--episodes", str(done + 40), "--no-progress"]) == 0
     assert read_metadata(out / "policy.pt")["training"]["episodes"] >= done + 40
+
+
+def _cell_value(text):
+    value = yaml.safe_load(text)
+    return float(value) if isinstance(value, str) and value[:1].isdigit() else value
+
+
+def test_the_documented_config_table_is_the_dataclass():
+    docs = Path(__file__).resolve().parent.parent / "docs" / "training.md"
+    rows = {}
+    for line in docs.read_text().splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if len(cells) == 4 and cells[0].startswith("`") and cells[0].endswith("`"):
+            name = cells[0].strip("`")
+            if name in dqn.DEFAULT.to_dict():
+                rows[name] = (_cell_value(cells[1]), _cell_value(cells[2]))
+    assert list(rows) == [f.name for f in dataclasses.fields(dqn.DqnConfig)]
+    for name, (default, paper) in rows.items():
+        assert default == dqn.DEFAULT.to_dict()[name], name
+        assert paper == dqn.PAPER.to_dict()[name], name
