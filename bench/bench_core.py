@@ -2,7 +2,7 @@
 # SPDX-License-Identifier: Apache-2.0
 """Benchmark of the core: planner time and batched-env throughput (not a test).
 
-Run: ``python bench/bench_core.py`` (prints a Markdown table for the README).
+Run: ``python bench/bench_core.py`` (prints a Markdown table for docs/benchmarks.md).
 """
 
 from __future__ import annotations

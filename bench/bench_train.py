@@ -12,7 +12,7 @@ on the paper's 10 dB scenario; then the raw speed of the batched environment.
     python bench/bench_train.py --only unseen_grid6 --seeds 0 1 2 --time-limit 300
     python bench/bench_train.py --json bench/results_train.json
 
-Wall-clock figures depend on the machine and on what else runs on it; the README states
+Wall-clock figures depend on the machine and on what else runs on it; docs/benchmarks.md states
 the machine they were measured on.
 """
 

@@ -1,9 +1,9 @@
 # Copyright 2026 The uav_ls_rl authors
 # SPDX-License-Identifier: Apache-2.0
-"""An independent, deliberately naive implementation of MODEL.md for the tests.
+"""An independent, deliberately naive implementation of docs/model.md for the tests.
 
 Scalar Python with exact fractions for the battery and mpmath for the expectations: no
-code is shared with the package, so agreement means both read MODEL.md the same way.
+code is shared with the package, so agreement means both read docs/model.md the same way.
 """
 
 from __future__ import annotations
@@ -68,7 +68,7 @@ def user_rate(sc: dict, uav, user) -> float:
 
 
 class Reference:
-    """MODEL.md's mission on a small grid, solved by memoized search over every mission."""
+    """The mission of docs/model.md on a small grid, by memoized search over every mission."""
 
     def __init__(self, sc: dict):
         self.sc = sc
@@ -90,7 +90,7 @@ class Reference:
                                     for user in sc["users_m"])
 
     def step(self, pos, battery, action):
-        """One step of MODEL.md; returns (new position, new battery)."""
+        """One step of docs/model.md; returns (new position, new battery)."""
         dx, dy = MOVES[action]
         nxt = (pos[0] + dx, pos[1] + dy)
         if not (0 <= nxt[0] < self.n and 0 <= nxt[1] < self.n):

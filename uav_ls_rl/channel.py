@@ -1,6 +1,6 @@
 # Copyright 2026 The uav_ls_rl authors
 # SPDX-License-Identifier: Apache-2.0
-"""The air-to-ground channel of MODEL.md: path loss, shadowing by boxes, fading, rates.
+"""The air-to-ground channel of docs/model.md: path loss, shadowing by boxes, fading, rates.
 
 Everything is vectorized over UAV positions and users. :class:`RateMaps` precomputes the
 per-grid-point quantities once per scenario so that simulation steps are table look-ups.
@@ -127,7 +127,7 @@ def expected_rate(snr: np.ndarray, fading: str, rayleigh_sigma: float = 1.0) -> 
 
 def sample_fading(rng: np.random.Generator, shape, fading: str,
                   rayleigh_sigma: float = 1.0) -> np.ndarray:
-    """Draw the power gain ``F`` of MODEL.md for each entry of ``shape``."""
+    """Draw the power gain ``F`` of docs/model.md for each entry of ``shape``."""
     if fading == "rayleigh_db":
         return np.exp(_DB_TO_LN * rng.rayleigh(rayleigh_sigma, size=shape))
     if fading == "rayleigh":

@@ -84,7 +84,7 @@ class DqnConfig:
 #: Our best configuration.
 DEFAULT = DqnConfig()
 
-#: The paper's Algorithm 1 as written (values it does not state are ours, documented in README).
+#: The paper's Algorithm 1 as written (values it does not state are ours: docs/training.md).
 PAPER = DqnConfig(
     preset="paper", encoding="paper", shield=False, num_envs=16, gamma=0.99, n_step=1,
     n_step_cut=False, double_dqn=False, exploring_starts=0.0, spot_starts=0.0,

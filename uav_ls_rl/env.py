@@ -66,7 +66,7 @@ class RewardConfig:
 class BatchedMissionEnv:
     """``num_envs`` independent missions stepped together (no automatic reset).
 
-    ``rates="sampled"`` draws the fading of MODEL.md on every step (training, ROS channel);
+    ``rates="sampled"`` draws the fading of docs/model.md on every step (training, ROS channel);
     ``rates="expected"`` uses ``E[R_k]`` (evaluation).
     """
 

@@ -1,6 +1,6 @@
 # Copyright 2026 The uav_ls_rl authors
 # SPDX-License-Identifier: Apache-2.0
-"""The mission rules of MODEL.md: grid, the nine actions, exact battery accounting, shield.
+"""The mission rules of docs/model.md: grid, the nine actions, exact battery accounting, shield.
 
 This module is the one place the dynamics live. The Gymnasium env, the batched env, the
 optimal planner, the trainer and the ROS simulator all step missions through
@@ -26,7 +26,7 @@ from uav_ls_rl.grid import point_index
 from uav_ls_rl.scenario import Scenario
 from uav_ls_rl.units import wh_to_j
 
-#: Grid offsets of the nine actions, in MODEL.md's order.
+#: Grid offsets of the nine actions, in the order of docs/model.md.
 ACTION_OFFSETS = np.array([[0, 0], [1, 0], [1, 1], [0, 1], [-1, 1],
                            [-1, 0], [-1, -1], [0, -1], [1, -1]], dtype=np.int64)
 ACTION_NAMES = ("stay", "+x", "+x+y", "+y", "-x+y", "-x", "-x-y", "-y", "+x-y")
@@ -92,7 +92,7 @@ class Energy:
         return np.maximum(spent, 0).astype(np.int64)
 
     def exhausted(self, spent: np.ndarray) -> np.ndarray:
-        """MODEL.md's end of mission: the battery is below one flying step's energy."""
+        """The end of a mission (docs/model.md): the battery is below one flying step's energy."""
         return np.asarray(spent) > self.last_spent
 
     def flying_steps_left(self, spent: np.ndarray) -> np.ndarray:

@@ -1,9 +1,9 @@
 # Copyright 2026 The uav_ls_rl authors
 # SPDX-License-Identifier: Apache-2.0
-"""Scenario files: loading, validation against MODEL.md, normalization and content hash.
+"""Scenario files: loading, validation against docs/model.md, normalization and content hash.
 
 A scenario is the whole mission: grid, UAV, channel, users, landing spots, obstacles.
-Validation rejects anything MODEL.md does not allow with a :class:`UserError` whose
+Validation rejects anything docs/model.md does not allow with a :class:`UserError` whose
 one-line message names the key and the reason.
 """
 

@@ -2,8 +2,8 @@
 # SPDX-License-Identifier: Apache-2.0
 """``uav-ls-rl evaluate``: fly the greedy policy of trained weights, compare with the optimum.
 
-The mission is flown with expected rates (MODEL.md's evaluation); ``--episodes N`` adds the
-mean and standard deviation of the collected data over N missions under sampled fading.
+The mission is flown with expected rates (as docs/model.md evaluates); ``--episodes N`` adds
+the mean and standard deviation of the collected data over N missions under sampled fading.
 Without ``--weights`` the shipped weights whose scenario hash matches are used.
 """
 
