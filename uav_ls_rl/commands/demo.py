@@ -24,6 +24,7 @@ import time
 from pathlib import Path
 
 from uav_ls_rl.errors import UserError
+from uav_ls_rl.units import j_to_wh
 
 #: Default private domains of the demo (tests use 40..79, the MAVLink tests 80..120).
 DEMO_DOMAINS = range(1, 40)
@@ -213,7 +214,7 @@ class _Progress:
     """One updating line on a terminal, a line per quarter of the battery otherwise."""
 
     def __init__(self, model):
-        self.full_wh = model.energy.battery_j / 3600.0
+        self.full_wh = j_to_wh(model.energy.battery_j)
         self.tty = sys.stderr.isatty()
         self.shown = -1
         self.quarter = -1
