@@ -86,6 +86,19 @@ def _scaled_exp1(z: np.ndarray) -> np.ndarray:
     return out
 
 
+def _rayleigh_db_panels(sigma: float) -> tuple[float, int]:
+    """Cut-off ``T`` and panel count of the ``rayleigh_db`` quadrature (12 nodes a panel)."""
+    growth = _DB_TO_LN * sigma
+    t_max = growth + 12.0
+    width = min(0.5, 0.5 * math.pi / growth)
+    return t_max, int(math.ceil(t_max / width))
+
+
+def rayleigh_db_node_count(sigma: float) -> int:
+    """How many nodes :func:`_rayleigh_db_nodes` uses, without building them."""
+    return 12 * _rayleigh_db_panels(sigma)[1]
+
+
 def _rayleigh_db_nodes(sigma: float) -> tuple[np.ndarray, np.ndarray]:
     """Quadrature nodes ``x`` and weights for ``E[h(X)]``, ``X ~ Rayleigh(sigma)``.
 
@@ -93,10 +106,7 @@ def _rayleigh_db_nodes(sigma: float) -> tuple[np.ndarray, np.ndarray]:
     peak of ``t e^{-t^2/2} e^{c sigma t}`` so the tail is below 1e-20 of the integral,
     and panels stay short against the nearest complex singularity of ``log2(1 + S 10^{x/10})``.
     """
-    growth = _DB_TO_LN * sigma
-    t_max = growth + 12.0
-    width = min(0.5, 0.5 * math.pi / growth)
-    panels = int(math.ceil(t_max / width))
+    t_max, panels = _rayleigh_db_panels(sigma)
     gx, gw = np.polynomial.legendre.leggauss(12)
     edges = np.linspace(0.0, t_max, panels + 1)
     half = (edges[1:] - edges[:-1])[:, None] / 2.0

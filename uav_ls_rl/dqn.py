@@ -352,13 +352,16 @@ def epsilon_at(cfg: DqnConfig, episode: int) -> float:
 def train(model: MissionModel, cfg: DqnConfig, state: TrainState, *, optimal_data: float,
           episodes: int | None = None, time_limit_s: float | None = None,
           stop_ratio: float | None = None,
-          progress: Callable[[TrainState, float, float], None] | None = None) -> str:
+          progress: Callable[[TrainState, float, float], None] | None = None,
+          between_steps: Callable[[TrainState], str | None] | None = None) -> str:
     """Run Algorithm 1 (with ``cfg``'s extensions) until a budget is spent.
 
     Budgets: ``episodes`` (total finished missions, counted over resumes), ``time_limit_s``
     (this call's wall-clock) and ``stop_ratio`` (stop once the greedy mission collects this
     fraction of ``optimal_data``). Returns why it stopped: ``"episodes"``, ``"time"``,
     ``"ratio"`` or ``"interrupted"`` (Ctrl-C; ``state`` is consistent and can be saved).
+    ``between_steps(state)`` runs before each batched step, where ``state`` is consistent
+    (periodic checkpoints, stop requests): a reason it returns stops training with it.
     """
     torch.set_num_threads(cfg.torch_threads)
     rng = state.rng
@@ -395,6 +398,11 @@ def train(model: MissionModel, cfg: DqnConfig, state: TrainState, *, optimal_dat
             if time_limit_s is not None and elapsed >= time_limit_s:
                 reason = "time"
                 break
+            if between_steps is not None:
+                stop = between_steps(state)
+                if stop is not None:
+                    reason = stop
+                    break
 
             # Act: epsilon-greedy among the actions the shield allows.
             epsilon = epsilon_at(cfg, state.episodes)
@@ -489,7 +497,7 @@ def greedy_check(model: MissionModel, cfg: DqnConfig, state: TrainState,
     return: a failed mission).
     """
     result = greedy_mission(model, state.q_network, encode, cfg.shield)
-    ratio = result.collected_data / optimal_data if result.returned else 0.0
+    ratio = result.ratio_to(optimal_data)
     state.greedy.append((state.episodes, state.env_steps, round(wall_s, 3),
                          result.collected_data, ratio, result.returned))
     # Any returned mission beats any failed one; among failed ones, more data is better.
@@ -538,6 +546,16 @@ def checkpoint_dict(state: TrainState, cfg: DqnConfig, scenario_hash: str) -> di
         "metrics": [list(row) for row in state.metrics],
         "greedy": [list(row) for row in state.greedy],
     }
+
+
+def save_checkpoint(path, state: TrainState, cfg: DqnConfig, scenario_hash: str,
+                    seed: int) -> None:
+    """Write :func:`checkpoint_dict` (plus the run's seed) atomically to ``path``."""
+    from uav_ls_rl.files import atomic_path
+    checkpoint = checkpoint_dict(state, cfg, scenario_hash)
+    checkpoint["seed"] = int(seed)
+    with atomic_path(path) as tmp:
+        torch.save(checkpoint, tmp)
 
 
 def q_state(network: nn.Module) -> dict[str, torch.Tensor]:

@@ -211,6 +211,16 @@ class MissionResult:
         """Number of steps spent landed."""
         return int(sum(self.landed))
 
+    def ratio_to(self, optimal_data: float) -> float:
+        """Collected data as a share of the optimum; 0 for a mission that did not return.
+
+        The one rule for reporting a mission against the optimum: a failed mission never
+        counts as a share above 0, whatever it collected on the way.
+        """
+        if not self.returned or not optimal_data > 0:
+            return 0.0
+        return self.collected_data / optimal_data
+
     def to_json(self) -> dict:
         """Return the JSON object of the command-line tools."""
         return {"collected_data": self.collected_data, "trajectory": self.trajectory,

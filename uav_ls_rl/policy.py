@@ -23,7 +23,8 @@ from torch import nn
 
 from uav_ls_rl.env import encode_observation, observation_size
 from uav_ls_rl.errors import UserError
-from uav_ls_rl.files import atomic_path
+from uav_ls_rl.files import atomic_path, load_torch_file, shown_path
+from uav_ls_rl.limits import MAX_HIDDEN_LAYERS, MAX_HIDDEN_WIDTH, MAX_WEIGHTS_BYTES
 from uav_ls_rl.mission import NUM_ACTIONS, MissionModel
 from uav_ls_rl.scenario import Scenario
 
@@ -94,13 +95,7 @@ def save_policy(path: str | os.PathLike, network: QNetwork, metadata: dict) -> N
 
 def _read(path: Path) -> dict[str, Any]:
     """Load and check the outer layout of a weights file, or raise a one-line UserError."""
-    if not path.is_file():
-        raise UserError(f"{path}: no such weights file")
-    try:
-        payload = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as exc:  # noqa: BLE001 - any failure to unpickle is a corrupt file
-        raise UserError(f"{path}: not a readable weights file (corrupt or not written by "
-                        f"torch.save: {exc.__class__.__name__})") from None
+    payload = load_torch_file(path, "weights file", MAX_WEIGHTS_BYTES)
     if (not isinstance(payload, dict) or payload.get("format") != WEIGHTS_FORMAT
             or not isinstance(payload.get("metadata"), dict)
             or not isinstance(payload.get("state_dict"), dict)):
@@ -146,6 +141,43 @@ def find_shipped_weights(scenario: Scenario) -> Path:
     return path
 
 
+def _checked_network(model: MissionModel, meta: dict[str, Any], state: dict) -> QNetwork:
+    """The network a weights file describes, or ``ValueError`` saying why it cannot fly.
+
+    The one load-time check of weights: the layout fits the scenario (observation size,
+    nine actions, bounded hidden layers), every tensor has its layer's shape and only
+    finite values, and the Q-values it gives on the scenario's states are finite.
+    """
+    encoding = meta["encoding"]
+    if encoding not in ("onehot", "paper"):
+        raise ValueError(f"unknown observation encoding {str(encoding)[:20]!r}")
+    obs_size = int(meta["obs_size"])
+    if obs_size != observation_size(model, encoding):
+        raise ValueError("observation size does not match the scenario")
+    if int(meta["num_actions"]) != NUM_ACTIONS:
+        raise ValueError(f"num_actions is {int(meta['num_actions'])}, the model has "
+                         f"{NUM_ACTIONS} actions")
+    hidden = tuple(int(h) for h in meta["hidden"])
+    if len(hidden) > MAX_HIDDEN_LAYERS or not all(1 <= h <= MAX_HIDDEN_WIDTH for h in hidden):
+        raise ValueError(f"hidden layers must be at most {MAX_HIDDEN_LAYERS} of 1.."
+                         f"{MAX_HIDDEN_WIDTH} units")
+    if not all(isinstance(v, torch.Tensor) and v.is_floating_point() for v in state.values()):
+        raise ValueError("state_dict holds a value that is not a float tensor")
+    network = QNetwork(obs_size, hidden, NUM_ACTIONS)
+    network.load_state_dict(state)   # RuntimeError on a missing key or a wrong shape
+    for name, tensor in state.items():
+        if not torch.isfinite(tensor).all():
+            raise ValueError(f"{name} holds NaN or infinite values")
+    points = np.unique(np.linspace(0, model.num_points - 1, 256).astype(np.int64))
+    spent = np.minimum(np.arange(len(points)) % 4 * (max(model.energy.last_spent, 0) // 3),
+                       max(model.energy.last_spent, 0))
+    with torch.inference_mode():
+        q = network(torch.from_numpy(encode_observation(model, points, spent, encoding)))
+    if not torch.isfinite(q).all():
+        raise ValueError("the network gives NaN or infinite Q-values")
+    return network.eval()
+
+
 class QPolicy:
     """A trained Q-network bound to the scenario it was trained for.
 
@@ -181,16 +213,11 @@ class QPolicy:
                 f"{scenario.content_hash[:12]}); train weights for this scenario")
         model = MissionModel(scenario)
         try:
-            encoding = meta["encoding"]
-            obs_size = int(meta["obs_size"])
-            hidden = tuple(int(h) for h in meta["hidden"])
-            if obs_size != observation_size(model, encoding):
-                raise ValueError("observation size does not match the scenario")
-            network = QNetwork(obs_size, hidden, int(meta["num_actions"]))
-            network.load_state_dict(payload["state_dict"])
+            network = _checked_network(model, meta, payload["state_dict"])
         except (KeyError, TypeError, ValueError, RuntimeError) as exc:
             reason = str(exc).splitlines()[0] if str(exc) else exc.__class__.__name__
-            raise UserError(f"{path}: corrupt weights file ({reason[:120]})") from None
+            raise UserError(f"{shown_path(path)}: corrupt weights file ({reason[:120]})") \
+                from None
         return cls(network, model, meta, path)
 
     def q_values(self, point, spent) -> np.ndarray:

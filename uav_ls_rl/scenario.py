@@ -20,7 +20,10 @@ from typing import Any
 
 import yaml
 
+from uav_ls_rl import limits
 from uav_ls_rl.errors import UserError
+from uav_ls_rl.files import load_user_yaml, shown_path
+from uav_ls_rl.limits import quoted
 
 FADING_MODELS = ("rayleigh_db", "rayleigh", "none")
 Point = tuple[float, float]
@@ -132,8 +135,8 @@ def _mapping(value: Any, key: str, section: str) -> dict:
     schema = _SCHEMA[section]
     for k in value:
         if k not in schema:
-            where = f"{key}.{k}" if key else str(k)
-            raise _fail(where, "unknown key")
+            name = k if isinstance(k, str) and len(k) <= 40 else quoted(k)
+            raise _fail(f"{key}.{name}" if key else name, "unknown key")
     for k, required in schema.items():
         if required and k not in value:
             where = f"{key}.{k}" if key else k
@@ -141,31 +144,41 @@ def _mapping(value: Any, key: str, section: str) -> dict:
     return value
 
 
-def _number(value: Any, key: str, *, positive: bool = False, non_negative: bool = False,
-            at_most: float | None = None) -> float:
+def _number(value: Any, key: str, kind: str | None = None) -> float:
+    """A finite number within ``limits.PHYSICAL_RANGES[kind or key]``."""
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise _fail(key, f"must be a number, got {type(value).__name__}")
-    number = float(value)
+    low, high, positive = limits.PHYSICAL_RANGES[kind or key]
+    try:
+        number = float(value)
+    except OverflowError:   # an integer beyond float range
+        if value > 0:
+            raise _fail(key, f"must be at most {high:g}, got {quoted(value)}") from None
+        raise _fail(key, f"must be at least {low:g}, got {quoted(value)}") from None
     if not math.isfinite(number):
-        raise _fail(key, f"must be finite, got {value}")
+        raise _fail(key, f"must be finite, got {quoted(value)}")
     if positive and number <= 0:
-        raise _fail(key, f"must be positive, got {value}")
-    if non_negative and number < 0:
-        raise _fail(key, f"must not be negative, got {value}")
-    if at_most is not None and number > at_most:
-        raise _fail(key, f"must be at most {at_most:g}, got {value}")
+        raise _fail(key, f"must be positive, got {quoted(value)}")
+    if number < low:
+        raise _fail(key, f"must be at least {low:g}, got {quoted(value)}")
+    if number > high:
+        raise _fail(key, f"must be at most {high:g}, got {quoted(value)}")
     return number
 
 
 def _pair(value: Any, key: str) -> Point:
     if not isinstance(value, (list, tuple)) or len(value) != 2:
         raise _fail(key, "must be a list of two numbers [x, y]")
-    return (_number(value[0], f"{key}[0]"), _number(value[1], f"{key}[1]"))
+    return (_number(value[0], f"{key}[0]", "coordinate"),
+            _number(value[1], f"{key}[1]", "coordinate"))
 
 
-def _point_list(value: Any, key: str) -> list[Point]:
+def _point_list(value: Any, key: str, most: int) -> list[Point]:
     if not isinstance(value, (list, tuple)):
         raise _fail(key, f"must be a list of [x, y] points, got {type(value).__name__}")
+    if len(value) > most:
+        raise _fail(key, f"{len(value):,} points, above the limit {most:,} "
+                         f"(see docs/limits.md)")
     return [_pair(v, f"{key}[{i}]") for i, v in enumerate(value)]
 
 
@@ -194,13 +207,18 @@ def scenario_from_dict(data: Any) -> Scenario:
     top = _mapping(data, "", "")
     if not isinstance(top["name"], str):
         raise _fail("name", f"must be a string, got {type(top['name']).__name__}")
+    if len(top["name"]) > limits.MAX_NAME_CHARS or not top["name"].isprintable():
+        raise _fail("name", f"must be printable text of at most {limits.MAX_NAME_CHARS} "
+                            f"characters")
 
     grid = _mapping(top["grid"], "grid", "grid")
-    size_m = _number(grid["size_m"], "grid.size_m", positive=True)
-    cell_m = _number(grid["cell_m"], "grid.cell_m", positive=True)
+    size_m = _number(grid["size_m"], "grid.size_m")
+    cell_m = _number(grid["cell_m"], "grid.cell_m")
     cells = size_m / cell_m
-    if not cells <= 400 + 1e-9:
-        raise _fail("grid.cell_m", f"{cell_m:g} makes a grid of more than 401 points per axis")
+    most = limits.MAX_GRID_POINTS_PER_AXIS
+    if not cells <= most - 1 + 1e-9:
+        raise _fail("grid.cell_m", f"{cell_m:g} makes a grid of more than {most} points per "
+                                   f"axis")
     if abs(cells - round(cells)) > 1e-9:
         raise _fail("grid.cell_m", f"{cell_m:g} does not divide size_m = {size_m:g}")
 
@@ -210,28 +228,27 @@ def scenario_from_dict(data: Any) -> Scenario:
         point = _pair(uav[key], f"uav.{key}")
         _on_grid(point, f"uav.{key}", size_m, cell_m)
         points[key] = _snap(point, cell_m)
-    uav_numbers = {key: _number(uav[key], f"uav.{key}", positive=True)
+    uav_numbers = {key: _number(uav[key], f"uav.{key}")
                    for key in ("altitude_m", "speed_mps", "battery_wh", "flight_power_w",
                                "comm_power_w")}
 
     channel = dict(_CHANNEL_DEFAULTS)
     channel.update(_mapping(top["channel"], "channel", "channel"))
     snr_db = _number(channel["cell_edge_snr_db"], "channel.cell_edge_snr_db")
-    alpha = _number(channel["path_loss_exponent"], "channel.path_loss_exponent",
-                    positive=True)
+    alpha = _number(channel["path_loss_exponent"], "channel.path_loss_exponent")
     fading = channel["fading"]
-    if fading not in FADING_MODELS:
+    if not isinstance(fading, str) or fading not in FADING_MODELS:
         raise _fail("channel.fading", f"must be one of {', '.join(FADING_MODELS)}, "
-                                      f"got {fading!r}")
-    sigma = _number(channel["rayleigh_sigma"], "channel.rayleigh_sigma", positive=True)
-    nlos = _number(channel["nlos_factor"], "channel.nlos_factor", non_negative=True,
-                   at_most=1.0)
+                                      f"got {quoted(fading)}")
+    sigma = _number(channel["rayleigh_sigma"], "channel.rayleigh_sigma")
+    nlos = _number(channel["nlos_factor"], "channel.nlos_factor")
 
-    users = _point_list(top["users_m"], "users_m")
+    users = _point_list(top["users_m"], "users_m", limits.MAX_USERS)
     for i, user in enumerate(users):
         _in_area(user, f"users_m[{i}]", size_m)
 
-    spots = _point_list(top.get("landing_spots_m") or [], "landing_spots_m")
+    spots = _point_list(top.get("landing_spots_m") or [], "landing_spots_m",
+                        int(round(cells)) ** 2 + 2 * int(round(cells)) + 1)
     for i, spot in enumerate(spots):
         _on_grid(spot, f"landing_spots_m[{i}]", size_m, cell_m)
     spots = sorted({_snap(spot, cell_m) for spot in spots})
@@ -239,6 +256,9 @@ def scenario_from_dict(data: Any) -> Scenario:
     raw_obstacles = top.get("obstacles") or []
     if not isinstance(raw_obstacles, (list, tuple)):
         raise _fail("obstacles", f"must be a list, got {type(raw_obstacles).__name__}")
+    if len(raw_obstacles) > limits.MAX_OBSTACLES:
+        raise _fail("obstacles", f"{len(raw_obstacles):,} boxes, above the limit "
+                                 f"{limits.MAX_OBSTACLES:,} (see docs/limits.md)")
     obstacles = []
     for i, raw in enumerate(raw_obstacles):
         key = f"obstacles[{i}]"
@@ -248,17 +268,19 @@ def scenario_from_dict(data: Any) -> Scenario:
         for axis, (lo, hi) in (("x_m", xs), ("y_m", ys)):
             if lo > hi:
                 raise _fail(f"{key}.{axis}", f"min {lo:g} is greater than max {hi:g}")
-        height = _number(box["height_m"], f"{key}.height_m", positive=True)
+        height = _number(box["height_m"], f"{key}.height_m", "obstacle.height_m")
         obstacles.append(Obstacle(xs, ys, height))
     obstacles.sort(key=lambda o: (o.x_m, o.y_m, o.height_m))
 
-    return Scenario(
+    scenario = Scenario(
         name=top["name"], size_m=size_m, cell_m=cell_m,
         start_m=points["start_m"], final_m=points["final_m"], **uav_numbers,
         cell_edge_snr_db=snr_db, path_loss_exponent=alpha, fading=fading,
         rayleigh_sigma=sigma, nlos_factor=nlos, users_m=tuple(users),
         landing_spots_m=tuple(spots), obstacles=tuple(obstacles),
     )
+    limits.check_scenario_work(scenario)
+    return scenario
 
 
 def scenario_dirs() -> list[Path]:
@@ -283,13 +305,18 @@ def shipped_scenarios() -> dict[str, Path]:
 def resolve_scenario_path(spec: str | os.PathLike) -> Path:
     """Find a scenario file: the path as given, or a shipped name like ``paper_fig3_snr10``."""
     path = Path(spec)
-    if path.exists():
-        return path
+    try:
+        if path.exists():
+            return path
+    except OSError as exc:   # a name too long, a loop of links, ...
+        raise UserError(f"{shown_path(spec)}: cannot open scenario file "
+                        f"({exc.strerror or exc.__class__.__name__})") from None
     shipped = shipped_scenarios()
     if str(spec) in shipped:
         return shipped[str(spec)]
     names = ", ".join(sorted(shipped)) or "none found"
-    raise UserError(f"{spec}: no such scenario file (shipped scenarios: {names})")
+    raise UserError(f"{shown_path(spec)}: no such scenario file (shipped scenarios: "
+                    f"{names})")
 
 
 def load_scenario(spec: str | os.PathLike) -> Scenario:
@@ -298,16 +325,7 @@ def load_scenario(spec: str | os.PathLike) -> Scenario:
     Raises :class:`UserError` with ``"<file>: <key>: <reason>"`` on any violation.
     """
     path = resolve_scenario_path(spec)
-    try:
-        text = path.read_text()
-    except (OSError, UnicodeDecodeError) as exc:
-        raise UserError(f"{path}: cannot read scenario file ({exc.__class__.__name__})") from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f" at line {mark.line + 1}" if mark is not None else ""
-        raise UserError(f"{path}: not valid YAML{where}") from None
+    data = load_user_yaml(path, "scenario file")
     try:
         return scenario_from_dict(data)
     except UserError as exc:

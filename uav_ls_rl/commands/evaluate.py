@@ -51,8 +51,14 @@ def sampled_missions(policy, episodes: int, seed: int, shield: bool):
 
 def run(args: argparse.Namespace) -> int:
     """Load, fly, print."""
-    if args.episodes is not None and args.episodes < 1:
-        raise UserError(f"--episodes must be at least 1, got {args.episodes}")
+    from uav_ls_rl.files import check_writable
+    from uav_ls_rl.limits import MAX_EPISODES, check_episodes
+    if args.episodes is not None and not 1 <= args.episodes <= MAX_EPISODES:
+        raise UserError(f"--episodes must be in 1..{MAX_EPISODES:,}, got {args.episodes}")
+    if not 0 <= args.seed < 2 ** 63:
+        raise UserError(f"--seed must be in 0..2**63-1, got {args.seed}")
+    if args.plot:
+        check_writable(args.plot, "--plot file")
     from uav_ls_rl.commands.optimal import describe
     from uav_ls_rl.mission import fly
     from uav_ls_rl.planner import optimal_mission
@@ -64,10 +70,12 @@ def run(args: argparse.Namespace) -> int:
     if weights is not None and Path(weights).is_dir():
         weights = Path(weights) / "policy.pt"
     policy = QPolicy.load(weights, scenario)
+    if args.episodes is not None:
+        check_episodes(args.episodes, policy.network.obs_size)
     shield = policy.metadata.get("shield", True) if args.shield is None else args.shield
     optimal, _ = optimal_mission(policy.model)
     result = fly(policy.model, lambda p, s: policy.act(p, s, shield=shield))
-    ratio = result.collected_data / optimal.collected_data
+    ratio = result.ratio_to(optimal.collected_data)
     out = {"scenario": scenario.name, "weights": str(policy.path), "shield": bool(shield),
            **result.to_json(), "optimal": optimal.collected_data, "ratio": ratio}
     if args.episodes is not None:
@@ -83,7 +91,8 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps(out))
         return 0
     print(describe(scenario.name, result))
-    print(f"{100 * ratio:.2f}% of the optimum {optimal.collected_data:.3f} bit/Hz "
+    failed = "" if result.returned else "a failed mission (did not return): "
+    print(f"{failed}{100 * ratio:.2f}% of the optimum {optimal.collected_data:.3f} bit/Hz "
           f"(weights {policy.path}, shield {'on' if shield else 'off'})")
     if args.episodes is not None:
         s = out["sampled"]

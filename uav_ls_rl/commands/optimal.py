@@ -18,10 +18,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Solve, print, optionally plot."""
+    from uav_ls_rl.files import check_writable
     from uav_ls_rl.mission import MissionModel
     from uav_ls_rl.planner import optimal_mission
     from uav_ls_rl.scenario import load_scenario
 
+    if args.plot:
+        check_writable(args.plot, "--plot file")
     scenario = load_scenario(args.scenario)
     model = MissionModel(scenario)
     result, _ = optimal_mission(model)

@@ -16,11 +16,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Solve the scenario and draw it."""
+    from uav_ls_rl.files import check_writable
     from uav_ls_rl.mission import MissionModel
     from uav_ls_rl.planner import optimal_mission
     from uav_ls_rl.plots import plot_mission
     from uav_ls_rl.scenario import load_scenario
 
+    check_writable(args.out, "--out file")
     scenario = load_scenario(args.scenario)
     model = MissionModel(scenario)
     result, _ = optimal_mission(model)

@@ -4,8 +4,11 @@
 
 Writes, each atomically, ``DIR/policy.pt`` (the weights with the best greedy mission, plus
 metadata), ``DIR/metrics.csv``, ``DIR/learning_curve.png``, ``DIR/trajectory.png`` and
-``DIR/checkpoint.pt`` (everything ``--resume DIR`` needs). Ctrl-C stops training, writes
-all of them and exits 130.
+``DIR/checkpoint.pt`` (everything ``--resume DIR`` needs; also written every
+``--checkpoint-every`` seconds, and always first, so that it is never older than the others).
+Ctrl-C or SIGTERM stops training at the next consistent point, writes all of them and
+exits 130 or 143; a second signal does not cut the writing short. ``DIR/.lock`` keeps a
+second run out of the folder while this one runs.
 """
 
 from __future__ import annotations
@@ -18,6 +21,8 @@ from uav_ls_rl.errors import UserError
 
 #: Budget when neither ``--episodes`` nor ``--time-limit`` is given.
 DEFAULT_TIME_LIMIT_S = 300.0
+#: Seconds between periodic checkpoints: a killed run loses at most this much training.
+DEFAULT_CHECKPOINT_EVERY_S = 120.0
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -40,6 +45,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--resume", metavar="DIR",
                         help="continue the run whose checkpoint.pt is in DIR")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.add_argument("--checkpoint-every", type=float, metavar="S",
+                        default=DEFAULT_CHECKPOINT_EVERY_S,
+                        help="write checkpoint.pt every S seconds of training "
+                             "(default %(default)g)")
 
 
 def _check_args(args: argparse.Namespace) -> None:
@@ -53,19 +62,20 @@ def _check_args(args: argparse.Namespace) -> None:
         raise UserError(f"--stop-ratio must be in (0, 1], got {args.stop_ratio:g}")
     if args.seed < 0:
         raise UserError(f"--seed must not be negative, got {args.seed}")
+    if not 0 < args.checkpoint_every <= 86_400:
+        raise UserError(f"--checkpoint-every must be in (0, 86400] s, got "
+                        f"{args.checkpoint_every:g}")
 
 
 def load_checkpoint(folder: Path, scenario) -> dict:
     """The checkpoint of a run folder, checked against the scenario (UserError otherwise)."""
-    import torch
+    from uav_ls_rl.files import load_torch_file
+    from uav_ls_rl.limits import MAX_CHECKPOINT_BYTES
 
     path = folder / "checkpoint.pt"
     if not path.is_file():
         raise UserError(f"{path}: no checkpoint to resume from")
-    try:
-        saved = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as exc:  # noqa: BLE001 - any failure to unpickle is a corrupt file
-        raise UserError(f"{path}: corrupt checkpoint ({exc.__class__.__name__})") from None
+    saved = load_torch_file(path, "training checkpoint", MAX_CHECKPOINT_BYTES)
     if not isinstance(saved, dict) or saved.get("format") != "uav_ls_rl.checkpoint":
         raise UserError(f"{path}: not a uav_ls_rl training checkpoint")
     if saved.get("scenario_hash") != scenario.content_hash:
@@ -75,14 +85,37 @@ def load_checkpoint(folder: Path, scenario) -> dict:
     return saved
 
 
+def resume_state(model, saved: dict, path: Path):
+    """``dqn.state_from_checkpoint``, a checkpoint that lacks or garbles a key a UserError."""
+    from uav_ls_rl import dqn
+    try:
+        return dqn.state_from_checkpoint(model, saved)
+    except (KeyError, TypeError, ValueError, RuntimeError, AttributeError, IndexError) as exc:
+        reason = f"missing key {exc}" if isinstance(exc, KeyError) else (
+            str(exc).splitlines()[0][:100] if str(exc) else exc.__class__.__name__)
+        raise UserError(f"{path}: corrupt checkpoint ({reason})") from None
+
+
 def run(args: argparse.Namespace) -> int:
-    """Train, then write weights, metrics and figures."""
+    """Check the output folder, lock it, train, then write checkpoint, weights and figures."""
+    from uav_ls_rl.files import check_writable, folder_lock
+    from uav_ls_rl.interrupts import StopRequests
+
     _check_args(args)
-    import torch
+    out = Path(args.out if args.out is not None else args.resume)
+    check_writable(out, "--out folder", folder=True)
+    with folder_lock(out, "the --out folder"), StopRequests("uav-ls-rl train") as stops:
+        return _train(args, out, stops)
+
+
+def _train(args: argparse.Namespace, out: Path, stops) -> int:
+    import time
+
     from tqdm import tqdm
 
     from uav_ls_rl import dqn
     from uav_ls_rl.files import atomic_write_text
+    from uav_ls_rl.limits import check_onehot
     from uav_ls_rl.mission import MissionModel
     from uav_ls_rl.planner import optimal_mission
     from uav_ls_rl.plots import plot_learning_curve, plot_mission
@@ -92,19 +125,18 @@ def run(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario)
     model = MissionModel(scenario)
     optimal, _ = optimal_mission(model)
-    out = Path(args.out if args.out is not None else args.resume)
-    if out.exists() and not out.is_dir():
-        raise UserError(f"{out}: exists and is not a folder")
 
     if args.resume is not None:
         saved = load_checkpoint(Path(args.resume), scenario)
-        cfg, state = dqn.state_from_checkpoint(model, saved)
+        cfg, state = resume_state(model, saved, Path(args.resume) / "checkpoint.pt")
         if args.preset is not None and args.preset != cfg.preset:
             raise UserError(f"--preset {args.preset} does not match the resumed run's "
                             f"preset '{cfg.preset}'")
         seed = int(saved.get("seed", args.seed))
     else:
         cfg = dqn.preset(args.preset or "default")
+        if cfg.encoding == "onehot":
+            check_onehot(model)
         state = dqn.new_state(model, cfg, args.seed)
         seed = args.seed
     time_limit = args.time_limit
@@ -119,9 +151,22 @@ def run(args: argparse.Namespace) -> int:
         bar.set_postfix_str(f"eps={epsilon:.3f} greedy={100 * ratio:.1f}% of opt "
                             f"best={100 * st.best_ratio:.1f}%")
 
-    reason = dqn.train(model, cfg, state, optimal_data=optimal.collected_data,
-                       episodes=args.episodes, time_limit_s=time_limit,
-                       stop_ratio=args.stop_ratio, progress=progress)
+    checkpoint_path = out / "checkpoint.pt"
+    last_checkpoint = time.monotonic()
+
+    def between_steps(st):
+        nonlocal last_checkpoint
+        if stops.reason is not None:
+            return stops.reason
+        if time.monotonic() - last_checkpoint >= args.checkpoint_every:
+            dqn.save_checkpoint(checkpoint_path, st, cfg, scenario.content_hash, seed)
+            last_checkpoint = time.monotonic()
+        return None
+
+    reason = "interrupted" if stops.reason else dqn.train(
+        model, cfg, state, optimal_data=optimal.collected_data, episodes=args.episodes,
+        time_limit_s=time_limit, stop_ratio=args.stop_ratio, progress=progress,
+        between_steps=between_steps)
     bar.update(state.episodes - bar.n)
     bar.close()
 
@@ -130,7 +175,9 @@ def run(args: argparse.Namespace) -> int:
     network.load_state_dict(state.best_state or dqn.q_state(state.q_network))
     encode = dqn.TorchObservation(model, cfg.encoding)
     result = dqn.greedy_mission(model, network, encode, cfg.shield)
-    ratio = result.collected_data / optimal.collected_data
+    ratio = result.ratio_to(optimal.collected_data)
+    # The checkpoint first: whatever stops the writing, it is never older than the rest.
+    dqn.save_checkpoint(checkpoint_path, state, cfg, scenario.content_hash, seed)
     metadata = {
         "scenario_hash": scenario.content_hash, "scenario_name": scenario.name,
         "scenario": scenario.to_dict(), "encoding": cfg.encoding, "shield": cfg.shield,
@@ -162,11 +209,6 @@ def run(args: argparse.Namespace) -> int:
                         greedy_collected=[g[3] for g in state.greedy])
     plot_mission(model, result, out / "trajectory.png",
                  title=f"{scenario.name}: greedy policy, {100 * ratio:.1f}% of the optimum")
-    checkpoint = dqn.checkpoint_dict(state, cfg, scenario.content_hash)
-    checkpoint["seed"] = seed
-    from uav_ls_rl.files import atomic_path
-    with atomic_path(out / "checkpoint.pt") as tmp:
-        torch.save(checkpoint, tmp)
 
     status = "returned" if result.returned else "DID NOT RETURN"
     print(f"{scenario.name}: {state.episodes} episodes, {state.env_steps} env steps in "
@@ -179,8 +221,8 @@ def run(args: argparse.Namespace) -> int:
               f"{state.first_ratio_99_episode} episodes")
     print(f"wrote {out}/policy.pt, metrics.csv, greedy.csv, learning_curve.png, "
           f"trajectory.png, checkpoint.pt")
-    if reason == "interrupted":
+    if reason == "interrupted" or stops.exit_code is not None:
         print(f"interrupted: continue with 'uav-ls-rl train --scenario {args.scenario} "
               f"--resume {out}'")
-        return 130
+        return stops.exit_code or 130
     return 0
