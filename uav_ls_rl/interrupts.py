@@ -5,7 +5,8 @@
 While a :class:`StopRequests` is active, the first Ctrl-C or SIGTERM only records a
 request; the work polls :attr:`StopRequests.reason` at points where its state is
 consistent, stops there and saves. Further signals are counted and announced, never
-raised, so the saving is not cut short. The exit status is ``128 + signal``: 130 for
+raised, so the saving is not cut short, and ignored once the work is over and the process
+on its way out. The exit status is ``128 + signal``: 130 for
 SIGINT, 143 for SIGTERM (``docs/limits.md``).
 """
 
@@ -32,8 +33,10 @@ class StopRequests:
         return self
 
     def __exit__(self, *exc) -> None:
+        # Once a stop was requested the process is on its way out: later signals are
+        # ignored to the end, so that none turns the clean exit into a traceback.
         for signum, handler in self._previous.items():
-            signal.signal(signum, handler)
+            signal.signal(signum, handler if self.signum is None else signal.SIG_IGN)
 
     def _handle(self, signum, frame) -> None:
         self.count += 1
