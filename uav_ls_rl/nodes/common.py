@@ -4,6 +4,8 @@
 
 from __future__ import annotations
 
+import os
+import re
 import sys
 from typing import Any, Callable
 
@@ -11,6 +13,7 @@ import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
@@ -44,12 +47,25 @@ def declare(node: Node, name: str, default: Any, description: str,
 def run(make_node: Callable[[], Node], args: list[str] | None = None) -> int:
     """Create and spin a node with the Jazzy shutdown pattern.
 
-    A :class:`UserError` while the node is built (bad scenario, mismatched weights), or a
-    parameter of the wrong type or out of its range, is logged as one line and exits with
-    code 2, without a traceback.
+    Command-line arguments rcl cannot parse (an unparsable ``-p name:=value``, a bad
+    ``--ros-args`` flag), a :class:`UserError` while the node is built (bad scenario,
+    mismatched weights), or a parameter of the wrong type or out of its range: each is
+    logged as one ``[FATAL]`` line and exits with code 2, without a traceback.
     """
-    rclpy.init(args=args if args is not None else sys.argv)
     node = None
+    failed = None
+    with _held_stderr() as held:
+        try:
+            rclpy.init(args=args if args is not None else sys.argv)
+        except _rclpy.UnknownROSArgsError as exc:
+            failed = f"unknown ROS arguments {_one_line(exc)}"
+        except _rclpy.RCLError as exc:
+            failed = _one_line(exc)
+        if failed is not None:
+            held.drop()
+    if failed is not None:
+        print(f"[FATAL] cannot start: {failed}", file=sys.stderr, flush=True)
+        return UserError.exit_code
     try:
         node = make_node()
         rclpy.spin(node)
@@ -66,6 +82,45 @@ def run(make_node: Callable[[], Node], args: list[str] | None = None) -> int:
             node.destroy_node()
         rclpy.try_shutdown()
     return 0
+
+
+class _held_stderr:
+    """Hold what C code writes to stderr (rcl's own log of a parse error) until exit.
+
+    On :meth:`drop` it is discarded, so a start-up failure is our one ``[FATAL]`` line;
+    otherwise it is passed on unchanged.
+    """
+
+    def __enter__(self) -> "_held_stderr":
+        import tempfile
+        sys.stderr.flush()
+        self.saved = os.dup(2)
+        self.file = tempfile.TemporaryFile()
+        os.dup2(self.file.fileno(), 2)
+        self.keep = True
+        return self
+
+    def drop(self) -> None:
+        self.keep = False
+
+    def __exit__(self, *exc) -> None:
+        sys.stderr.flush()
+        os.dup2(self.saved, 2)
+        os.close(self.saved)
+        if self.keep:
+            self.file.seek(0)
+            held = self.file.read()
+            if held:
+                os.write(2, held)
+        self.file.close()
+
+
+def _one_line(exc: Exception) -> str:
+    """rcl's message without its source locations (``, at /path/file.c:123``)."""
+    text = " ".join(str(exc).split()) or exc.__class__.__name__
+    text = re.sub(r"(, at /\S+:\d+)+", "", text)
+    text = text.replace("Error: error not set", "").rstrip(" .")
+    return text if len(text) <= 300 else text[:297] + "..."
 
 
 #: Subscriber side of :data:`RELIABLE` / :data:`LATCHED` for streams that must not lose a
