@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import math
 import subprocess
-import time
 
 import numpy as np
 import pytest
@@ -129,11 +128,16 @@ def test_channel_answers_each_good_state_once(peer, expected):
     points = [(800, 100), (0, 0), (500, 600), (800, 100), (1000, 1000)]
     for x, y in points:
         states.publish(good_state(x, y, 20.0))
-    wait_for(lambda: len(observer.received["/sum_rate"]) == len(points), 5, "the answers")
-    time.sleep(0.3)   # and nothing more
+    sentinel = (300, 900)   # answered after everything before it (one reliable stream)
+    states.publish(good_state(*sentinel, 20.0))
+    wait_for(lambda: len(observer.received["/sum_rate"]) >= len(points) + 1
+             and len(observer.received["/user_rates"]) >= len(points) + 1, 5, "the answers")
     rates = [np.array(m.data) for m in observer.received["/user_rates"]]
     sums = [m.data for m in observer.received["/sum_rate"]]
-    assert len(rates) == len(sums) == len(points)
+    assert len(rates) == len(sums) == len(points) + 1   # nothing for the bad states
+    if expected:
+        assert sums[-1] == MODEL.rates.expected_sum_rate[MODEL.index_of(sentinel)]
+    rates, sums = rates[:-1], sums[:-1]
     index = [MODEL.index_of(p) for p in points]
     if expected:
         reference = MODEL.rates.expected_rates[index]
@@ -160,6 +164,7 @@ def test_policy_drops_bad_states_warns_when_states_stop_and_tallies(peer, tmp_pa
                                        "state_timeout_s": 0.6, "channel_wait_s": 0.0})
     states = observer.create_publisher(Float64MultiArray, "/uav/state", LATCHED)
     rates = observer.create_publisher(Float64, "/sum_rate", RELIABLE)
+    bad_rates = observer.create_publisher(Float64, "/sum_rate", RELIABLE)
     waypoints = []
     observer.create_subscription(PoseStamped, "/uav/waypoint", waypoints.append, RELIABLE)
     wait_for(lambda: states.get_subscription_count() and rates.get_subscription_count()
@@ -171,7 +176,8 @@ def test_policy_drops_bad_states_warns_when_states_stop_and_tallies(peer, tmp_pa
     for i, msg in enumerate(bad, 1):
         states.publish(msg)
         wait_for(lambda: count(node, "dropped /uav/state") == i, 5, f"dropped state {i}")
-    rates.publish(Float64(data=math.nan))
+    wait_for(lambda: bad_rates.get_subscription_count(), 20, "the policy's /sum_rate")
+    bad_rates.publish(Float64(data=math.nan))
     wait_for(lambda: count(node, "dropped /sum_rate") == 1, 5, "the dropped rate")
     assert not observer.commands
 
@@ -252,16 +258,19 @@ def test_policy_rejoining_a_mission_acts_on_the_latest_state_only(peer, tmp_path
     for step in range(1, 4):
         cmd.publish(UInt8(data=3))   # +y, three times, before any policy runs
         wait_for(lambda: len(observer.states) > step, 5, "a step")
+    observer.destroy_publisher(cmd)   # else the policy would see a second commander
     weights = make_weights(tmp_path / "w.pt", SCENARIO, seed=2)
     group.start("policy_node", {"scenario": SCENARIO, "weights": weights,
                                 "channel_wait_s": 0.0, "min_subscribers": 2})
-    wait_for(lambda: observer.done, 30, "the end of the mission")
-    time.sleep(0.3)
     policy = QPolicy.load(weights, MODEL.scenario)
     point, spent, expected = MODEL.index_of((0, 300)), 3 * MODEL.energy.flight_units, []
     while not MODEL.energy.exhausted(spent):
         point, spent, _, _ = MODEL.step(point, spent, policy.act(point, spent))
         expected.append(MODEL.points_m[point].tolist())
+    # A command answering an old state would come before the policy's last one (one
+    # reliable publisher keeps its order): once that has arrived, none can follow.
+    wait_for(lambda: observer.done and len(observer.commands) >= 3 + len(expected), 30,
+             "the end of the mission and every command")
     assert [[s.x_m, s.y_m] for _, s in observer.states[4:]] == expected
     assert len(observer.commands) == 3 + len(expected)   # the test's three, then the policy's
     assert "ignored /uav/cmd" not in sim.output()

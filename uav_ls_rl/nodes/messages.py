@@ -76,14 +76,26 @@ def mission_state(model, point: int, spent: int, landed: bool) -> UavState:
 
 
 class DataTally:
-    """Collected data from ``/sum_rate``, paired with ``/uav/state`` by order.
+    """Collected data from ``/sum_rate``, each rate paired with the state it answers.
 
     ``channel_node`` answers every state with one ``/sum_rate``, in order, and a step
     collects ``dt * sum_rate`` of the state it ends in: the initial state's rate is not
-    collected. Rates published before this subscriber matched are missed at the *start*
-    of the stream (reliable delivery loses nothing later), so the tally is ``dt`` times the
-    sum of the last ``min(rates received, states after the initial one)`` rates: the
-    initial state's rate is dropped exactly when it was received.
+    collected. The rates of one ``channel_node`` form a *stream*, numbered by their
+    publication sequence number (1 for its answer to the first state it received). A new
+    stream (a new publisher, or a number that does not follow: the node was restarted, or
+    answers were lost) may answer the latched history of states once more, so pairing by
+    order alone would count steps twice. Pairing:
+
+    * One stream of unknown start: rates published before this subscriber matched are
+      missed at the *start* of the stream (reliable delivery loses nothing later), so the tally is
+      ``dt`` times the sum of the last ``min(rates received, steps)`` rates.
+    * The first stream's rate number ``k`` answers state ``k - 1`` when it is known to
+      have begun at the mission's first state (``first_stream_at_start``), whatever was
+      missed at either end.
+    * Several streams: the newest stream's rates answer the last states, once rates have stopped coming
+      (the caller waits for that). Each state counts once; a state that no stream answers
+      for sure makes the tally :attr:`incomplete`, and the figure covers
+      :attr:`paired_steps` only: it never counts a step twice.
     """
 
     def __init__(self, step_s: float):
@@ -91,28 +103,72 @@ class DataTally:
         self.rates: list[float] = []
         self.states = 0            # states received, the initial one included
         self.collecting_states = 0  # states that end a step (battery below full)
+        self.streams: list[list[tuple[int, float, int]]] = []   # [(number, rate, source)]
+        self.first_stream_at_start = False
 
     def add_state(self, collecting: bool) -> None:
         """Count a received state; ``collecting`` is false for the initial (full) state."""
         self.states += 1
         self.collecting_states += bool(collecting)
 
-    def add_rate(self, sum_rate: float) -> None:
-        """Count a received ``/sum_rate``."""
+    def add_rate(self, sum_rate: float, sequence: int | None = None, source: int = 0) -> None:
+        """Count a received ``/sum_rate``.
+
+        ``sequence`` is its publication sequence number, ``source`` a number that changes
+        whenever a new ``/sum_rate`` publisher appeared. A new source, or a number that
+        does not follow the last one, starts a new stream.
+        """
         self.rates.append(float(sum_rate))
+        last = self.streams[-1][-1] if self.streams else None
+        if sequence is None:   # the middleware does not number messages
+            sequence = last[0] + 1 if last is not None and last[2] == source else 1
+        if last is None or source != last[2] or sequence != last[0] + 1:
+            self.streams.append([])
+        self.streams[-1].append((int(sequence), float(sum_rate), source))
+
+    @property
+    def restarted(self) -> bool:
+        """Whether rates came from more than one ``channel_node`` run."""
+        return len(self.streams) > 1
 
     @property
     def complete(self) -> bool:
-        """Whether a rate has arrived for every state received."""
-        return len(self.rates) >= self.states
+        """Whether a rate has arrived for every state received.
+
+        After a restart no count tells; the caller waits until rates stop coming.
+        """
+        return not self.restarted and len(self.rates) >= self.states
+
+    def _paired(self) -> dict[int, float]:
+        """State index -> its rate, for the states whose rate is known for sure."""
+        first = self.states - self.collecting_states   # index of the first collecting state
+        if not self.restarted and not self.first_stream_at_start:
+            count = min(len(self.rates), self.collecting_states)
+            return dict(zip(range(self.states - count, self.states),
+                            self.rates[len(self.rates) - count:]))
+        paired: dict[int, float] = {}
+        if self.first_stream_at_start:
+            for sequence, rate, _ in self.streams[0]:
+                paired.setdefault(sequence - 1, rate)
+            if not self.restarted:
+                return {i: r for i, r in paired.items() if first <= i < self.states}
+        newest = self.streams[-1]
+        for index, (_, rate, _) in zip(range(self.states - len(newest), self.states), newest):
+            paired.setdefault(index, rate)
+        return {i: r for i, r in paired.items() if first <= i < self.states}
 
     @property
     def paired_steps(self) -> int:
         """How many steps the tally covers."""
-        return min(len(self.rates), self.collecting_states)
+        return len(self._paired())
+
+    @property
+    def incomplete(self) -> bool:
+        """Whether some step's rate is missing from the tally."""
+        return self.paired_steps < self.collecting_states
 
     @property
     def collected(self) -> float:
         """Collected data so far, bit/Hz."""
-        count = self.paired_steps
-        return self.step_s * float(sum(self.rates[len(self.rates) - count:])) if count else 0.0
+        paired = self._paired()
+        return self.step_s * float(sum(paired[i] for i in sorted(paired))) if paired else 0.0

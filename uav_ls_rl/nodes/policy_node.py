@@ -4,9 +4,12 @@
 
 On every state that is not ``done`` it publishes the action on ``/uav/cmd`` and the grid
 point it leads to on ``/uav/waypoint`` (z = altitude, 0 for a landed stay). It tallies
-collected data from ``/sum_rate`` (see :class:`DataTally` for how rates pair with states)
-and logs it, with its decision latency, when the mission is done. Without a state for
-``state_timeout_s`` it warns and stops commanding until states come back.
+collected data from ``/sum_rate`` (see :class:`DataTally` for how rates pair with states,
+also across a ``channel_node`` restart) and logs it, with its decision latency, when the
+mission is done. Without a state for ``state_timeout_s`` it warns and stops commanding
+until states come back. Exactly one commander may drive a mission: while another node
+publishes on ``/uav/cmd`` it logs an error and sends nothing (the other one, if it is a
+``policy_node``, does the same), until it is gone.
 """
 
 from __future__ import annotations
@@ -65,6 +68,10 @@ class PolicyNode(Node):
         self.done_at: float | None = None
         self.pending: tuple[int, int, float] | None = None
         self.first_state: float | None = None
+        self.last_rate = 0.0
+        self.rate_sources: set[bytes] = set()   # /sum_rate publishers seen (endpoint GIDs)
+        self.rate_source = 0
+        self.blocked = False   # another commander is on /uav/cmd
 
         self.cmd_pub = self.create_publisher(UInt8, "/uav/cmd", RELIABLE)
         self.waypoint_pub = self.create_publisher(PoseStamped, "/uav/waypoint", RELIABLE)
@@ -95,6 +102,7 @@ class PolicyNode(Node):
             return
         self.tally.add_state(collecting=spent > 0)
         if state.done:
+            self.pending = None
             self.done_at = time.monotonic()
             self.on_timer()
             return
@@ -103,6 +111,26 @@ class PolicyNode(Node):
             self.decide()
         elif self.first_state is None:
             self.first_state = time.monotonic()
+
+    def other_commanders(self) -> bool:
+        """Whether another node publishes on ``/uav/cmd``; log each change loudly.
+
+        Two commanders would both answer every state: twice the commands, and the shield
+        of each defeated by the other's moves.
+        """
+        topic = self.cmd_pub.topic_name
+        others = self.count_publishers(topic) - 1
+        if others > 0 and not self.blocked:
+            self.blocked = True
+            names = sorted({f"{i.node_namespace.rstrip('/')}/{i.node_name}"
+                            for i in self.get_publishers_info_by_topic(topic)})
+            self.get_logger().error(
+                f"another commander publishes on {topic} ({others} other publisher(s) among "
+                f"{', '.join(names)}): not commanding; exactly one policy may drive a mission")
+        elif others <= 0 and self.blocked:
+            self.blocked = False
+            self.get_logger().warn(f"{topic}: the other commander is gone: commanding again")
+        return self.blocked
 
     def open_gate(self) -> None:
         """Before the first command: wait until it cannot be lost and rates can be tallied.
@@ -117,19 +145,27 @@ class PolicyNode(Node):
         """
         if self.pending is None or time.monotonic() - self.last_state < HISTORY_SETTLE_S:
             return
+        if self.other_commanders():
+            return
         if self.cmd_pub.get_subscription_count() < self.min_subscribers:
             return
         if self.sum_sub.get_publisher_count() == 0:
             if time.monotonic() - self.first_state < self.channel_wait_s:
                 return
             self.get_logger().warn("no /sum_rate publisher: collected data is not tallied")
+        point, spent, _ = self.pending
+        # A fresh mission with the channel already answering: its rate number k is state k-1.
+        self.tally.first_stream_at_start = (self.tally.states == 1 and spent == 0
+                                            and self.sum_sub.get_publisher_count() > 0)
         self.gate.cancel()
         self.destroy_timer(self.gate)
         self.gate = None
         self.decide(gated=True)
 
     def decide(self, gated: bool = False) -> None:
-        """Publish the action and waypoint for the pending state."""
+        """Publish the action and waypoint for the pending state (none while another commands)."""
+        if self.pending is None or self.other_commanders():
+            return
         point, spent, received = self.pending
         self.pending = None
         action = int(self.policy.act(point, spent, shield=self.shield))
@@ -149,23 +185,41 @@ class PolicyNode(Node):
         self.get_logger().debug(f"point {point}, spent {spent} -> {action} "
                                 f"{ACTION_NAMES[action]}")
 
-    def on_sum_rate(self, msg: Float64) -> None:
-        """Add a rate to the tally (finite ones only)."""
+    def on_sum_rate(self, msg: Float64, info=None) -> None:
+        """Add a rate to the tally (finite ones only), with its publication number."""
         if not np.isfinite(msg.data) or msg.data < 0:
             self.get_logger().warn(f"dropped /sum_rate {msg.data}: not a finite rate >= 0")
             return
         if not self.finished:
-            self.tally.add_rate(msg.data)
+            self.last_rate = time.monotonic()
+            sequence = info.get("publication_sequence_number") if info else None
+            self.tally.add_rate(msg.data, sequence, self.current_rate_source())
             if self.done_at is not None and self.tally.complete:
                 self.finish()
+
+    def current_rate_source(self) -> int:
+        """A number that changes whenever a new ``/sum_rate`` publisher has appeared.
+
+        A rate is received only after its publisher is in the graph, so the first rate of
+        a restarted ``channel_node`` already sees the new number.
+        """
+        gids = {bytes(info.endpoint_gid) for info in
+                self.get_publishers_info_by_topic(self.sum_sub.topic_name)}
+        if gids - self.rate_sources:
+            if self.rate_sources:
+                self.rate_source += 1
+            self.rate_sources |= gids
+        return self.rate_source
 
     def on_timer(self) -> None:
         """Watchdog for ``/uav/state``; at done, log the tally once the last rate is in."""
         now = time.monotonic()
         if self.done_at is not None and not self.finished:
-            if self.tally.complete or now - self.done_at >= self.tally_wait_s:
+            if self.tally.complete or now - max(self.done_at, self.last_rate) >= self.tally_wait_s:
                 self.finish()
             return
+        if self.blocked and self.gate is None:
+            self.decide(gated=True)   # the other commander may be gone
         if not self.finished and not self.stale and now - self.last_state > self.timeout_s:
             self.stale = True
             self.get_logger().warn(f"no /uav/state for {self.timeout_s:g} s: stopped "
@@ -175,13 +229,20 @@ class PolicyNode(Node):
         """Log the mission's collected data and the decision latency, then stop."""
         self.finished = True
         tally = self.tally
-        if tally.paired_steps < tally.collecting_states:
-            self.get_logger().warn(f"/sum_rate: got {len(tally.rates)} of {tally.states} "
-                                   f"rates; the tally covers {tally.paired_steps} steps")
+        if tally.restarted:
+            self.get_logger().warn(
+                f"/sum_rate: channel_node restarted during the mission ({len(tally.streams)} "
+                f"runs answered): each step is counted once, by the state its rate answers")
+        if tally.incomplete:
+            self.get_logger().warn(f"/sum_rate: got {len(tally.rates)} rates for {tally.states} "
+                                   f"states; the tally covers {tally.paired_steps} of "
+                                   f"{tally.collecting_states} steps: INCOMPLETE")
+        gap = (f" (INCOMPLETE: {tally.collecting_states} steps flown)" if tally.incomplete
+               else "")
         lat = np.array(self.latency_s or [float("nan")]) * 1e3
         self.get_logger().info(
             f"mission done: collected {tally.collected:.6f} bit/Hz over "
-            f"{tally.paired_steps} steps; decision latency p50 {np.percentile(lat, 50):.3f} "
+            f"{tally.paired_steps} steps{gap}; decision latency p50 {np.percentile(lat, 50):.3f} "
             f"ms p99 {np.percentile(lat, 99):.3f} ms over {len(self.latency_s)} decisions")
 
 
