@@ -169,7 +169,7 @@ def test_alias_bombs_are_refused_before_expansion(tmp_path, where, levels):
     section, _, key = where.rpartition(".")
     lines = [line for line in text.splitlines() if not line.startswith(f"{where}:")]
     if section:
-        text = "\n".join(lines) + f"\n"
+        text = "\n".join(lines) + "\n"
         text = text.replace("channel:\n", f"channel:\n  {key}: {bomb}\n")
     else:
         text = "\n".join(line for line in lines if not line.startswith(f"{key}:")

@@ -170,7 +170,7 @@ def test_a_second_policy_on_the_mission_makes_both_refuse_until_it_is_gone(missi
 
 
 def test_a_channel_restart_mid_mission_keeps_the_tally_right(mission_groups, tmp_path):
-    """kill -9 channel_node, start it again: the tally is the trajectory's, or says so."""
+    """Kill -9 channel_node and start it again: the tally is the trajectory's, or says so."""
     observer, group, _, _ = mission_groups
     model = MissionModel(load_scenario(PAPER))
     observer.model = model

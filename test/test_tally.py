@@ -22,17 +22,19 @@ def _fly(rates, missed_at_start, restarts, interleave, lost=(), history_lost=Fal
     answers from state 0 (the policy misses its first ``missed_at_start`` answers); at
     each ``(state, delay)`` of ``restarts`` it dies before answering ``state`` and a new one
     starts ``delay`` states later, answering the latched history first. The answers
-    numbered ``lost`` (over the whole mission) never arrive.
+    numbered ``lost`` (over the whole mission) never arrive; the node tells which of
+    states 0 and 1 the first rate it receives answers, so those two are never lost here
+    (reliable delivery loses nothing once matched).
     """
     tally = DataTally(step_s=2.0)
-    tally.first_stream_at_start = True
+    tally.first_stream_start = missed_at_start   # the state the first rate received answers
     answers = []              # (after which state it arrives, sequence, rate, source)
     sequence, source, dead = 0, 0, dict(restarts)
     state = 0
     while state < len(rates):
         if state in dead:
             back = min(state + dead.pop(state), len(rates) - 1)
-            sequence, source = 0, source + 1
+            sequence, source = 1000 * (source + 1), source + 1   # numbers start anywhere
             for old in range(max(0, back - HISTORY + 1), back):   # the latched history
                 sequence += 1
                 if not history_lost:   # else: sent before the policy matched the new node
@@ -64,7 +66,7 @@ def _fly(rates, missed_at_start, restarts, interleave, lost=(), history_lost=Fal
        missed=st.integers(0, 1), interleave=st.integers(0, 2),
        restarts=st.lists(st.tuples(st.integers(1, 59), st.integers(0, 15)), max_size=3,
                          unique_by=lambda r: r[0]),
-       lost=st.sets(st.integers(0, 80), max_size=3), history_lost=st.booleans())
+       lost=st.sets(st.integers(2, 80), max_size=3), history_lost=st.booleans())
 def test_tally_is_right_or_incomplete_and_never_above_the_truth(rates, missed, interleave,
                                                                 restarts, lost, history_lost):
     tally = _fly(rates, missed, restarts, interleave, lost, history_lost)
@@ -93,7 +95,7 @@ def test_a_restart_after_a_long_gap_is_incomplete_and_counts_only_what_is_sure()
 def test_without_a_known_start_a_restart_counts_the_last_run_only():
     rates = [float(i) for i in range(30)]
     tally = _fly(rates, 0, [(15, 2)], 0)
-    tally.first_stream_at_start = False
+    tally.first_stream_start = None
     assert tally.incomplete and tally.collected <= 2.0 * sum(rates[1:])
 
 

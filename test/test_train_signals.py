@@ -86,8 +86,8 @@ def _assert_consistent_and_resumable(scenario: Path, out: Path) -> None:
 
 
 @pytest.mark.parametrize("signum,code", [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
-def test_a_stop_signal_saves_everything_and_exits_128_plus_signal(tiny, tmp_path, signum,
-                                                                 code):
+def test_a_stop_signal_saves_everything_and_exits_128_plus_signal(
+        tiny, tmp_path, signum, code):
     out = tmp_path / "run"
     proc = _train(tiny, out)
     try:

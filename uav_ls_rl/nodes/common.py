@@ -116,7 +116,7 @@ class _held_stderr:
 
 
 def _one_line(exc: Exception) -> str:
-    """rcl's message without its source locations (``, at /path/file.c:123``)."""
+    """The message of an rcl error without its source locations (``, at /path/file.c:123``)."""
     text = " ".join(str(exc).split()) or exc.__class__.__name__
     text = re.sub(r"(, at /\S+:\d+)+", "", text)
     text = text.replace("Error: error not set", "").rstrip(" .")

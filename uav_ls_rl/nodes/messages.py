@@ -80,21 +80,22 @@ class DataTally:
 
     ``channel_node`` answers every state with one ``/sum_rate``, in order, and a step
     collects ``dt * sum_rate`` of the state it ends in: the initial state's rate is not
-    collected. The rates of one ``channel_node`` form a *stream*, numbered by their
-    publication sequence number (1 for its answer to the first state it received). A new
+    collected. The rates of one ``channel_node`` form a *stream*, numbered one by one by
+    their publication sequence number (where the numbers start depends on the
+    middleware: only their differences count). A new
     stream (a new publisher, or a number that does not follow: the node was restarted, or
     answers were lost) may answer the latched history of states once more, so pairing by
     order alone would count steps twice. Pairing:
 
     * One stream of unknown start: rates published before this subscriber matched are
-      missed at the *start* of the stream (reliable delivery loses nothing later), so the tally is
-      ``dt`` times the sum of the last ``min(rates received, steps)`` rates.
-    * The first stream's rate number ``k`` answers state ``k - 1`` when it is known to
-      have begun at the mission's first state (``first_stream_at_start``), whatever was
-      missed at either end.
-    * Several streams: the newest stream's rates answer the last states, once rates have stopped coming
-      (the caller waits for that). Each state counts once; a state that no stream answers
-      for sure makes the tally :attr:`incomplete`, and the figure covers
+      missed at the *start* of the stream (reliable delivery loses nothing later), so the
+      tally is ``dt`` times the sum of the last ``min(rates received, steps)`` rates.
+    * When it is known which state the first stream's first rate answers
+      (``first_stream_start``: the caller can tell in a fresh mission), each of its rates
+      is paired by its number, whatever was missed at the end.
+    * Several streams: the newest stream's rates answer the last states, once rates have
+      stopped coming (the caller waits for that). Each state counts once; a state that no
+      stream answers for sure makes the tally :attr:`incomplete`, and the figure covers
       :attr:`paired_steps` only: it never counts a step twice.
     """
 
@@ -104,7 +105,7 @@ class DataTally:
         self.states = 0            # states received, the initial one included
         self.collecting_states = 0  # states that end a step (battery below full)
         self.streams: list[list[tuple[int, float, int]]] = []   # [(number, rate, source)]
-        self.first_stream_at_start = False
+        self.first_stream_start: int | None = None   # state its first rate answers
 
     def add_state(self, collecting: bool) -> None:
         """Count a received state; ``collecting`` is false for the initial (full) state."""
@@ -142,14 +143,15 @@ class DataTally:
     def _paired(self) -> dict[int, float]:
         """State index -> its rate, for the states whose rate is known for sure."""
         first = self.states - self.collecting_states   # index of the first collecting state
-        if not self.restarted and not self.first_stream_at_start:
+        if not self.restarted and self.first_stream_start is None:
             count = min(len(self.rates), self.collecting_states)
             return dict(zip(range(self.states - count, self.states),
                             self.rates[len(self.rates) - count:]))
         paired: dict[int, float] = {}
-        if self.first_stream_at_start:
+        if self.first_stream_start is not None:
+            start = self.first_stream_start - self.streams[0][0][0]
             for sequence, rate, _ in self.streams[0]:
-                paired.setdefault(sequence - 1, rate)
+                paired.setdefault(start + sequence, rate)
             if not self.restarted:
                 return {i: r for i, r in paired.items() if first <= i < self.states}
         newest = self.streams[-1]

@@ -71,6 +71,8 @@ class PolicyNode(Node):
         self.last_rate = 0.0
         self.rate_sources: set[bytes] = set()   # /sum_rate publishers seen (endpoint GIDs)
         self.rate_source = 0
+        self.first_command_ns: int | None = None   # wall clock of a fresh mission's first
+        self.first_rate_ns: int | None = None      # publication time of the first rate
         self.blocked = False   # another commander is on /uav/cmd
 
         self.cmd_pub = self.create_publisher(UInt8, "/uav/cmd", RELIABLE)
@@ -154,9 +156,10 @@ class PolicyNode(Node):
                 return
             self.get_logger().warn("no /sum_rate publisher: collected data is not tallied")
         point, spent, _ = self.pending
-        # A fresh mission with the channel already answering: its rate number k is state k-1.
-        self.tally.first_stream_at_start = (self.tally.states == 1 and spent == 0
-                                            and self.sum_sub.get_publisher_count() > 0)
+        # A fresh mission with the channel matched: its first rate here answers state 0 if
+        # published before our first command, else state 1 (the first the command causes).
+        if self.tally.states == 1 and spent == 0 and self.sum_sub.get_publisher_count() > 0:
+            self.first_command_ns = time.time_ns()
         self.gate.cancel()
         self.destroy_timer(self.gate)
         self.gate = None
@@ -193,6 +196,8 @@ class PolicyNode(Node):
         if not self.finished:
             self.last_rate = time.monotonic()
             sequence = info.get("publication_sequence_number") if info else None
+            if self.first_rate_ns is None and info:
+                self.first_rate_ns = info.get("source_timestamp")
             self.tally.add_rate(msg.data, sequence, self.current_rate_source())
             if self.done_at is not None and self.tally.complete:
                 self.finish()
@@ -229,6 +234,8 @@ class PolicyNode(Node):
         """Log the mission's collected data and the decision latency, then stop."""
         self.finished = True
         tally = self.tally
+        if self.first_command_ns is not None and self.first_rate_ns is not None:
+            tally.first_stream_start = int(self.first_rate_ns >= self.first_command_ns)
         if tally.restarted:
             self.get_logger().warn(
                 f"/sum_rate: channel_node restarted during the mission ({len(tally.streams)} "
