@@ -17,6 +17,7 @@ from scipy.special import exp1
 from uav_ls_rl.scenario import Scenario
 
 _DB_TO_LN = math.log(10.0) / 10.0  # 10^(X/10) = exp(_DB_TO_LN * X)
+_QUADRATURE_BLOCK = 4_000_000      # (SNR, node) pairs evaluated at once
 
 
 def noise_scaled_power(scenario: Scenario) -> float:
@@ -129,7 +130,11 @@ def expected_rate(snr: np.ndarray, fading: str, rayleigh_sigma: float = 1.0) -> 
     elif fading == "rayleigh_db":
         x, w = _rayleigh_db_nodes(rayleigh_sigma)
         gain = np.exp(_DB_TO_LN * x)
-        out[positive] = np.log2(1.0 + s[:, None] * gain[None, :]) @ w
+        rows = max(1, _QUADRATURE_BLOCK // len(gain))   # bounded memory per block
+        values = np.empty_like(s)
+        for i in range(0, len(s), rows):
+            values[i:i + rows] = np.log2(1.0 + s[i:i + rows, None] * gain[None, :]) @ w
+        out[positive] = values
     else:
         raise ValueError(f"unknown fading model {fading!r}")
     return out

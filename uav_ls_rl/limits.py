@@ -44,8 +44,8 @@ MAX_MISSION_STEPS = 100_000
 MAX_RATE_ENTRIES = 2_000_000
 #: Nodes of the ``rayleigh_db`` fading quadrature.
 MAX_QUADRATURE_NODES = 20_000
-#: Expected-rate work: grid points x users x quadrature nodes (one float each at once).
-MAX_QUADRATURE_WORK = 100_000_000
+#: Expected-rate work: grid points x users x quadrature nodes (about 10 s at the limit).
+MAX_QUADRATURE_WORK = 1_000_000_000
 #: Shadowing test work: grid points x users x obstacles.
 MAX_SHADOW_WORK = 50_000_000
 #: Entries of the trainer's one-hot observation table: grid points x (grid points + 2).

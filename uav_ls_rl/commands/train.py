@@ -60,8 +60,8 @@ def _check_args(args: argparse.Namespace) -> None:
         raise UserError(f"--time-limit must be positive, got {args.time_limit:g}")
     if args.stop_ratio is not None and not 0 < args.stop_ratio <= 1:
         raise UserError(f"--stop-ratio must be in (0, 1], got {args.stop_ratio:g}")
-    if args.seed < 0:
-        raise UserError(f"--seed must not be negative, got {args.seed}")
+    if not 0 <= args.seed < 2 ** 63:
+        raise UserError(f"--seed must be in 0..2**63-1, got {args.seed}")
     if not 0 < args.checkpoint_every <= 86_400:
         raise UserError(f"--checkpoint-every must be in (0, 86400] s, got "
                         f"{args.checkpoint_every:g}")
