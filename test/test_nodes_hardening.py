@@ -140,19 +140,24 @@ def _tally_line(node):
 def test_a_second_policy_on_the_mission_makes_both_refuse_until_it_is_gone(mission_groups,
                                                                            tmp_path):
     """Two commanders: neither answers a state twice; with one left, the mission is its own."""
-    observer, group, _, model = mission_groups
-    model = MissionModel(load_scenario(PAPER))
+    observer, group, _, _ = mission_groups
+    # A long mission: a landing spot at the start and weights that prefer to stay (rest).
+    data = yaml.safe_load(resolve_scenario_path(PAPER).read_text())
+    data["landing_spots_m"].append([0, 0])
+    scenario_file = tmp_path / "rest_at_start.yaml"
+    scenario_file.write_text(yaml.safe_dump(data))
+    model = MissionModel(load_scenario(scenario_file))
     observer.model = model
-    scenario_file = resolve_scenario_path(PAPER)
-    sim, _ = _start_sim_and_channel(observer, group, scenario_file, step_period_s=0.1)
-    weights = make_weights(tmp_path / "w.pt", PAPER, seed=4)
+    sim, _ = _start_sim_and_channel(observer, group, scenario_file, step_period_s=0.05)
+    weights = make_weights(tmp_path / "w.pt", str(scenario_file), prefer=0)
     params = {"scenario": scenario_file, "weights": weights, "min_subscribers": 2,
               "state_timeout_s": 600.0}
     first = group("first").start("policy_node", params)
     wait_for(lambda: len(observer.states) >= 4, TIMEOUT_S, "the mission under way")
     second_group = group("second")
     second = second_group.start("policy_node", params)
-    wait_for(lambda: "another commander" in first.output(), TIMEOUT_S, "the first's refusal")
+    wait_for(lambda: "another commander" in first.output() or observer.done, 2 * TIMEOUT_S,
+             "the first's refusal")
     wait_for(lambda: "another commander" in second.output(), TIMEOUT_S, "the second's refusal")
     assert "ERROR" in first.output() and "ERROR" in second.output()
     assert not observer.done
@@ -160,7 +165,8 @@ def test_a_second_policy_on_the_mission_makes_both_refuse_until_it_is_gone(missi
     assert len(observer.commands) <= len(observer.states)
     second_group.stop()
     wait_for(lambda: "commanding again" in first.output(), TIMEOUT_S, "the first's return")
-    wait_for(lambda: observer.done and _tally_line(first), TIMEOUT_S, "the end of the mission")
+    wait_for(lambda: observer.done and _tally_line(first), 2 * TIMEOUT_S,
+             "the end of the mission")
     policy = QPolicy.load(weights, model.scenario)
     reference = fly(model, policy.act)
     result, _, _ = observer.result()

@@ -125,7 +125,8 @@ class PolicyNode(Node):
         if others > 0 and not self.blocked:
             self.blocked = True
             names = sorted({f"{i.node_namespace.rstrip('/')}/{i.node_name}"
-                            for i in self.get_publishers_info_by_topic(topic)})
+                            for i in self.get_publishers_info_by_topic(topic)
+                            if "_UNKNOWN_" not in i.node_name}) or ["a node not yet named"]
             self.get_logger().error(
                 f"another commander publishes on {topic} ({others} other publisher(s) among "
                 f"{', '.join(names)}): not commanding; exactly one policy may drive a mission")
