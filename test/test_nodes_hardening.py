@@ -203,3 +203,29 @@ def test_a_channel_restart_mid_mission_keeps_the_tally_right(mission_groups, tmp
     else:
         assert abs(collected - flown) <= 1e-6 * flown
         assert steps == len(observer.states) - 1
+
+
+def test_policy_node_refuses_weights_that_load_but_cannot_fly(tmp_path):
+    """NaN, infinite or wrongly shaped weights: one line and exit 2 before any command."""
+    import torch
+
+    from uav_ls_rl.policy import QNetwork, save_policy
+
+    scenario = load_scenario(PAPER)
+    model = MissionModel(scenario)
+    meta = {"scenario_hash": scenario.content_hash, "scenario_name": scenario.name,
+            "encoding": "onehot"}
+    cases = {}
+    for name, value, actions in (("nan", float("nan"), 9), ("inf", float("inf"), 9),
+                                 ("five_actions", None, 5), ("ten_actions", None, 10)):
+        network = QNetwork(model.num_points + 2, (16,), actions)
+        if value is not None:
+            with torch.no_grad():
+                network.layers[-1].bias.fill_(value)
+        path = tmp_path / f"{name}.pt"
+        save_policy(path, network, meta)
+        cases[name] = node_command("policy_node", f"scenario:={PAPER}", f"weights:={path}")
+    for key, result in _run_all(cases, free_domain()).items():
+        line = _one_fatal_line(result, key)
+        assert "corrupt weights file" in line
+        assert ("NaN or infinite" in line) == (key in ("nan", "inf"))
