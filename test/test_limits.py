@@ -68,6 +68,14 @@ def test_too_many_users_are_refused(count):
     assert message.startswith("users_m: ") and f"{limits.MAX_USERS:,}" in message
 
 
+def test_shadowing_beyond_the_limit_is_refused_and_the_paper_obstacle_passes():
+    box = {"x_m": [612, 693], "y_m": [487, 583], "height_m": 200}
+    fine = {"size_m": 1000, "cell_m": 12.5}
+    assert scenario_from_dict(base_dict(grid=fine, obstacles=[box] * 10)).obstacles
+    message = _refused(base_dict(grid={"size_m": 1000, "cell_m": 2.5}, obstacles=[box] * 5))
+    assert message.startswith("obstacles: implies grid points x users x obstacles")
+
+
 def test_rate_tables_beyond_the_limit_are_refused():
     data = base_dict(grid={"size_m": 1000, "cell_m": 2.5}, users_m=[[1, 1]] * 900,
                      channel={"fading": "none"})

@@ -27,7 +27,6 @@ def _fly(rates, missed_at_start, restarts, interleave, lost=(), history_lost=Fal
     (reliable delivery loses nothing once matched).
     """
     tally = DataTally(step_s=2.0)
-    tally.first_stream_start = missed_at_start   # the state the first rate received answers
     answers = []              # (after which state it arrives, sequence, rate, source)
     sequence, source, dead = 0, 0, dict(restarts)
     state = 0
@@ -58,6 +57,8 @@ def _fly(rates, missed_at_start, restarts, interleave, lost=(), history_lost=Fal
     while upcoming is not None:
         tally.add_rate(upcoming[2], upcoming[1], upcoming[3])
         upcoming = next(pending, None)
+    if tally.streams and tally.streams[0][0][2] == 0:   # as policy_node: the channel of
+        tally.first_stream_start = missed_at_start      # the first command, state 0 or 1
     return tally
 
 

@@ -46,8 +46,8 @@ MAX_RATE_ENTRIES = 2_000_000
 MAX_QUADRATURE_NODES = 20_000
 #: Expected-rate work: grid points x users x quadrature nodes (about 10 s at the limit).
 MAX_QUADRATURE_WORK = 1_000_000_000
-#: Shadowing test work: grid points x users x obstacles.
-MAX_SHADOW_WORK = 50_000_000
+#: Shadowing test work: grid points x users x obstacles (its temporaries hold 3 floats each).
+MAX_SHADOW_WORK = 5_000_000
 #: Entries of the trainer's one-hot observation table: grid points x (grid points + 2).
 MAX_ONEHOT_ENTRIES = 100_000_000
 #: Missions flown at once by ``evaluate --episodes`` and their observation entries.

@@ -73,6 +73,7 @@ class PolicyNode(Node):
         self.rate_source = 0
         self.first_command_ns: int | None = None   # wall clock of a fresh mission's first
         self.first_rate_ns: int | None = None      # publication time of the first rate
+        self.gate_source: int | None = None        # rate source at the first command
         self.blocked = False   # another commander is on /uav/cmd
 
         self.cmd_pub = self.create_publisher(UInt8, "/uav/cmd", RELIABLE)
@@ -161,6 +162,7 @@ class PolicyNode(Node):
         # published before our first command, else state 1 (the first the command causes).
         if self.tally.states == 1 and spent == 0 and self.sum_sub.get_publisher_count() > 0:
             self.first_command_ns = time.time_ns()
+            self.gate_source = self.current_rate_source()
         self.gate.cancel()
         self.destroy_timer(self.gate)
         self.gate = None
@@ -235,7 +237,9 @@ class PolicyNode(Node):
         """Log the mission's collected data and the decision latency, then stop."""
         self.finished = True
         tally = self.tally
-        if self.first_command_ns is not None and self.first_rate_ns is not None:
+        if (self.first_command_ns is not None and self.first_rate_ns is not None
+                and tally.streams and tally.streams[0][0][2] == self.gate_source):
+            # (a channel started later may replay old states: then nothing is anchored)
             tally.first_stream_start = int(self.first_rate_ns >= self.first_command_ns)
         if tally.restarted:
             self.get_logger().warn(
