@@ -17,7 +17,7 @@ import yaml
 from conftest import TINY
 
 from nodes_support import free_domain, group_alive, make_weights, node_command, wait_for
-from uav_ls_rl.commands.demo import NodeGroup, Observing, ros_env
+from uav_ls_rl.nodes.harness import NodeGroup, Observing, ros_env
 from uav_ls_rl.mission import MissionModel, fly
 from uav_ls_rl.policy import QPolicy
 from uav_ls_rl.scenario import load_scenario, resolve_scenario_path

@@ -21,9 +21,11 @@ import signal
 import sys
 import tempfile
 import time
+from dataclasses import replace
 from pathlib import Path
 
 from uav_ls_rl.errors import UserError
+from uav_ls_rl.files import check_writable
 from uav_ls_rl.units import j_to_wh
 
 #: Default private domains of the demo (tests use 40..79, the MAVLink tests 80..120).
@@ -70,6 +72,9 @@ def _check(args: argparse.Namespace) -> None:
         args.namespace = "/" + args.namespace.strip("/")
     else:
         args.namespace = ""
+    check_writable(args.out, "--out plot")
+    if args.record is not None:
+        check_writable(args.record, "--record file")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -125,7 +130,8 @@ def run(args: argparse.Namespace) -> int:
     print(f"  collected data  {result.collected_data:.3f} bit/Hz, tallied from sum_rate "
           f"({'sampled fading' if args.sampled else 'expected rates'})")
     print(f"  expected data   {expected:.3f} bit/Hz of this trajectory = "
-          f"{100 * expected / optimum:.1f} % of the optimum {optimum:.3f} bit/Hz")
+          f"{100 * replace(result, collected_data=expected).ratio_to(optimum):.1f} % of the "
+          f"optimum {optimum:.3f} bit/Hz{'' if result.returned else ' (a failed mission)'}")
     if not args.sampled:
         print(f"  evaluate        {reference.collected_data:.3f} bit/Hz in process "
               f"(relative difference {rel:.1e})")
