@@ -19,7 +19,7 @@ from uav_ls_rl.errors import UserError
 from uav_ls_rl.scenario import (dump_scenario, load_scenario, scenario_from_dict,
                                 shipped_scenarios)
 
-PAPER = {  # name: (snr, nlos, spots, has obstacle), from MODEL.md's table
+PAPER = {  # name: (snr, nlos, spots, has obstacle), from the table in docs/model.md
     "paper_fig3_snr10": (10, 0.01, [(100, 600)], False),
     "paper_fig3_snr-15": (-15, 0.01, [(100, 600)], False),
     "paper_fig4_beta0.01": (10, 0.01, [(100, 700), (600, 600)], True),
