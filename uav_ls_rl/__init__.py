@@ -7,4 +7,20 @@ command line loads none either (``uav-ls-rl demo`` imports the process harness,
 ``uav_ls_rl.nodes.harness``, only when it runs). ``test/test_core_no_ros.py`` checks both.
 """
 
-__version__ = "0.1.0"
+
+def _version() -> str:
+    """The version of package.xml, as the installed distribution records it.
+
+    A source tree that was never installed reads package.xml itself.
+    """
+    from importlib.metadata import PackageNotFoundError, version
+    try:
+        return version("uav_ls_rl")
+    except PackageNotFoundError:
+        import xml.etree.ElementTree as ElementTree
+        from pathlib import Path
+        package_xml = Path(__file__).resolve().parent.parent / "package.xml"
+        return ElementTree.parse(package_xml).findtext("version").strip()
+
+
+__version__ = _version()

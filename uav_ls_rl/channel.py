@@ -1,6 +1,6 @@
 # Copyright 2026 The uav_ls_rl authors
 # SPDX-License-Identifier: Apache-2.0
-"""The air-to-ground channel of MODEL.md: path loss, shadowing by boxes, fading, rates.
+"""The air-to-ground channel of docs/model.md: path loss, shadowing by boxes, fading, rates.
 
 Everything is vectorized over UAV positions and users. :class:`RateMaps` precomputes the
 per-grid-point quantities once per scenario so that simulation steps are table look-ups.
@@ -17,6 +17,7 @@ from scipy.special import exp1
 from uav_ls_rl.scenario import Scenario
 
 _DB_TO_LN = math.log(10.0) / 10.0  # 10^(X/10) = exp(_DB_TO_LN * X)
+_QUADRATURE_BLOCK = 4_000_000      # (SNR, node) pairs evaluated at once
 
 
 def noise_scaled_power(scenario: Scenario) -> float:
@@ -86,6 +87,19 @@ def _scaled_exp1(z: np.ndarray) -> np.ndarray:
     return out
 
 
+def _rayleigh_db_panels(sigma: float) -> tuple[float, int]:
+    """Cut-off ``T`` and panel count of the ``rayleigh_db`` quadrature (12 nodes a panel)."""
+    growth = _DB_TO_LN * sigma
+    t_max = growth + 12.0
+    width = min(0.5, 0.5 * math.pi / growth)
+    return t_max, int(math.ceil(t_max / width))
+
+
+def rayleigh_db_node_count(sigma: float) -> int:
+    """How many nodes :func:`_rayleigh_db_nodes` uses, without building them."""
+    return 12 * _rayleigh_db_panels(sigma)[1]
+
+
 def _rayleigh_db_nodes(sigma: float) -> tuple[np.ndarray, np.ndarray]:
     """Quadrature nodes ``x`` and weights for ``E[h(X)]``, ``X ~ Rayleigh(sigma)``.
 
@@ -93,10 +107,7 @@ def _rayleigh_db_nodes(sigma: float) -> tuple[np.ndarray, np.ndarray]:
     peak of ``t e^{-t^2/2} e^{c sigma t}`` so the tail is below 1e-20 of the integral,
     and panels stay short against the nearest complex singularity of ``log2(1 + S 10^{x/10})``.
     """
-    growth = _DB_TO_LN * sigma
-    t_max = growth + 12.0
-    width = min(0.5, 0.5 * math.pi / growth)
-    panels = int(math.ceil(t_max / width))
+    t_max, panels = _rayleigh_db_panels(sigma)
     gx, gw = np.polynomial.legendre.leggauss(12)
     edges = np.linspace(0.0, t_max, panels + 1)
     half = (edges[1:] - edges[:-1])[:, None] / 2.0
@@ -119,7 +130,11 @@ def expected_rate(snr: np.ndarray, fading: str, rayleigh_sigma: float = 1.0) -> 
     elif fading == "rayleigh_db":
         x, w = _rayleigh_db_nodes(rayleigh_sigma)
         gain = np.exp(_DB_TO_LN * x)
-        out[positive] = np.log2(1.0 + s[:, None] * gain[None, :]) @ w
+        rows = max(1, _QUADRATURE_BLOCK // len(gain))   # bounded memory per block
+        values = np.empty_like(s)
+        for i in range(0, len(s), rows):
+            values[i:i + rows] = np.log2(1.0 + s[i:i + rows, None] * gain[None, :]) @ w
+        out[positive] = values
     else:
         raise ValueError(f"unknown fading model {fading!r}")
     return out
@@ -127,7 +142,7 @@ def expected_rate(snr: np.ndarray, fading: str, rayleigh_sigma: float = 1.0) -> 
 
 def sample_fading(rng: np.random.Generator, shape, fading: str,
                   rayleigh_sigma: float = 1.0) -> np.ndarray:
-    """Draw the power gain ``F`` of MODEL.md for each entry of ``shape``."""
+    """Draw the power gain ``F`` of docs/model.md for each entry of ``shape``."""
     if fading == "rayleigh_db":
         return np.exp(_DB_TO_LN * rng.rayleigh(rayleigh_sigma, size=shape))
     if fading == "rayleigh":

@@ -34,7 +34,7 @@ from torch import nn
 from uav_ls_rl import __version__, features
 from uav_ls_rl.env import BatchedMissionEnv, RewardConfig, observation_size
 from uav_ls_rl.mission import NUM_ACTIONS, MissionModel, MissionResult, fly
-from uav_ls_rl.policy import QNetwork
+from uav_ls_rl.policy import QNetwork, QPolicy
 
 PRESETS = ("default", "paper")
 
@@ -85,7 +85,7 @@ class DqnConfig:
 #: Our best configuration.
 DEFAULT = DqnConfig()
 
-#: The paper's Algorithm 1 as written (values it does not state are ours, documented in README).
+#: The paper's Algorithm 1 as written (values it does not state are ours: docs/training.md).
 PAPER = DqnConfig(
     preset="paper", encoding="paper", shield=False, num_envs=16, gamma=0.99, n_step=1,
     n_step_cut=False, double_dqn=False, exploring_starts=0.0, spot_starts=0.0,
@@ -293,18 +293,15 @@ def sample_feasible_states(model: MissionModel, rng: np.random.Generator, count:
     return points[:count], spent[:count]
 
 
-def greedy_mission(model: MissionModel, network: QNetwork, encode: TorchObservation,
+def greedy_mission(model: MissionModel, network: QNetwork, encoding: str,
                    shield: bool) -> MissionResult:
-    """Fly the greedy policy of ``network`` with expected rates (the evaluation mission)."""
-    def choose(point: int, spent: int) -> int:
-        with torch.inference_mode():
-            q = network(encode(np.array([point]), np.array([spent])))[0].numpy()
-        if shield:
-            safe = model.safe_actions(point, spent)
-            if safe.any():
-                q = np.where(safe, q, -np.inf)
-        return int(np.argmax(q))
-    return fly(model, choose)
+    """Fly the greedy policy of ``network`` with expected rates (the evaluation mission).
+
+    It chooses with :meth:`QPolicy.act`, so the trainer's checks fly exactly what
+    ``evaluate`` and ``policy_node`` fly.
+    """
+    policy = QPolicy(network, model, {"encoding": encoding})
+    return fly(model, lambda point, spent: policy.act(point, spent, shield=shield))
 
 
 @dataclass
@@ -360,13 +357,16 @@ def epsilon_at(cfg: DqnConfig, episode: int) -> float:
 def train(model: MissionModel, cfg: DqnConfig, state: TrainState, *, optimal_data: float,
           episodes: int | None = None, time_limit_s: float | None = None,
           stop_ratio: float | None = None,
-          progress: Callable[[TrainState, float, float], None] | None = None) -> str:
+          progress: Callable[[TrainState, float, float], None] | None = None,
+          between_steps: Callable[[TrainState], str | None] | None = None) -> str:
     """Run Algorithm 1 (with ``cfg``'s extensions) until a budget is spent.
 
     Budgets: ``episodes`` (total finished missions, counted over resumes), ``time_limit_s``
     (this call's wall-clock) and ``stop_ratio`` (stop once the greedy mission collects this
     fraction of ``optimal_data``). Returns why it stopped: ``"episodes"``, ``"time"``,
     ``"ratio"`` or ``"interrupted"`` (Ctrl-C; ``state`` is consistent and can be saved).
+    ``between_steps(state)`` runs before each batched step, where ``state`` is consistent
+    (periodic checkpoints, stop requests): a reason it returns stops training with it.
     """
     torch.set_num_threads(cfg.torch_threads)
     rng = state.rng
@@ -403,12 +403,16 @@ def train(model: MissionModel, cfg: DqnConfig, state: TrainState, *, optimal_dat
             if time_limit_s is not None and elapsed >= time_limit_s:
                 reason = "time"
                 break
+            if between_steps is not None:
+                stop = between_steps(state)
+                if stop is not None:
+                    reason = stop
+                    break
 
             # Act: epsilon-greedy among the actions the shield allows.
             epsilon = epsilon_at(cfg, state.episodes)
             point, spent = env.point.copy(), env.spent.copy()
-            safe = model.safe_actions(point, spent) if cfg.shield else all_safe
-            safe = safe | ~safe.any(axis=1, keepdims=True)
+            safe = model.shield_mask(point, spent) if cfg.shield else all_safe
             with torch.inference_mode():
                 q = q_net(encode(point, spent)).numpy()
             greedy = np.where(safe, q, -np.inf).argmax(axis=1)
@@ -432,9 +436,8 @@ def train(model: MissionModel, cfg: DqnConfig, state: TrainState, *, optimal_dat
                     obs = encode(batch["point"], batch["spent"])
                     next_obs = encode(batch["next_point"], batch["next_spent"])
                     if cfg.shield:
-                        next_safe = model.safe_actions(batch["next_point"], batch["next_spent"])
-                        next_safe |= ~next_safe.any(axis=1, keepdims=True)
-                        next_mask = torch.from_numpy(next_safe)
+                        next_mask = torch.from_numpy(
+                            model.shield_mask(batch["next_point"], batch["next_spent"]))
                     else:
                         next_mask = torch.ones(cfg.batch_size, NUM_ACTIONS, dtype=torch.bool)
                     with torch.no_grad():
@@ -474,7 +477,7 @@ def train(model: MissionModel, cfg: DqnConfig, state: TrainState, *, optimal_dat
             if state.episodes >= next_eval:
                 next_eval = (state.episodes // cfg.eval_every_episodes + 1) \
                     * cfg.eval_every_episodes
-                ratio = greedy_check(model, cfg, state, encode, optimal_data,
+                ratio = greedy_check(model, cfg, state, optimal_data,
                                      base_wall + time.perf_counter() - start_time)
                 if progress is not None:
                     progress(state, epsilon, ratio)
@@ -485,19 +488,19 @@ def train(model: MissionModel, cfg: DqnConfig, state: TrainState, *, optimal_dat
         reason = "interrupted"
     state.wall_s = base_wall + time.perf_counter() - start_time
     if not state.greedy or state.greedy[-1][0] != state.episodes:
-        greedy_check(model, cfg, state, encode, optimal_data, state.wall_s)
+        greedy_check(model, cfg, state, optimal_data, state.wall_s)
     return reason
 
 
 def greedy_check(model: MissionModel, cfg: DqnConfig, state: TrainState,
-                 encode: TorchObservation, optimal_data: float, wall_s: float) -> float:
+                 optimal_data: float, wall_s: float) -> float:
     """Fly the current greedy policy with expected rates; record it, keep the best weights.
 
     Returns its collected data as a fraction of the optimum (0 for a mission that does not
     return: a failed mission).
     """
-    result = greedy_mission(model, state.q_network, encode, cfg.shield)
-    ratio = result.collected_data / optimal_data if result.returned else 0.0
+    result = greedy_mission(model, state.q_network, cfg.encoding, cfg.shield)
+    ratio = result.ratio_to(optimal_data)
     state.greedy.append((state.episodes, state.env_steps, round(wall_s, 3),
                          result.collected_data, ratio, result.returned))
     # Any returned mission beats any failed one; among failed ones, more data is better.
@@ -546,6 +549,16 @@ def checkpoint_dict(state: TrainState, cfg: DqnConfig, scenario_hash: str) -> di
         "metrics": [list(row) for row in state.metrics],
         "greedy": [list(row) for row in state.greedy],
     }
+
+
+def save_checkpoint(path, state: TrainState, cfg: DqnConfig, scenario_hash: str,
+                    seed: int) -> None:
+    """Write :func:`checkpoint_dict` (plus the run's seed) atomically to ``path``."""
+    from uav_ls_rl.files import atomic_path
+    checkpoint = checkpoint_dict(state, cfg, scenario_hash)
+    checkpoint["seed"] = int(seed)
+    with atomic_path(path) as tmp:
+        torch.save(checkpoint, tmp)
 
 
 def q_state(network: nn.Module) -> dict[str, torch.Tensor]:

@@ -21,9 +21,10 @@ import numpy as np
 import torch
 from torch import nn
 
-from uav_ls_rl.env import encode_observation, observation_size
+from uav_ls_rl.env import OBSERVATION_ENCODINGS, encode_observation, observation_size
 from uav_ls_rl.errors import UserError
-from uav_ls_rl.files import atomic_path
+from uav_ls_rl.files import atomic_path, load_torch_file, shown_path
+from uav_ls_rl.limits import MAX_HIDDEN_LAYERS, MAX_HIDDEN_WIDTH, MAX_WEIGHTS_BYTES
 from uav_ls_rl.mission import NUM_ACTIONS, MissionModel
 from uav_ls_rl.scenario import Scenario
 
@@ -108,13 +109,7 @@ def save_policy(path: str | os.PathLike, network: QNetwork, metadata: dict) -> N
 
 def _read(path: Path) -> dict[str, Any]:
     """Load and check the outer layout of a weights file, or raise a one-line UserError."""
-    if not path.is_file():
-        raise UserError(f"{path}: no such weights file")
-    try:
-        payload = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as exc:  # noqa: BLE001 - any failure to unpickle is a corrupt file
-        raise UserError(f"{path}: not a readable weights file (corrupt or not written by "
-                        f"torch.save: {exc.__class__.__name__})") from None
+    payload = load_torch_file(path, "weights file", MAX_WEIGHTS_BYTES)
     if (not isinstance(payload, dict) or payload.get("format") != WEIGHTS_FORMAT
             or not isinstance(payload.get("metadata"), dict)
             or not isinstance(payload.get("state_dict"), dict)):
@@ -160,12 +155,52 @@ def find_shipped_weights(scenario: Scenario) -> Path:
     return path
 
 
+def _checked_network(model: MissionModel, meta: dict[str, Any], state: dict) -> QNetwork:
+    """The network a weights file describes, or ``ValueError`` saying why it cannot fly.
+
+    The one load-time check of weights: the layout fits the scenario (observation size,
+    nine actions, bounded hidden layers), every tensor has its layer's shape and only
+    finite values, and the Q-values it gives on the scenario's states are finite.
+    """
+    encoding = meta["encoding"]
+    if encoding not in OBSERVATION_ENCODINGS:
+        raise ValueError(f"unknown observation encoding {str(encoding)[:20]!r}")
+    obs_size = int(meta["obs_size"])
+    if obs_size != observation_size(model, encoding):
+        raise ValueError("observation size does not match the scenario")
+    if int(meta["num_actions"]) != NUM_ACTIONS:
+        raise ValueError(f"num_actions is {int(meta['num_actions'])}, the model has "
+                         f"{NUM_ACTIONS} actions")
+    hidden = tuple(int(h) for h in meta["hidden"])
+    if len(hidden) > MAX_HIDDEN_LAYERS or not all(1 <= h <= MAX_HIDDEN_WIDTH for h in hidden):
+        raise ValueError(f"hidden layers must be at most {MAX_HIDDEN_LAYERS} of 1.."
+                         f"{MAX_HIDDEN_WIDTH} units")
+    if not all(isinstance(v, torch.Tensor) and v.is_floating_point() for v in state.values()):
+        raise ValueError("state_dict holds a value that is not a float tensor")
+    dueling = meta.get("dueling", False)
+    if not isinstance(dueling, bool):
+        raise ValueError("dueling must be true or false")
+    network = QNetwork(obs_size, hidden, NUM_ACTIONS, dueling)
+    network.load_state_dict(state)   # RuntimeError on a missing key or a wrong shape
+    for name, tensor in state.items():
+        if not torch.isfinite(tensor).all():
+            raise ValueError(f"{name} holds NaN or infinite values")
+    points = np.unique(np.linspace(0, model.num_points - 1, 256).astype(np.int64))
+    spent = np.minimum(np.arange(len(points)) % 4 * (max(model.energy.last_spent, 0) // 3),
+                       max(model.energy.last_spent, 0))
+    with torch.inference_mode():
+        q = network(torch.from_numpy(encode_observation(model, points, spent, encoding)))
+    if not torch.isfinite(q).all():
+        raise ValueError("the network gives NaN or infinite Q-values")
+    return network.eval()
+
+
 class QPolicy:
     """A trained Q-network bound to the scenario it was trained for.
 
-    ``act`` is greedy on Q; with ``shield`` it only picks among ``model.safe_actions``, so
-    the final point stays within battery reach. If the shield allows nothing (the state is
-    already beyond return), it falls back to the unshielded greedy action.
+    ``act`` is greedy on Q; with ``shield`` it only picks among ``model.shield_mask``, so
+    the final point stays within battery reach (beyond return, the mask falls back to plain
+    greedy).
     """
 
     def __init__(self, network: QNetwork, model: MissionModel, metadata: dict[str, Any],
@@ -195,17 +230,11 @@ class QPolicy:
                 f"{scenario.content_hash[:12]}); train weights for this scenario")
         model = MissionModel(scenario)
         try:
-            encoding = meta["encoding"]
-            obs_size = int(meta["obs_size"])
-            hidden = tuple(int(h) for h in meta["hidden"])
-            if obs_size != observation_size(model, encoding):
-                raise ValueError("observation size does not match the scenario")
-            network = QNetwork(obs_size, hidden, int(meta["num_actions"]),
-                               bool(meta.get("dueling", False)))
-            network.load_state_dict(payload["state_dict"])
+            network = _checked_network(model, meta, payload["state_dict"])
         except (KeyError, TypeError, ValueError, RuntimeError) as exc:
             reason = str(exc).splitlines()[0] if str(exc) else exc.__class__.__name__
-            raise UserError(f"{path}: corrupt weights file ({reason[:120]})") from None
+            raise UserError(f"{shown_path(path)}: corrupt weights file ({reason[:120]})") \
+                from None
         return cls(network, model, meta, path)
 
     def q_values(self, point, spent) -> np.ndarray:
@@ -222,8 +251,6 @@ class QPolicy:
         point_arr, spent_arr = np.broadcast_arrays(point_arr, spent_arr)
         q = self.q_values(point_arr, spent_arr)
         if shield:
-            safe = self.model.safe_actions(point_arr, spent_arr)
-            safe[~safe.any(axis=1)] = True   # beyond return already: plain greedy
-            q = np.where(safe, q, -np.inf)
+            q = np.where(self.model.shield_mask(point_arr, spent_arr), q, -np.inf)
         action = q.argmax(axis=1)
         return int(action[0]) if scalar else action
