@@ -11,6 +11,13 @@ on the paper's 10 dB scenario; then the raw speed of the batched environment.
     python bench/bench_train.py                        # everything (long: tens of minutes)
     python bench/bench_train.py --only unseen_grid6 --seeds 0 1 2 --time-limit 300
     python bench/bench_train.py --json bench/results_train.json
+    python bench/bench_train.py --scale                   # the fine-grid scale table only
+    python bench/bench_train.py --scale --grids 41 --layouts city spread --seeds 0
+
+The scale table trains the layouts of ``bench/scale_scenarios.py`` on 11, 21, 41 and 81
+points per axis with the preset the trainer picks by size (``fine`` above 21), each run in
+its own process so that its peak resident memory is its own; 300 s per run, 1800 s on
+81 x 81.
 
 Wall-clock figures depend on the machine and on what else runs on it; docs/benchmarks.md states
 the machine they were measured on.
@@ -20,9 +27,12 @@ from __future__ import annotations
 
 import argparse
 import json
+import resource
 import statistics
+import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -87,15 +97,24 @@ UNSEEN = {
 
 
 def scenario(name: str):
-    """A paper scenario by name, or one of :data:`UNSEEN`."""
+    """A paper scenario, one of :data:`UNSEEN`, or ``scale_<layout>_<grid>``."""
+    if name.startswith("scale_"):
+        sys.path.insert(0, str(Path(__file__).resolve().parent))
+        from scale_scenarios import scale_scenario
+        layout, grid = name[len("scale_"):].rsplit("_", 1)
+        return scale_scenario(layout, int(grid))
     return scenario_from_dict(UNSEEN[name]) if name in UNSEEN else load_scenario(name)
 
 
-def run_training(name: str, preset: str, seed: int, time_limit_s: float,
+def run_training(name: str, preset: str | None, seed: int, time_limit_s: float,
                  stop_ratio: float | None) -> dict:
-    """One training run; the time and episodes at which the greedy mission first hit 99%."""
+    """One training run; the time and episodes at which the greedy mission first hit 99%.
+
+    ``preset`` None: the one the trainer picks by grid size (:func:`dqn.auto_preset`).
+    """
     model = MissionModel(scenario(name))
     optimal, _ = optimal_mission(model)
+    preset = preset or dqn.auto_preset(model)
     cfg = dqn.preset(preset)
     state = dqn.new_state(model, cfg, seed)
     reason = dqn.train(model, cfg, state, optimal_data=optimal.collected_data,
@@ -108,7 +127,36 @@ def run_training(name: str, preset: str, seed: int, time_limit_s: float,
             "time_to_99_s": state.first_ratio_99_s,
             "episodes_to_99": state.first_ratio_99_episode,
             "wall_s": state.wall_s, "episodes": state.episodes, "env_steps": state.env_steps,
-            "train_env_steps_per_s": state.env_steps / max(state.wall_s, 1e-9)}
+            "train_env_steps_per_s": state.env_steps / max(state.wall_s, 1e-9),
+            "grid": model.n, "stages": [list(row) for row in state.stages],
+            "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}
+
+
+def scale_table(grids: list[int], layouts: list[str], seeds: list[int],
+                stop_ratio: float) -> list[dict]:
+    """The scale table: each run in a fresh process (its own peak memory)."""
+    print("| grid | scenario | cell [m] | optimal steps | preset | seed | time to 99% [s] | "
+          "episodes to 99% | final % of optimum | env steps/s | peak RSS [MB] |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    results = []
+    for grid in grids:
+        limit = 1800.0 if grid > 41 else 300.0
+        for layout in layouts:
+            name = f"scale_{layout}_{grid}"
+            model = MissionModel(scenario(name))
+            steps = optimal_mission(model)[0].steps
+            for seed in seeds:
+                out = subprocess.run(
+                    [sys.executable, __file__, "--one", name, str(seed), str(limit),
+                     str(stop_ratio)], capture_output=True, text=True, check=True)
+                r = json.loads(out.stdout.strip().splitlines()[-1])
+                results.append(r)
+                print(f"| {grid} | {layout} | {model.scenario.cell_m:g} | {steps} | "
+                      f"{r['preset']} | {seed} | {_fmt(r['time_to_99_s'], '.1f')} | "
+                      f"{_fmt(r['episodes_to_99'], 'd')} | {100 * r['best_ratio']:.2f} | "
+                      f"{r['train_env_steps_per_s']:.0f} | {r['peak_rss_mb']:.0f} |",
+                      flush=True)
+    return results
 
 
 def env_speed(name: str, num_envs: int, seconds: float = 3.0) -> float:
@@ -140,7 +188,26 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--paper-time-limit", type=float, default=300.0,
                         help="budget of the paper preset run (0: skip)")
     parser.add_argument("--json", help="also write all results here")
+    parser.add_argument("--scale", action="store_true", help="only the scale table")
+    parser.add_argument("--grids", nargs="*", type=int, default=[11, 21, 41, 81])
+    parser.add_argument("--layouts", nargs="*", default=None,
+                        help="scale layouts (default: all of bench/scale_scenarios.py)")
+    parser.add_argument("--one", nargs=4, metavar=("NAME", "SEED", "LIMIT", "RATIO"),
+                        help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
+    if args.one:
+        name, seed, limit, ratio = args.one
+        print(json.dumps(run_training(name, None, int(seed), float(limit), float(ratio))))
+        return 0
+    if args.scale:
+        sys.path.insert(0, str(Path(__file__).resolve().parent))
+        from scale_scenarios import LAYOUTS
+        results = scale_table(args.grids, args.layouts or list(LAYOUTS), args.seeds,
+                              args.stop_ratio)
+        if args.json:
+            with open(args.json, "w") as f:
+                json.dump({"scale": results}, f, indent=1)
+        return 0
     names = args.only or list(PAPER) + list(UNSEEN)
 
     results = []

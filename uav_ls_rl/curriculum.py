@@ -2,35 +2,56 @@
 # SPDX-License-Identifier: Apache-2.0
 """Coarse-to-fine training: the same scenario on coarser grids seeds the fine one.
 
-A fine grid of an area is the coarse grid with every cell split into ``2^k``; the optimal
-missions of the two collect nearly the same data (within 0.5% on our scale scenarios), and
-with the grid-independent ``fourier`` encoding (:mod:`uav_ls_rl.features`) a Q-network of
-the coarse grid is a Q-network of the fine one. Training the coarse grid first costs a few
-seconds and leaves the fine grid only the last per cent to learn.
+A fine grid of an area is a coarse grid with every cell split; the optimal missions of the
+two collect nearly the same data (within 0.5% on our scale scenarios), and with the
+grid-independent ``fourier`` encoding (:mod:`uav_ls_rl.features`) and rewards scaled with
+the grid (``grid_reward_scale``), a Q-network of the coarse grid is a Q-network of the fine
+one, in the same units. So the ``fine`` preset trains the scenario on the paper's 11 x 11
+grid first (seconds), then on each finer grid up to the asked one, each stage starting
+from the weights of the one before; a seeded stage explores less (:data:`SEEDED`).
+
+A coarse stage ends once its greedy mission reaches :data:`STAGE_RATIO` of that grid's
+dynamic-programming optimum (the signal ``--stop-ratio`` uses for the last stage), or when
+its budget is spent: :data:`STAGE_TIME_SHARE` of the run's time limit, or
+:data:`STAGE_EPISODES` missions.
 """
 
 from __future__ import annotations
 
 import dataclasses
 
+from uav_ls_rl.errors import UserError
+from uav_ls_rl.mission import MissionModel
 from uav_ls_rl.scenario import Scenario, scenario_from_dict
 
 #: The coarsest grid of a curriculum (points per axis): the paper's grid.
 COARSEST_GRID = 11
+#: A coarse stage ends when its greedy mission collects this fraction of its optimum ...
+STAGE_RATIO = 0.99
+#: ... or after this share of the run's time limit ...
+STAGE_TIME_SHARE = 0.2
+#: ... or after this many missions.
+STAGE_EPISODES = 3000
+#: What a stage seeded by a coarser one changes: its Q-values are nearly right, so it
+#: starts at low epsilon, starts most missions where the real one starts, and checks its
+#: greedy mission often (each check can keep better weights).
+SEEDED = {"eps_start": 0.1, "exploring_starts": 0.25, "eval_every_episodes": 25}
 
 
 def coarse_grids(grid: int, coarsest: int = COARSEST_GRID) -> list[int]:
-    """The grids of the curriculum of a ``grid``-point grid, coarse first, ``grid`` last.
+    """The coarser grids of a ``grid``-point grid's curriculum, coarsest first.
 
-    Each halves the cells of the next while the cell count stays whole and the grid has at
-    least ``coarsest`` points per axis; a grid that cannot be halved has no curriculum.
+    Each divides the cells of the next by their smallest prime factor while the grid keeps
+    at least ``coarsest`` points per axis (41: [11, 21]; 81: [11, 21, 41]; 11: none).
     """
-    grids = [grid]
+    grids: list[int] = []
     cells = grid - 1
-    while cells % 2 == 0 and cells // 2 + 1 >= coarsest:
-        cells //= 2
+    while True:
+        factor = next((p for p in range(2, cells + 1) if cells % p == 0), None)
+        if factor is None or cells // factor + 1 < coarsest:
+            return grids
+        cells //= factor
         grids.insert(0, cells + 1)
-    return grids
 
 
 def coarse_scenario(scenario: Scenario, grid: int) -> Scenario:
@@ -51,6 +72,62 @@ def coarse_scenario(scenario: Scenario, grid: int) -> Scenario:
     return scenario_from_dict(data)
 
 
-def stage_config(cfg, grid: int):
-    """Placeholder for per-stage changes of the configuration (none yet)."""
-    return dataclasses.replace(cfg)
+def seeded_config(cfg):
+    """The configuration of a stage that starts from a coarser stage's weights."""
+    return dataclasses.replace(cfg, curriculum=False, **SEEDED)
+
+
+def coarse_stages(model: MissionModel, cfg, state, *, time_limit_s=None, episodes=None,
+                  between_steps=None):
+    """Train the coarse stages of ``model``'s curriculum and seed ``state`` with the result.
+
+    Returns ``(cfg, time_limit_s, stopped)``: the configuration and time left for the fine
+    stage, and a reason to stop (``stopped``, from ``between_steps``) or None. A state that
+    has its stages already (a resumed run) only gets the seeded configuration back.
+    """
+    from uav_ls_rl import dqn
+    from uav_ls_rl.planner import optimal_mission
+
+    if state.stages:
+        return seeded_config(cfg), time_limit_s, None
+    weights = None
+    wall_start = state.wall_s
+    stage_cfg = dataclasses.replace(cfg, curriculum=False)
+    for grid in coarse_grids(model.n):
+        try:
+            coarse = MissionModel(coarse_scenario(model.scenario, grid))
+            optimal, _ = optimal_mission(coarse)
+        except UserError:   # snapping made the coarse mission infeasible: skip the grid
+            continue
+        left = None if time_limit_s is None else time_limit_s - (state.wall_s - wall_start)
+        budget = STAGE_EPISODES if episodes is None else min(STAGE_EPISODES,
+                                                             episodes - state.episodes)
+        if budget < 1 or (left is not None and left <= 0):
+            break
+        limit = None if left is None else min(left, STAGE_TIME_SHARE * time_limit_s)
+        sub = dqn.new_state(coarse, stage_cfg, int(state.rng.integers(2 ** 31)))
+        if weights is not None:
+            sub.q_network.load_state_dict(weights)
+            sub.target_network.load_state_dict(weights)
+        reason = dqn.train(coarse, stage_cfg, sub, optimal_data=optimal.collected_data,
+                           episodes=budget, time_limit_s=limit,
+                           stop_ratio=STAGE_RATIO, between_steps=(
+                               None if between_steps is None
+                               else lambda _sub: between_steps(state)))
+        weights = sub.best_state
+        state.q_network.load_state_dict(weights)
+        state.target_network.load_state_dict(weights)
+        state.episodes += sub.episodes
+        state.stage_start_episode = state.episodes
+        state.env_steps += sub.env_steps
+        state.wall_s += sub.wall_s
+        state.stages.append((grid, sub.episodes, sub.env_steps, round(sub.wall_s, 3),
+                             sub.best_ratio))
+        if reason not in ("ratio", "time", "episodes"):
+            return cfg, time_limit_s, reason
+        stage_cfg = seeded_config(cfg)
+    if weights is None:
+        return dataclasses.replace(cfg, curriculum=False), time_limit_s, None
+    if time_limit_s is not None:
+        time_limit_s = max(time_limit_s - (state.wall_s - wall_start), 0.0)
+    return seeded_config(cfg), time_limit_s, None

@@ -13,6 +13,11 @@ max), 32-step returns cut at exploratory actions, double DQN, exploring starts (
 feasible grid point and battery level, a quarter of them on landing spots), undiscounted
 returns, rewards scaled to O(1) and four gradient updates per batched environment step.
 
+``fine`` is for grids finer than the paper's (chosen automatically above
+:data:`FINE_GRID_POINTS` points per axis): the grid-independent ``fourier`` input of
+:mod:`uav_ls_rl.features`, rewards scaled with the grid and a coarse-to-fine curriculum
+(:mod:`uav_ls_rl.curriculum`).
+
 Training uses sampled fading (``BatchedMissionEnv(rates="sampled")``); the greedy checks
 fly the mission with expected rates (:func:`uav_ls_rl.mission.fly`). The weights with the
 best greedy mission so far are the ones written to ``policy.pt``.
@@ -36,7 +41,9 @@ from uav_ls_rl.env import BatchedMissionEnv, RewardConfig, observation_size
 from uav_ls_rl.mission import NUM_ACTIONS, MissionModel, MissionResult, fly
 from uav_ls_rl.policy import QNetwork, QPolicy
 
-PRESETS = ("default", "paper")
+PRESETS = ("default", "paper", "fine")
+#: Grids with more points per axis than this train with the ``fine`` preset by default.
+FINE_GRID_POINTS = 21
 
 
 @dataclass(frozen=True)
@@ -69,6 +76,8 @@ class DqnConfig:
     eps_decay_episodes: float = 600.0
     # Rewards, in units of the largest expected data one step can collect (x 1/divisor).
     reward_divisor: float = 10.0
+    grid_reward_scale: bool = False   # divisor x cells/10 on grids finer than 11 x 11
+    curriculum: bool = False          # train coarser grids of the scenario first
     off_grid_penalty: float = 0.0
     failed_return_penalty: float = 0.0
     landing_bonus: float = 0.0
@@ -96,9 +105,19 @@ PAPER = DqnConfig(
 )
 
 
+#: Fine grids: grid-independent input, Q-values in the units of the 11 x 11 grid, curriculum.
+FINE = dataclasses.replace(DEFAULT, preset="fine", encoding="fourier", grid_reward_scale=True,
+                           curriculum=True)
+
+
 def preset(name: str) -> DqnConfig:
     """The configuration of a named preset."""
-    return {"default": DEFAULT, "paper": PAPER}[name]
+    return {"default": DEFAULT, "paper": PAPER, "fine": FINE}[name]
+
+
+def auto_preset(model: MissionModel) -> str:
+    """The preset for a scenario when none is named: ``fine`` above FINE_GRID_POINTS."""
+    return "fine" if model.n > FINE_GRID_POINTS else "default"
 
 
 def config_from_dict(values: dict[str, Any]) -> DqnConfig:
@@ -112,7 +131,10 @@ def config_from_dict(values: dict[str, Any]) -> DqnConfig:
 def reward_scale(model: MissionModel, cfg: DqnConfig) -> float:
     """Reward per bit/Hz: the best single step's expected data is ``1 / reward_divisor``."""
     best_step = float(model.collected(np.arange(model.num_points)).max())
-    return 1.0 / (best_step * cfg.reward_divisor) if best_step > 0 else 1.0
+    divisor = cfg.reward_divisor
+    if cfg.grid_reward_scale:   # a mission of k times the steps: rewards 1/k, same Q-values
+        divisor *= max(1.0, (model.n - 1) / 10.0)
+    return 1.0 / (best_step * divisor) if best_step > 0 else 1.0
 
 
 def reward_config(model: MissionModel, cfg: DqnConfig) -> RewardConfig:
@@ -325,6 +347,8 @@ class TrainState:
     first_ratio_99_episode: int | None = None
     metrics: list[tuple] = field(default_factory=list)      # per finished mission
     greedy: list[tuple] = field(default_factory=list)       # per greedy check
+    stage_start_episode: int = 0                # epsilon counts episodes from here
+    stages: list[tuple] = field(default_factory=list)       # coarse stages (curriculum)
 
 
 METRIC_COLUMNS = ("episode", "env_steps", "wall_s", "start", "collected_data", "steps",
@@ -369,6 +393,13 @@ def train(model: MissionModel, cfg: DqnConfig, state: TrainState, *, optimal_dat
     (periodic checkpoints, stop requests): a reason it returns stops training with it.
     """
     torch.set_num_threads(cfg.torch_threads)
+    if cfg.curriculum:
+        from uav_ls_rl import curriculum
+        cfg, time_limit_s, stopped = curriculum.coarse_stages(
+            model, cfg, state, time_limit_s=time_limit_s, episodes=episodes,
+            between_steps=between_steps)
+        if stopped is not None:
+            return stopped
     rng = state.rng
     q_net, target_net, optimizer, buffer = (state.q_network, state.target_network,
                                             state.optimizer, state.buffer)
@@ -410,7 +441,7 @@ def train(model: MissionModel, cfg: DqnConfig, state: TrainState, *, optimal_dat
                     break
 
             # Act: epsilon-greedy among the actions the shield allows.
-            epsilon = epsilon_at(cfg, state.episodes)
+            epsilon = epsilon_at(cfg, state.episodes - state.stage_start_episode)
             point, spent = env.point.copy(), env.spent.copy()
             safe = model.shield_mask(point, spent) if cfg.shield else all_safe
             with torch.inference_mode():
@@ -544,7 +575,9 @@ def checkpoint_dict(state: TrainState, cfg: DqnConfig, scenario_hash: str) -> di
                      "gradient_steps": state.gradient_steps, "wall_s": state.wall_s,
                      "best_ratio": state.best_ratio, "best_score": state.best_score,
                      "first_ratio_99_s": state.first_ratio_99_s,
-                     "first_ratio_99_episode": state.first_ratio_99_episode},
+                     "first_ratio_99_episode": state.first_ratio_99_episode,
+                     "stage_start_episode": state.stage_start_episode},
+        "stages": [list(row) for row in state.stages],
         "best_state": state.best_state, "best_result": state.best_result,
         "metrics": [list(row) for row in state.metrics],
         "greedy": [list(row) for row in state.greedy],
@@ -586,6 +619,8 @@ def state_from_checkpoint(model: MissionModel, saved: dict[str, Any]) -> tuple[D
     state.best_score = float(counters.get("best_score", state.best_ratio))
     state.first_ratio_99_s = counters["first_ratio_99_s"]
     state.first_ratio_99_episode = counters["first_ratio_99_episode"]
+    state.stage_start_episode = int(counters.get("stage_start_episode", 0))
+    state.stages = [tuple(row) for row in saved.get("stages", [])]
     state.best_state = saved["best_state"]
     state.best_result = saved["best_result"]
     state.metrics = [tuple(row) for row in saved["metrics"]]

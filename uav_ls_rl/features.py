@@ -100,7 +100,7 @@ class TorchFeatures:
 
     def __init__(self, model: MissionModel):
         self.model = model
-        self.table = torch.from_numpy(static_table(model))
+        self.table = torch.from_numpy(static_table(model).copy())
 
     def __call__(self, point: np.ndarray, spent: np.ndarray) -> torch.Tensor:
         """Observations ``(N, SIZE)`` for grid points and spent units."""

@@ -41,9 +41,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--stop-ratio", type=float, metavar="R",
                         help="stop once the greedy mission collects R x the optimum (e.g. 0.995)")
     parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    parser.add_argument("--preset", choices=("default", "paper"), default=None,
+    parser.add_argument("--preset", choices=("default", "paper", "fine"), default=None,
                         help="'default': our best configuration; 'paper': the paper's "
-                             "Algorithm 1 as written (default: default, or the resumed run's)")
+                             "Algorithm 1 as written; 'fine': for grids finer than the "
+                             "paper's (default: 'fine' above 21 x 21 grid points, else "
+                             "'default'; or the resumed run's)")
     parser.add_argument("--resume", metavar="DIR",
                         help="continue the run whose checkpoint.pt is in DIR")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -118,6 +120,14 @@ def resume_state(model, saved: dict, path: Path):
         raise UserError(f"{path}: corrupt checkpoint ({reason})") from None
 
 
+def chosen_preset(args: argparse.Namespace, layers: list[tuple[str, dict]], model):
+    """``--preset``, else a layer's ``preset:`` (None here), else the one for the grid size."""
+    from uav_ls_rl.dqn import auto_preset
+    if args.preset is None and not any("preset" in values for _, values in layers):
+        return auto_preset(model)
+    return args.preset
+
+
 def run(args: argparse.Namespace) -> int:
     """Check the output folder, lock it, train, then write checkpoint, weights and figures."""
     from uav_ls_rl.files import check_writable, folder_lock
@@ -126,7 +136,10 @@ def run(args: argparse.Namespace) -> int:
 
     layers = config_layers(args)
     if args.print_config:
-        print(config_yaml(build_config(args.preset, layers)), end="")
+        from uav_ls_rl.mission import MissionModel
+        from uav_ls_rl.scenario import load_scenario
+        model = MissionModel(load_scenario(args.scenario))
+        print(config_yaml(build_config(chosen_preset(args, layers, model), layers)), end="")
         return 0
     _check_args(args)
     out = Path(args.out if args.out is not None else args.resume)
@@ -164,7 +177,7 @@ def _train(args: argparse.Namespace, out: Path, stops, layers: list[tuple[str, d
                             f"preset '{cfg.preset}'")
         seed = int(saved.get("seed", args.seed))
     else:
-        cfg = build_config(args.preset, layers)
+        cfg = build_config(chosen_preset(args, layers, model), layers)
         if cfg.encoding == "onehot":
             check_onehot(model)
         state = dqn.new_state(model, cfg, args.seed)

@@ -1,0 +1,167 @@
+# Copyright 2026 The uav_ls_rl authors
+# SPDX-License-Identifier: Apache-2.0
+"""Tests of the fine-grid trainer: the grid-independent encoding, the curriculum, the preset.
+
+Training budgets are episode counts; the 41 x 41 and 81 x 81 runs are in bench/.
+"""
+
+import copy
+import dataclasses
+
+import numpy as np
+import pytest
+import torch
+import yaml
+from conftest import BASE
+
+from uav_ls_rl import curriculum, dqn, features
+from uav_ls_rl.cli import main
+from uav_ls_rl.env import encode_observation, observation_size
+from uav_ls_rl.mission import MissionModel
+from uav_ls_rl.planner import optimal_mission
+from uav_ls_rl.policy import QPolicy, read_metadata
+from uav_ls_rl.scenario import scenario_from_dict
+
+#: A 21 x 21 grid (20 m cells) whose 11 x 11 version is the first stage of its curriculum.
+SMALL_FINE = {
+    "name": "small_fine", "grid": {"size_m": 400, "cell_m": 20},
+    "uav": {"start_m": [0, 0], "final_m": [400, 400], "altitude_m": 40, "speed_mps": 12.5,
+            "battery_wh": 8, "flight_power_w": 400, "comm_power_w": 40},
+    "channel": {"cell_edge_snr_db": 10, "fading": "rayleigh"},
+    "users_m": [[400, 0], [300, 100], [0, 400]],
+    "landing_spots_m": [[100, 300]],
+}
+
+
+def paper_on(cell_m: float) -> MissionModel:
+    """The paper's Fig. 3 scenario with only the cell size changed."""
+    data = copy.deepcopy(BASE)
+    data["grid"]["cell_m"] = cell_m
+    return MissionModel(scenario_from_dict(data))
+
+
+@pytest.fixture(scope="module")
+def small_fine():
+    model = MissionModel(scenario_from_dict(SMALL_FINE))
+    optimal, _ = optimal_mission(model)
+    return model, optimal
+
+
+def test_fourier_encoding_holds_what_it_claims():
+    model = paper_on(25.0)           # 41 x 41, spot at (100, 600), final at (1000, 1000)
+    point = model.index_of((250, 500))
+    spent = np.array([0, model.energy.flight_units * 10])
+    obs = encode_observation(model, [point, point], spent, "fourier")
+    assert obs.shape == (2, features.SIZE) == (2, observation_size(model, "fourier"))
+    u = np.array([0.25, 0.5])
+    np.testing.assert_allclose(obs[0, :2], u)
+    k = np.arange(1, features.FOURIER_FREQUENCIES + 1)
+    fourier = obs[0, 2:2 + 4 * len(k)].reshape(2, 2 * len(k))
+    np.testing.assert_allclose(fourier[:, :len(k)], np.sin(np.pi * u[:, None] * k), atol=1e-6)
+    np.testing.assert_allclose(fourier[:, len(k):], np.cos(np.pi * u[:, None] * k), atol=1e-6)
+    rest = obs[0, 2 + 4 * len(k):]
+    to_final, final_distance = rest[0:2], rest[2]
+    to_spot, spot_distance, flag = rest[3:5], rest[5], rest[6]
+    np.testing.assert_allclose(to_final, [0.75, 0.5])
+    assert final_distance == pytest.approx(0.75)
+    np.testing.assert_allclose(to_spot, [-0.15, 0.1], atol=1e-6)
+    assert spot_distance == pytest.approx(0.15) and flag == 0
+    battery, flying, slack = obs[:, -3], obs[:, -2], obs[:, -1]
+    assert battery[0] == 1.0 and battery[1] < 1.0
+    left = model.energy.flying_steps_left(spent)
+    np.testing.assert_allclose(flying, left / 40, rtol=1e-6)
+    np.testing.assert_allclose(slack, (left - model.steps_to_final[point]) / 40, rtol=1e-6)
+    assert flying[0] - flying[1] == pytest.approx(10 / 40)
+    spot = encode_observation(model, model.index_of((100, 600)), 0, "fourier")[0]
+    assert spot[-4] == 1.0 and spot[-5] == 0.0
+
+
+def test_fourier_encoding_reads_the_same_on_a_coarse_and_a_fine_grid():
+    coarse, fine = paper_on(100.0), paper_on(25.0)
+    xy = [(0, 0), (300, 700), (100, 600), (1000, 1000), (800, 200)]
+    a = encode_observation(coarse, [coarse.index_of(p) for p in xy], np.zeros(5), "fourier")
+    b = encode_observation(fine, [fine.index_of(p) for p in xy], np.zeros(5), "fourier")
+    np.testing.assert_allclose(a[:, :features.STATIC_SIZE], b[:, :features.STATIC_SIZE],
+                               atol=1e-6)
+    # Battery columns agree up to one coarse step's rounding of the flying steps left.
+    np.testing.assert_allclose(a[:, -3:], b[:, -3:], atol=0.1)
+
+
+def test_torch_features_equal_the_numpy_encoding():
+    model = paper_on(50.0)
+    rng = np.random.default_rng(0)
+    point = rng.integers(0, model.num_points, 400)
+    spent = rng.integers(0, model.energy.last_spent + 20, 400)
+    fast = dqn.TorchObservation(model, "fourier")(point, spent).numpy()
+    np.testing.assert_allclose(fast, encode_observation(model, point, spent, "fourier"),
+                               atol=1e-6)
+
+
+def test_coarse_grids_and_scenarios():
+    assert curriculum.coarse_grids(11) == [] and curriculum.coarse_grids(16) == []
+    assert curriculum.coarse_grids(41) == [11, 21]
+    assert curriculum.coarse_grids(81) == [11, 21, 41]
+    assert curriculum.coarse_grids(40) == [14]
+    fine = scenario_from_dict(dict(SMALL_FINE, landing_spots_m=[[100, 300], [120, 280]]))
+    coarse = curriculum.coarse_scenario(fine, 11)
+    assert (coarse.grid_points, coarse.cell_m, coarse.size_m) == (11, 40.0, 400.0)
+    assert (120.0, 280.0) in coarse.landing_spots_m         # a coarse point stays put
+    for spot in coarse.landing_spots_m:                       # others snap to a neighbour
+        assert min(max(abs(spot[0] - x), abs(spot[1] - y))
+                   for x, y in fine.landing_spots_m) <= 20.0
+    assert (coarse.battery_wh, coarse.users_m) == (fine.battery_wh, fine.users_m)
+    assert coarse.start_m == (0.0, 0.0) and coarse.final_m == (400.0, 400.0)
+
+
+def test_grid_reward_scale_keeps_q_values_in_the_coarse_grid_units():
+    coarse, fine = paper_on(100.0), paper_on(25.0)
+    scale_coarse = dqn.reward_scale(coarse, dqn.FINE) * float(coarse.collected(
+        np.arange(coarse.num_points)).max())
+    scale_fine = dqn.reward_scale(fine, dqn.FINE) * float(fine.collected(
+        np.arange(fine.num_points)).max())
+    assert scale_coarse == pytest.approx(0.1) and scale_fine == pytest.approx(0.1 / 4)
+    assert dqn.reward_scale(coarse, dqn.FINE) == dqn.reward_scale(coarse, dqn.DEFAULT)
+
+
+def test_auto_preset_by_grid_size():
+    assert dqn.auto_preset(paper_on(100.0)) == "default"
+    assert dqn.auto_preset(paper_on(50.0)) == "default"       # 21 x 21
+    assert dqn.auto_preset(paper_on(25.0)) == "fine"          # 41 x 41
+
+
+def test_fine_preset_trains_a_fine_grid_through_its_curriculum(small_fine):
+    model, optimal = small_fine
+    cfg = dataclasses.replace(dqn.FINE, num_envs=8, buffer_size=20_000, learning_starts=256,
+                              batch_size=64)
+    state = dqn.new_state(model, cfg, 0)
+    reason = dqn.train(model, cfg, state, optimal_data=optimal.collected_data,
+                       episodes=5_000, stop_ratio=0.99)
+    assert reason == "ratio", f"best greedy ratio only {state.best_ratio:.3f}"
+    assert state.best_result["returned"] and state.best_result["landed_steps"] > 0
+    (grid, stage_episodes, stage_steps, _, stage_ratio), = state.stages
+    assert grid == 11 and stage_ratio > 0.9
+    # The fine stage counts on from the coarse one and explores from the seeded epsilon.
+    fine_rows = [row for row in state.metrics]
+    assert fine_rows[0][0] == stage_episodes + 1 and state.env_steps > stage_steps
+    assert fine_rows[0][6] <= curriculum.SEEDED["eps_start"] + 1e-9
+    assert state.first_ratio_99_episode > stage_episodes
+
+
+def test_train_command_picks_the_fine_preset_for_a_fine_grid(tmp_path):
+    data = dict(SMALL_FINE, grid={"size_m": 220, "cell_m": 10}, users_m=[[220, 0], [150, 50]],
+                landing_spots_m=[[50, 150]])
+    data["uav"] = dict(SMALL_FINE["uav"], final_m=[220, 220], battery_wh=3)
+    scenario_file = tmp_path / "fine.yaml"
+    scenario_file.write_text(yaml.safe_dump(data))
+    out = tmp_path / "out"
+    assert main(["train", "--scenario", str(scenario_file), "--out", str(out),
+                 "--episodes", "300", "--no-progress"]) == 0
+    meta = read_metadata(out / "policy.pt")
+    assert (meta["preset"], meta["encoding"]) == ("fine", "fourier")
+    assert meta["obs_size"] == features.SIZE and meta["config"]["curriculum"] is True
+    scenario = scenario_from_dict(data)
+    policy = QPolicy.load(out / "policy.pt", scenario)
+    model = MissionModel(scenario)
+    assert policy.act(model.start, 0) in range(9)
+    saved = torch.load(out / "checkpoint.pt", weights_only=True)
+    assert [row[0] for row in saved["stages"]] == [12]    # 23 x 23: one coarse stage
