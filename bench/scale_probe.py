@@ -58,7 +58,11 @@ def main() -> int:
            "wall_s": state.wall_s, "cpu_s": time.process_time() - cpu0,
            "episodes": state.episodes, "env_steps": state.env_steps,
            "steps_per_s": state.env_steps / max(state.wall_s, 1e-9),
-           "max_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}
+           "max_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+           "stages": [list(row) for row in state.stages],
+           "best_steps": (state.best_result or {}).get("steps"),
+           "best_landed_steps": (state.best_result or {}).get("landed_steps"),
+           "optimal_steps": optimal.steps, "optimal_landed_steps": optimal.landed_steps}
     print("RESULT", json.dumps(out), flush=True)
     return 0
 
