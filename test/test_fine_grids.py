@@ -62,8 +62,6 @@ def test_fourier_encoding_holds_what_it_claims():
     rest = obs[0, 2 + 4 * len(k):]
     to_final, final_distance = rest[0:2], rest[2]
     to_spot, spot_distance, flag = rest[3:5], rest[5], rest[6]
-    onehot = rest[7:7 + 121]
-    assert onehot.sum() == 1.0 and onehot[5 * 11 + 3] == 1.0   # nearest of 11 x 11: (3, 5)
     np.testing.assert_allclose(to_final, [0.75, 0.5])
     assert final_distance == pytest.approx(0.75)
     np.testing.assert_allclose(to_spot, [-0.15, 0.1], atol=1e-6)
@@ -74,9 +72,8 @@ def test_fourier_encoding_holds_what_it_claims():
     np.testing.assert_allclose(flying, left / 40, rtol=1e-6)
     np.testing.assert_allclose(slack, (left - model.steps_to_final[point]) / 40, rtol=1e-6)
     assert flying[0] - flying[1] == pytest.approx(10 / 40)
-    flag_column = 2 + 4 * len(k) + 6
     spot = encode_observation(model, model.index_of((100, 600)), 0, "fourier")[0]
-    assert spot[flag_column] == 1.0 and spot[flag_column - 1] == 0.0
+    assert spot[-4] == 1.0 and spot[-5] == 0.0
 
 
 def test_fourier_encoding_reads_the_same_on_a_coarse_and_a_fine_grid():

@@ -31,7 +31,7 @@ STAGE_RATIO = 0.99
 #: ... or after this share of the run's time limit ...
 STAGE_TIME_SHARE = 0.2
 #: ... or after this many missions.
-STAGE_EPISODES = 10_000
+STAGE_EPISODES = 3000
 #: What a stage seeded by a coarser one changes: its Q-values are nearly right, so it
 #: starts at low epsilon, starts most missions where the real one starts, and checks its
 #: greedy mission often (each check can keep better weights).

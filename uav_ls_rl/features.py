@@ -14,10 +14,7 @@ state by quantities that are the same on a coarse and a fine grid of one area:
 - the battery left as a fraction of the full battery, the flying steps left in area sides
   and the *slack* (flying steps left minus steps to ``final_m``, in area sides: the margin
   the battery shield works with);
-- the landing-spot flag;
-- a one-hot of the nearest point of the 11 x 11 grid of the area (coarse-to-fine one-hot):
-  on the 11 x 11 grid it is the exact per-cell input that learns fastest there, on a fine
-  grid it tells the cells of one coarse cell apart from the others.
+- the landing-spot flag.
 
 Because nothing in it counts cells, a network trained on a coarse grid of a scenario can be
 flown, and trained further, on the fine grid of the same scenario (:mod:`uav_ls_rl.curriculum`).
@@ -35,9 +32,7 @@ from uav_ls_rl.mission import MissionModel
 #: Frequencies per axis of the position's Fourier features.
 FOURIER_FREQUENCIES = 8
 #: Columns that depend on the grid point only (the per-point table).
-#: Points per axis of the coarse one-hot.
-COARSE_ONEHOT_GRID = 11
-STATIC_SIZE = 2 + 4 * FOURIER_FREQUENCIES + 7 + COARSE_ONEHOT_GRID ** 2
+STATIC_SIZE = 2 + 4 * FOURIER_FREQUENCIES + 7
 #: Columns that depend on the battery as well.
 DYNAMIC_SIZE = 3
 SIZE = STATIC_SIZE + DYNAMIC_SIZE
@@ -77,11 +72,8 @@ def _build_table(model: MissionModel) -> np.ndarray:
         to_spot = np.zeros_like(to_final)
         spot_distance = np.full(len(grid), 2.0)
     flag = model.is_landing_spot.astype(float)
-    coarse = np.floor(u * (COARSE_ONEHOT_GRID - 1) + 0.5).astype(np.int64)
-    onehot = np.zeros((len(u), COARSE_ONEHOT_GRID ** 2))
-    onehot[np.arange(len(u)), coarse[:, 1] * COARSE_ONEHOT_GRID + coarse[:, 0]] = 1.0
     return np.column_stack([u, fourier, to_final, model.steps_to_final / cells, to_spot,
-                            spot_distance, flag, onehot]).astype(np.float32)
+                            spot_distance, flag]).astype(np.float32)
 
 
 def dynamic_columns(model: MissionModel, point: np.ndarray, spent: np.ndarray) -> np.ndarray:
