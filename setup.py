@@ -38,6 +38,7 @@ setup(
             "ros-jazzy-rclpy",
             "ros-jazzy-common-interfaces",
             "ros-jazzy-rmw-fastrtps-cpp",
+            "ros-jazzy-std-srvs",
         ],
         "test": [
             "pytest>=7",

@@ -2,7 +2,7 @@
 # SPDX-License-Identifier: Apache-2.0
 """A test vehicle that speaks real MAVLink 2 over loopback TCP or UDP, like a SITL.
 
-It behaves the way ArduCopter SITL did for the bridge (see issue 5), only faster: it
+It behaves the way ArduCopter SITL does for the bridge, only faster: it
 starts when the first TCP client connects, refuses to arm for a while with STATUSTEXT
 reasons, can acknowledge GUIDED and then fall back to STABILIZE, sends telemetry only
 after ``MAV_CMD_SET_MESSAGE_INTERVAL`` or REQUEST_DATA_STREAM, takes off only in GUIDED
@@ -173,6 +173,30 @@ class MavVehicle:
         with self.lock:
             self.link_up = True
             self.events.append((time.monotonic(), "link restored"))
+
+    def reboot(self) -> None:
+        """Restart as an autopilot does: the link drops, then disarmed on the ground in
+        STABILIZE (PX4: POSCTL) where it was, with no targets."""
+        with self.lock:
+            self.drop_link()
+            self.mode = PX4_POSCTL if self.autopilot == "px4" else STABILIZE
+            self.armed = False
+            self.target = None
+            self.position[2] = 0.0
+            self.on_ground = True
+            self.events.append((time.monotonic(), "rebooted"))
+            self.restore_link()
+
+    def heartbeats_from_bridge(self) -> int:
+        """How many HEARTBEATs the vehicle has heard from its companion so far."""
+        return len(self.messages("HEARTBEAT"))
+
+    def wait_heartbeats(self, count: int, timeout: float = 10.0) -> float:
+        """Wait until ``count`` more bridge HEARTBEATs arrived (1 Hz); return the time."""
+        target = self.heartbeats_from_bridge() + count
+        self.wait_for(lambda: len([r for r in self.received if r.type == "HEARTBEAT"])
+                      >= target, timeout, f"{count} heartbeats from the bridge")
+        return time.monotonic()
 
     def set_mode_external(self, mode: int) -> None:
         """Change mode as a pilot on the RC would."""

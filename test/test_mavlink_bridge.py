@@ -17,13 +17,14 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from mav_vehicle import GUIDED, LOITER, PX4_OFFBOARD, MavVehicle, mav2  # noqa: E402
+from mav_vehicle import GUIDED, LOITER, PX4_OFFBOARD, STABILIZE, MavVehicle, mav2  # noqa: E402
 from nodes_support import wait_for  # noqa: E402
 
 from uav_ls_rl.errors import UserError  # noqa: E402
-from uav_ls_rl.mavlink_bridge import (POSITION_ONLY_MASK, BridgeConfig,  # noqa: E402
-                                      FlightController, GridMapping, Telemetry,
-                                      check_waypoint, grid_state, parse_fcu_url)
+from uav_ls_rl.mavlink import (POSITION_ONLY_MASK, BridgeConfig,  # noqa: E402
+                               FlightController, GridMapping, MissionEnergy, Telemetry,
+                               check_waypoint, parse_fcu_url)
+from uav_ls_rl.mavlink.phases import Phase, PhaseError, check_transition  # noqa: E402
 from uav_ls_rl.mission import MissionModel  # noqa: E402
 from uav_ls_rl.scenario import load_scenario  # noqa: E402
 
@@ -139,8 +140,9 @@ def test_full_sequence_ardupilot_tcp(fleet):
     flying_s = t_reached - t0
     assert flying_s > 1.0 and len(sent) >= 0.6 * 10 * flying_s
     t1 = time.monotonic()
-    time.sleep(1.5)
-    assert 1 <= len(setpoints(vehicle, t1)) <= 4    # 10 Hz would be 15
+    t2 = vehicle.wait_heartbeats(3)                  # about 2 s of the bridge's 1 Hz beat
+    kept = [r for r in setpoints(vehicle, t1) if r.time <= t2]
+    assert 1 <= len(kept) <= 5 < 0.5 * 10 * (t2 - t1)    # 10 Hz would be about 20
 
     # z = 0: fly there, land, auto-disarm.
     assert controller.set_goal(300.0, 300.0, 0.0)
@@ -179,8 +181,9 @@ def test_full_sequence_px4_udp(fleet):
     vehicle.wait_for(lambda: at(vehicle, 0, 200), 10, "waypoint (0, 200)")
     # PX4 needs the stream to continue after the target is reached.
     t_reached = time.monotonic()
-    time.sleep(0.5)
-    assert len(setpoints(vehicle, t_reached)) >= 3
+    t_end = vehicle.wait_heartbeats(2)
+    assert len([r for r in setpoints(vehicle, t_reached) if r.time <= t_end]) \
+        >= 0.5 * 10 * (t_end - t_reached)
     assert controller.set_goal(0.0, 200.0, 0.0)
     vehicle.wait_for(lambda: not vehicle.armed and vehicle.on_ground, 10, "landed")
     assert at(vehicle, 0, 200)
@@ -262,7 +265,7 @@ def test_never_arms_without_a_live_heartbeat(fleet):
     vehicle = fleet.vehicle(transport="tcp", arm_refusal_s=3.0)
     vehicle.heartbeat_on = False
     controller = fleet.controller(fast_config(vehicle.url))
-    time.sleep(1.5)
+    vehicle.wait_heartbeats(2)    # the bridge talks, but it has not heard the vehicle
     assert vehicle.commands() == [], "commanded a vehicle it never heard"
     tel = controller.telemetry()
     assert not tel.link_up and tel.phase == "waiting for heartbeat"
@@ -271,7 +274,8 @@ def test_never_arms_without_a_live_heartbeat(fleet):
     vehicle.wait_for(lambda: len(vehicle.commands(ARM)) >= 1, 10, "an arming try")
     vehicle.heartbeat_on = False        # silent in the middle of the arming retries
     t_silent = time.monotonic()
-    time.sleep(1.5)
+    wait_for(lambda: not controller.telemetry().link_up, 5, "link loss detected")
+    vehicle.wait_heartbeats(2)
     late = [r for r in vehicle.commands(ARM) + vehicle.commands(TAKEOFF)
             if r.time > t_silent + 0.5 + 0.15]
     assert late == [] and not vehicle.armed
@@ -290,7 +294,6 @@ def test_link_loss_and_recovery_resumes_holding(fleet, transport):
     wait_for(lambda: not controller.telemetry().link_up, 3, "link loss detected")
     wait_for(lambda: "link lost" in controller.telemetry().last_error, 3, "error")
     assert controller.set_goal(500.0, 500.0, ALT) is False    # no new targets
-    time.sleep(0.5)
     t_back = time.monotonic()
     vehicle.restore_link()
     wait_for(lambda: controller.telemetry().link_up, 10, "reconnect")
@@ -312,11 +315,15 @@ def test_pilot_mode_change_suspends_the_bridge(fleet):
     wait_for(lambda: controller.telemetry().suspended, 3, "suspension")
     t0 = time.monotonic() + 0.2
     controller.set_goal(500.0, 0.0, ALT)
-    time.sleep(0.6)
+    vehicle.wait_heartbeats(2)
     assert setpoints(vehicle, t0) == [] and vehicle.mode == LOITER
     assert not [r for r in vehicle.commands(SET_MODE) if r.time > t0]
-    vehicle.set_mode_external(GUIDED)   # the pilot hands it back
-    vehicle.wait_for(lambda: at(vehicle, 500, 0), 10, "waypoint after hand-back")
+    vehicle.set_mode_external(GUIDED)   # the pilot selects GUIDED: still no targets
+    vehicle.wait_heartbeats(2)
+    assert setpoints(vehicle, t0) == [] and controller.telemetry().suspended
+    assert controller.resume()[0]       # the operator's ~/resume
+    vehicle.wait_for(lambda: at(vehicle, 500, 0), 10, "waypoint after resume")
+    assert controller.resume() == (False, "not suspended")
 
 
 def test_pilot_takeover_during_landing_is_respected(fleet):
@@ -330,7 +337,7 @@ def test_pilot_takeover_during_landing_is_respected(fleet):
     wait_for(lambda: "during the landing" in controller.telemetry().suspended, 3,
              "suspension")
     t0 = time.monotonic()
-    time.sleep(0.6)
+    vehicle.wait_heartbeats(2)
     assert len(vehicle.commands(LAND_CMD)) == 1 and setpoints(vehicle, t0) == []
     assert vehicle.mode == LOITER and vehicle.altitude > 10
 
@@ -349,7 +356,7 @@ def test_no_land_on_exit_when_disabled(fleet):
     controller = fleet.controller(fast_config(vehicle.url, land_on_exit=False))
     airborne(vehicle, controller)
     controller.shutdown()
-    time.sleep(0.3)
+    vehicle.wait_for(lambda: vehicle._client is None, 5, "the bridge's disconnect")
     assert vehicle.commands(LAND_CMD) == [] and vehicle.armed and vehicle.altitude > 30
 
 
@@ -363,18 +370,98 @@ def test_waits_for_a_late_tcp_autopilot(fleet):
     assert controller.running and not controller.telemetry().link_up
 
 
+def test_reboot_mid_mission_suspends_until_resume(fleet):
+    vehicle = fleet.vehicle(transport="tcp", arm_refusal_s=0.0)
+    controller = fleet.controller(fast_config(vehicle.url))
+    airborne(vehicle, controller)
+    assert controller.set_goal(200.0, 0.0, ALT)
+    vehicle.wait_for(lambda: at(vehicle, 200, 0), 10, "waypoint (200, 0)")
+    t_reboot = time.monotonic()
+    vehicle.reboot()
+    wait_for(lambda: "after a link loss" in controller.telemetry().suspended, 10,
+             "suspension after the reboot")
+    assert controller.set_goal(300.0, 0.0, ALT)
+    vehicle.wait_heartbeats(3)
+    after = [r for r in vehicle.commands() if r.time > t_reboot
+             and r.msg.command in (ARM, TAKEOFF, SET_MODE)]
+    assert after == [] and not vehicle.armed and setpoints(vehicle, t_reboot) == []
+    assert controller.telemetry().phase == "suspended"
+    t_resume = time.monotonic()
+    assert controller.resume()[0]
+    vehicle.wait_for(lambda: at(vehicle, 300, 0) and vehicle.altitude > ALT - 2, 15,
+                     "take-off and waypoint after ~/resume")
+    assert vehicle.commands(TAKEOFF)[-1].time > t_resume
+
+
+def test_mode_change_while_landed_suspends(fleet):
+    vehicle = fleet.vehicle(transport="tcp", arm_refusal_s=0.0)
+    controller = fleet.controller(fast_config(vehicle.url))
+    airborne(vehicle, controller)
+    assert controller.set_goal(100.0, 0.0, 0.0)
+    wait_for(lambda: controller.telemetry().phase == "landed", 15, "landed")
+    vehicle.set_mode_external(STABILIZE)
+    wait_for(lambda: "while landed" in controller.telemetry().suspended, 5, "suspension")
+    t0 = time.monotonic()
+    assert controller.set_goal(200.0, 0.0, ALT)
+    vehicle.wait_heartbeats(2)
+    assert [r for r in vehicle.commands() if r.time > t0] == [] and vehicle.on_ground
+
+
+def test_end_of_mission_lands_where_it_is_and_stays(fleet):
+    vehicle = fleet.vehicle(transport="tcp", arm_refusal_s=0.0)
+    controller = fleet.controller(fast_config(vehicle.url))
+    airborne(vehicle, controller)
+    wait_for(lambda: controller.steps, 5, "the initial step")
+    assert controller.set_goal(100.0, 100.0, ALT)
+    wait_for(lambda: len(controller.steps) >= 2, 10, "the step to (100, 100)")
+    assert [t.step for t in controller.steps] == ["initial", "flying"]
+    controller.end_mission(land=True)
+    vehicle.wait_for(lambda: vehicle.on_ground and not vehicle.armed, 10, "landed")
+    assert at(vehicle, 100, 100) and len(vehicle.commands(LAND_CMD)) == 1
+    wait_for(lambda: controller.telemetry().phase == "done", 5, "done")
+    assert controller.set_goal(200.0, 100.0, ALT) is False
+    t0 = time.monotonic()
+    vehicle.wait_heartbeats(2)
+    assert [r for r in vehicle.commands() if r.time > t0] == [] and len(controller.steps) == 2
+
+
 # --------------------------------------------------------------------------- pure parts
 
 
+BAD_URLS = ("", "bogus:1", "tcp:127.0.0.1", "tcp:127.0.0.1:x", "udpin:127.0.0.1:0",
+            "udpout:127.0.0.1:70000", "/dev/ttyACM0,fast", "nonsense",
+            "/dev/ttyS0,99999999999999999999", "tcp:127.0.0.1:99999999999999999999",
+            "/dev/ttyS0,0", "/dev/ttyS0,-9600", "/dev/ttyS0,1e6", "/dev/ttyS0,",
+            "/dev/ttyS0,\u0663\u0663", "tcp:127.0.0.1:\u0665\u0667\u0666\u0660",
+            "udpin:0.0.0.0:+14550", "tcp:127.0.0.1: 5760", "tcp:\x00:5760",
+            "tcp:" + "a" * 300 + ":5760", "udpout:" + "x" * 70 + ":1", "/dev/",
+            "/dev/tty\x00S0", "tcp:host name:1", "udpin:[::1]:14550", "/dev/ttyS0,4e9")
+
+
 def test_bad_fcu_url_is_a_user_error():
-    for url in ("", "bogus:1", "tcp:127.0.0.1", "tcp:127.0.0.1:x", "udpin:127.0.0.1:0",
-                "udpout:127.0.0.1:70000", "/dev/ttyACM0,fast", "nonsense"):
+    for url in BAD_URLS:
         with pytest.raises(UserError, match="fcu_url"):
             FlightController(BridgeConfig(fcu_url=url))
     with pytest.raises(UserError, match="autopilot"):
         BridgeConfig(fcu_url="tcp:127.0.0.1:5760", autopilot="apm").validate()
     with pytest.raises(UserError, match="setpoint_rate_hz"):
         BridgeConfig(fcu_url="tcp:127.0.0.1:5760", setpoint_rate_hz=1).validate()
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.sampled_from(["tcp:", "tcpin:", "udpin:", "udpout:", "udp:", "/dev/ttyS0", ""]),
+       st.text(max_size=40), st.one_of(st.integers(-10 ** 30, 10 ** 30).map(str),
+                                       st.text(max_size=12)))
+def test_any_fcu_url_parses_or_is_a_user_error(prefix, middle, number):
+    for text in (prefix + middle + ":" + number, prefix + middle + "," + number,
+                 prefix + "127.0.0.1:" + number, prefix + "," + number):
+        try:
+            url = parse_fcu_url(text)
+        except UserError as exc:
+            assert "\n" not in str(exc) and str(exc).startswith("fcu_url")
+            continue
+        assert 1 <= url.port <= 65535 or url.kind == "serial"
+        assert url.kind != "serial" or 50 <= url.baud <= 12_000_000
 
 
 def test_fcu_url_forms():
@@ -414,26 +501,75 @@ def test_check_waypoint_rejects(x, y, z, why):
         check_waypoint(1000, 100, x, y, z)
 
 
-def test_grid_state_from_vehicle_telemetry():
+def test_mission_state_from_vehicle_telemetry():
     scenario = load_scenario("paper_fig3_snr10")
     model = MissionModel(scenario)
     mapping = GridMapping(5.0, -3.0)
-    on_spot = Telemetry(on_ground=True, position_ned=(605.6, 97.4, -0.1),
-                        battery_fraction=0.5)
-    state = grid_state(model, on_spot, mapping)
+    energy = MissionEnergy(model, "model")
+    on_spot = Telemetry(on_ground=True, position_ned=(605.6, 97.4, -0.1))
+    state = energy.state(on_spot, mapping)
     assert (state.x_m, state.y_m) == (100.0, 600.0)
     assert state.landed and state.ls_available and not state.done
-    assert state.battery_wh == pytest.approx(0.5 * scenario.battery_wh)
-    flying = Telemetry(on_ground=False, position_ned=(605.0, 103.0, -40.0),
-                       battery_fraction=0.5)
-    state = grid_state(model, flying, mapping)
+    assert state.battery_wh == pytest.approx(scenario.battery_wh)
+    flying = Telemetry(on_ground=False, position_ned=(605.0, 103.0, -40.0))
+    state = energy.state(flying, mapping)
     assert state.ls_available and not state.landed
-    step_wh = model.energy.flight_step_j / 3600
-    low = Telemetry(on_ground=False, position_ned=(0.0, 0.0, -40.0),
-                    battery_fraction=0.99 * step_wh / scenario.battery_wh)
-    assert grid_state(model, low, GridMapping()).done
-    enough = Telemetry(on_ground=False, position_ned=(0.0, 0.0, -40.0),
-                       battery_fraction=2 * step_wh / scenario.battery_wh)
-    assert not grid_state(model, enough, GridMapping()).done
-    assert grid_state(model, Telemetry(), mapping) is None
-    assert np.isclose(grid_state(model, enough, GridMapping()).x_m, 0.0)
+    assert energy.state(Telemetry(), mapping) is None
+
+
+def test_mission_energy_counts_model_steps_like_the_simulator():
+    model = MissionModel(load_scenario("paper_fig3_snr10"))
+    e = model.energy
+    energy = MissionEnergy(model, "model")
+    energy.start(1.0)
+    energy.complete_step(False, 0.2)       # the autopilot is ignored with "model"
+    energy.complete_step(True, 0.1)
+    assert energy.spent == e.flight_units + e.landed_units
+    steps = 2
+    while not energy.done:
+        energy.complete_step(True, None)
+        steps += 1
+    assert energy.spent == e.last_spent + 1 and steps > 100
+
+
+battery_readings = st.lists(st.tuples(st.booleans(), st.none() | st.floats(0, 1)),
+                            min_size=1, max_size=60)
+
+
+@settings(max_examples=100, deadline=None)
+@given(battery_readings, st.sampled_from(["min", "model", "autopilot"]))
+def test_mission_battery_never_rises(readings, source):
+    model = MissionModel(load_scenario("paper_fig3_snr10"))
+    energy = MissionEnergy(model, source)
+    energy.start(1.0)
+    last = energy.remaining_wh
+    for landed, fraction in readings:
+        spent = energy.complete_step(landed, fraction)
+        assert energy.remaining_wh <= last and spent >= energy.model_spent * (source != "autopilot")
+        if source == "min" and fraction is not None:
+            measured = model.energy.spent_from_remaining_j(fraction * model.energy.battery_j)
+            assert spent >= measured
+        last = energy.remaining_wh
+
+
+def test_drain_check_warns_both_ways():
+    model = MissionModel(load_scenario("paper_fig3_snr10"))
+    energy = MissionEnergy(model, "min", drain_tolerance=0.05)
+    energy.start(1.0)
+    for _ in range(10):
+        energy.complete_step(False, 1.0)
+    modelled = energy.drain(1.0).modelled
+    assert modelled == pytest.approx(10 * model.energy.flight_step_j / model.energy.battery_j)
+    assert energy.drain(1.0).differs                    # the autopilot drained nothing
+    assert not energy.drain(1.0 - modelled).differs
+    assert energy.drain(1.0 - modelled - 0.06).differs  # the autopilot drained more
+    assert energy.drain(None) is None
+
+
+def test_phase_table_judges_every_change():
+    for old in Phase:
+        check_transition(old, Phase.STOPPED)   # shutdown may come at any time
+    with pytest.raises(PhaseError):
+        check_transition(Phase.DONE, Phase.TAKING_OFF)
+    with pytest.raises(PhaseError):
+        check_transition(Phase.STARTING, Phase.FLYING)

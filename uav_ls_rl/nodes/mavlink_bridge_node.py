@@ -1,10 +1,12 @@
 # Copyright 2026 The uav_ls_rl authors
 # SPDX-License-Identifier: Apache-2.0
-"""ROS 2 shell of the MAVLink bridge: ``/uav/waypoint`` in, the real vehicle's telemetry out.
+"""ROS 2 shell of the MAVLink bridge: ``uav/waypoint`` in, the real vehicle's telemetry out.
 
-All flying is in :mod:`uav_ls_rl.mavlink_bridge`; this node only maps parameters and
-topics. With ``publish_state:=true`` it also publishes ``/uav/state`` from the vehicle,
-so it replaces ``uav_sim_node`` and ``policy_node`` runs unchanged.
+All flying is in :mod:`uav_ls_rl.mavlink`; this node declares the parameters of
+:class:`~uav_ls_rl.mavlink.BridgeConfig` and maps topics. With ``publish_state:=true`` it
+publishes ``uav/state`` from the vehicle with the mission's energy counted as the simulator
+counts it (:class:`~uav_ls_rl.mavlink.MissionEnergy`), so it replaces ``uav_sim_node`` and
+``policy_node`` runs unchanged. ``~/resume`` (std_srvs/Trigger) lifts a suspension.
 """
 
 from __future__ import annotations
@@ -17,16 +19,15 @@ from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValu
 from rclpy.node import Node
 from sensor_msgs.msg import BatteryState
 from std_msgs.msg import Float64MultiArray, UInt8
+from std_srvs.srv import Trigger
 
 from uav_ls_rl.errors import UserError
-from uav_ls_rl.mavlink_bridge import (AUTOPILOTS, BridgeConfig, FlightController, GridMapping,
-                                      Telemetry, check_waypoint, grid_state)
+from uav_ls_rl.mavlink import (BridgeConfig, FlightController, MissionEnergy, Telemetry,
+                               check_waypoint, parameters)
 from uav_ls_rl.mission import MissionModel
-from uav_ls_rl.nodes.common import DEFAULT_SCENARIO, LATCHED, RELIABLE, declare, run
-from uav_ls_rl.nodes.messages import UavState, state_to_msg
+from uav_ls_rl.nodes.common import LATCHED, RELIABLE, declare, run
+from uav_ls_rl.nodes.messages import state_to_msg
 from uav_ls_rl.scenario import load_scenario
-
-FRAME_ID = "map"   # the grid frame of uav_sim_node: x east, y north, z up
 
 
 class MavlinkBridgeNode(Node):
@@ -36,88 +37,63 @@ class MavlinkBridgeNode(Node):
         """Read the parameters, wire the topics and start the flight controller."""
         super().__init__("mavlink_bridge_node")
         self._closing = False
-        scenario = load_scenario(self._param(
-            "scenario", DEFAULT_SCENARIO, "scenario file path or shipped scenario name"))
+        specs = parameters()
+        values = {"scenario": self._param(specs[0], specs[0].default)}
+        scenario = load_scenario(values["scenario"])
+        for spec in specs[1:]:
+            default = (float(getattr(scenario, spec.scenario_key)) if spec.scenario_key
+                       else spec.default)
+            values[spec.name] = self._param(spec, default)
+        config = BridgeConfig(**values)
+        self.config = config
         self.scenario = scenario
         self.model = MissionModel(scenario)
-        config = BridgeConfig(
-            fcu_url=self._param("fcu_url", "udpin:0.0.0.0:14550",
-                                "autopilot link: tcp:HOST:PORT (ArduPilot SITL "
-                                "tcp:127.0.0.1:5760), udpin:/udpout:HOST:PORT, "
-                                "or serial /dev/ttyACM0,57600"),
-            autopilot=self._param("autopilot", "auto",
-                                  f"one of {AUTOPILOTS}; auto reads it from HEARTBEAT"),
-            altitude_m=self._param("altitude_m", float(scenario.altitude_m),
-                                   "flying altitude above the take-off point (m); "
-                                   "defaults to the scenario's", 1.0, 500.0),
-            mapping=GridMapping(
-                self._param("origin_north_m", 0.0, "local NED north of grid (0, 0) (m)",
-                            -100000.0, 100000.0),
-                self._param("origin_east_m", 0.0, "local NED east of grid (0, 0) (m)",
-                            -100000.0, 100000.0)),
-            acceptance_radius_m=self._param(
-                "acceptance_radius_m", 2.0, "a waypoint is reached within this 3-D distance (m)",
-                0.1, 50.0),
-            heartbeat_timeout_s=self._param(
-                "heartbeat_timeout_s", 3.0, "link is lost after this long without HEARTBEAT (s)",
-                0.2, 60.0),
-            setpoint_rate_hz=self._param(
-                "setpoint_rate_hz", 10.0, "position targets are re-sent at this rate (Hz)",
-                2.0, 50.0),
-            land_on_exit=self._param("land_on_exit", True,
-                                     "land the vehicle on shutdown when it is flying"),
-            min_step_s=self._param(
-                "min_step_s", float(scenario.step_s),
-                "a step (/uav/state) completes when the waypoint is reached and at least "
-                "this long after it came (s); defaults to the scenario's step time",
-                0.0, 3600.0),
-            arm_retry_s=self._param("arm_retry_s", 3.0,
-                                    "wait between arming tries while not ready (s)", 0.05, 60.0),
-            arm_timeout_s=self._param("arm_timeout_s", 120.0,
-                                      "give up arming (and report) after this long (s)",
-                                      1.0, 3600.0),
-        )
-        self.publish_state = self._param(
-            "publish_state", False, "publish /uav/state from the vehicle (replaces uav_sim_node)")
-        self.mapping = config.mapping
+        self.energy = MissionEnergy(self.model, config.battery_source, config.drain_tolerance)
+        self.frame_id = config.frame_id
+        self.name = self.get_fully_qualified_name()
+        self.mission_status: tuple[int, str] = (DiagnosticStatus.OK, "not started")
+        self.drain_warned = False
 
-        self.pose_pub = self.create_publisher(PoseStamped, "/uav/pose", RELIABLE)
-        self.battery_pub = self.create_publisher(BatteryState, "/uav/battery", RELIABLE)
+        self.pose_pub = self.create_publisher(PoseStamped, "uav/pose", RELIABLE)
+        self.battery_pub = self.create_publisher(BatteryState, "uav/battery", RELIABLE)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", RELIABLE)
-        self.state_pub = (self.create_publisher(Float64MultiArray, "/uav/state", LATCHED)
-                          if self.publish_state else None)
-        self.create_subscription(PoseStamped, "/uav/waypoint", self._on_waypoint, RELIABLE)
-        if self.publish_state:
+        self.state_pub = (self.create_publisher(Float64MultiArray, "uav/state", LATCHED)
+                          if config.publish_state else None)
+        self.create_subscription(PoseStamped, "uav/waypoint", self._on_waypoint, RELIABLE)
+        if config.publish_state:
             # Standing in for uav_sim_node: policy_node sends its first command only once
-            # /uav/cmd has a subscriber. The waypoint carries the move; the action is logged.
-            self.create_subscription(UInt8, "/uav/cmd", self._on_cmd, RELIABLE)
+            # uav/cmd has a subscriber. The waypoint carries the move; the action is logged.
+            self.create_subscription(UInt8, "uav/cmd", self._on_cmd, RELIABLE)
+        self.create_service(Trigger, "~/resume", self._on_resume)
 
         self.controller = FlightController(config, log=self._log)
         self.controller.on_position = self._on_position
         self.controller.on_battery = self._on_battery
         self.controller.on_status = self._on_status
         self.controller.on_step = self._on_step
-        self._warned_battery = False
         self.controller.start()
         self.create_timer(1.0, lambda: self._on_status(self.controller.telemetry()))
         self.get_logger().info(f"bridging {config.fcu_url} for scenario {scenario.name}")
 
-    def _param(self, name, default, description, low=None, high=None):
-        """Declare via ``common.declare``; bad types or ranges become one-line UserErrors.
+    def _param(self, spec, default):
+        """Declare one parameter; bad types or ranges become one-line UserErrors.
 
         A whole number given for a float parameter (``altitude_m:=30``) is accepted.
         """
+        args = (spec.description, spec.low, spec.high)
         try:
             try:
-                return declare(self, name, default, description, low, high)
+                return declare(self, spec.name, default, *args)
             except InvalidParameterTypeException:
                 if not isinstance(default, float):
                     raise
-                return float(declare(self, name, int(default), description, low, high))
+                return float(declare(self, spec.name, int(default), *args))
         except InvalidParameterTypeException:
-            raise UserError(f"parameter {name}: must be a {type(default).__name__}") from None
+            raise UserError(f"parameter {spec.name}: must be a "
+                            f"{type(default).__name__}") from None
         except InvalidParameterValueException:
-            raise UserError(f"parameter {name}: must be within [{low}, {high}]") from None
+            raise UserError(f"parameter {spec.name}: must be within "
+                            f"[{spec.low}, {spec.high}]") from None
 
     def _log(self, level: str, text: str) -> None:
         if not self.context.ok():   # shutting down after Ctrl-C: rosout is gone
@@ -135,7 +111,7 @@ class MavlinkBridgeNode(Node):
         else:
             logger.info(text)
 
-    # ------------------------------------------------------------------ topics in
+    # ------------------------------------------------------------------ inputs
 
     def _on_waypoint(self, msg: PoseStamped) -> None:
         p = msg.pose.position
@@ -146,12 +122,16 @@ class MavlinkBridgeNode(Node):
             return
         if not self.controller.set_goal(x, y, z):
             self.get_logger().warning(f"dropped waypoint ({x}, {y}, {z}): no live link to "
-                                      "the autopilot")
+                                      "the autopilot, or the mission is over")
 
     def _on_cmd(self, msg: UInt8) -> None:
         self.get_logger().debug(f"policy action {msg.data}")
 
-    # ------------------------------------------------------------------ topics out
+    def _on_resume(self, request, response):
+        response.success, response.message = self.controller.resume()
+        return response
+
+    # ------------------------------------------------------------------ outputs
 
     def _publish(self, publisher, msg) -> None:
         if self._closing:
@@ -164,7 +144,7 @@ class MavlinkBridgeNode(Node):
     def _on_position(self, x: float, y: float, z: float) -> None:
         msg = PoseStamped()
         msg.header.stamp = self.get_clock().now().to_msg()
-        msg.header.frame_id = FRAME_ID
+        msg.header.frame_id = self.frame_id
         msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = x, y, z
         msg.pose.orientation.w = 1.0
         self._publish(self.pose_pub, msg)
@@ -172,7 +152,7 @@ class MavlinkBridgeNode(Node):
     def _on_battery(self, t: Telemetry) -> None:
         msg = BatteryState()
         msg.header.stamp = self.get_clock().now().to_msg()
-        msg.header.frame_id = FRAME_ID
+        msg.header.frame_id = self.frame_id
         nan = float("nan")
         msg.voltage = t.voltage_v if t.voltage_v is not None else nan
         msg.current = -t.current_a if t.current_a is not None else nan
@@ -183,41 +163,75 @@ class MavlinkBridgeNode(Node):
         self._publish(self.battery_pub, msg)
 
     def _on_status(self, t: Telemetry) -> None:
-        status = DiagnosticStatus()
-        status.name = "mavlink_bridge_node: autopilot link"
-        status.hardware_id = self.controller.url.text
+        link = DiagnosticStatus(name=f"{self.name}: autopilot link", hardware_id=self.name)
         if not t.link_up:
-            status.level, status.message = DiagnosticStatus.ERROR, f"link down ({t.phase})"
+            link.level, link.message = DiagnosticStatus.ERROR, f"link down ({t.phase})"
         elif t.suspended:
-            status.level, status.message = DiagnosticStatus.WARN, f"suspended: {t.suspended}"
+            link.level, link.message = DiagnosticStatus.WARN, f"suspended: {t.suspended}"
         elif t.error_active:
-            status.level, status.message = DiagnosticStatus.WARN, t.last_error
+            link.level, link.message = DiagnosticStatus.WARN, t.last_error
         else:
-            status.level, status.message = DiagnosticStatus.OK, t.phase
-        values = {"link": "up" if t.link_up else "down", "autopilot": t.autopilot,
-                  "mode": t.mode, "armed": str(t.armed).lower(), "phase": t.phase,
-                  "on_ground": str(t.on_ground).lower(), "last_error": t.last_error,
+            link.level, link.message = DiagnosticStatus.OK, t.phase
+        values = {"fcu_url": self.controller.url.text, "link": "up" if t.link_up else "down",
+                  "autopilot": t.autopilot, "mode": t.mode, "armed": str(t.armed).lower(),
+                  "phase": t.phase, "on_ground": str(t.on_ground).lower(),
+                  "suspended": t.suspended, "last_error": t.last_error,
                   "statustext": t.statustext,
                   "battery": "" if t.battery_fraction is None else f"{t.battery_fraction:.2f}"}
-        status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
+        link.values = [KeyValue(key=k, value=v) for k, v in values.items()]
+        mission = DiagnosticStatus(name=f"{self.name}: mission", hardware_id=self.name)
+        mission.level, mission.message = self.mission_status
+        mission.values = [KeyValue(key="steps", value=str(self.energy.steps)),
+                          KeyValue(key="battery_wh", value=f"{self.energy.remaining_wh:.4f}"),
+                          KeyValue(key="battery_source", value=self.energy.source)]
         msg = DiagnosticArray()
         msg.header.stamp = self.get_clock().now().to_msg()
-        msg.status = [status]
+        msg.status = [link, mission]
         self._publish(self.diag_pub, msg)
 
+    def _set_mission_status(self, level: int, text: str) -> None:
+        self.mission_status = (level, text)
+        self._log({DiagnosticStatus.OK: "info", DiagnosticStatus.WARN: "warn"}.get(
+            level, "error"), text)
+        self._on_status(self.controller.telemetry())
+
     def _on_step(self, t: Telemetry) -> None:
-        if self.state_pub is None:
-            return
-        state = grid_state(self.model, t, self.mapping)
+        if t.step == "initial":
+            self.energy.start(t.battery_fraction)
+            self.mission_status = (DiagnosticStatus.OK, "flying")
+        else:
+            self.energy.complete_step(t.step == "landed", t.battery_fraction)
+        drain = self.energy.drain(t.battery_fraction)
+        if drain is not None and drain.differs != self.drain_warned:
+            self.drain_warned = drain.differs
+            if drain.differs:
+                self._set_mission_status(DiagnosticStatus.WARN, "autopilot battery and the "
+                                         f"model disagree: {drain.describe()}")
+            else:
+                self._set_mission_status(DiagnosticStatus.OK, f"drain agrees again: "
+                                         f"{drain.describe()}")
+        state = self.energy.state(t, self.config.mapping)
         if state is None:
-            if not self._warned_battery:
-                self._warned_battery = True
-                self.get_logger().warning("no position or battery telemetry yet: "
-                                          "/uav/state not published")
+            self._log("warn", "no position telemetry yet: uav/state not published")
             return
-        self._publish(self.state_pub, state_to_msg(UavState(
-            state.x_m, state.y_m, state.battery_wh, state.landed, state.ls_available,
-            state.done)))
+        if self.state_pub is not None:
+            self._publish(self.state_pub, state_to_msg(state))
+        if state.done:
+            self._finish((state.x_m, state.y_m))
+
+    def _finish(self, point) -> None:
+        final = tuple(float(v) for v in self.scenario.final_m)
+        where = f"({point[0]:g}, {point[1]:g})"
+        if point == final:
+            self._set_mission_status(DiagnosticStatus.OK, f"mission done after "
+                                     f"{self.energy.steps} steps at the final point {where}")
+        else:
+            self._set_mission_status(DiagnosticStatus.ERROR, f"mission FAILED: done after "
+                                     f"{self.energy.steps} steps at {where}, away from "
+                                     f"final_m ({final[0]:g}, {final[1]:g})")
+        if self.config.land_when_done:
+            self._log("info", "mission over: landing where the vehicle is")
+        self.controller.end_mission(land=self.config.land_when_done)
 
     def destroy_node(self):
         """Land if flying (unless ``land_on_exit`` is false), then stop."""

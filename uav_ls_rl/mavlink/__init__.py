@@ -1,0 +1,27 @@
+# Copyright 2026 The uav_ls_rl authors
+# SPDX-License-Identifier: Apache-2.0
+"""Fly the policy's grid waypoints on an ArduPilot or PX4 autopilot over MAVLink.
+
+No ROS in here: ``mavlink_bridge_node`` is a thin shell around :class:`FlightController`.
+One concern per module: :mod:`.url` (the ``fcu_url``), :mod:`.link` (connection and
+pump), :mod:`.telemetry` (message intake), :mod:`.commands` (acks and retries),
+:mod:`.autopilots` (modes from pymavlink's tables), :mod:`.phases` (the state machine),
+:mod:`.mapping` (grid <-> local NED), :mod:`.energy` (the mission's battery),
+:mod:`.config` (parameters) and :mod:`.controller` (the flight).
+"""
+
+from uav_ls_rl.mavlink.autopilots import AUTOPILOTS
+from uav_ls_rl.mavlink.commands import CommandFailed
+from uav_ls_rl.mavlink.config import BATTERY_SOURCES, BridgeConfig, parameter_table, parameters
+from uav_ls_rl.mavlink.controller import FlightController
+from uav_ls_rl.mavlink.energy import MissionEnergy
+from uav_ls_rl.mavlink.link import POSITION_ONLY_MASK, LinkLost
+from uav_ls_rl.mavlink.mapping import GridMapping, check_waypoint, snap_to_grid
+from uav_ls_rl.mavlink.phases import Phase
+from uav_ls_rl.mavlink.telemetry import Telemetry
+from uav_ls_rl.mavlink.url import FcuUrl, parse_fcu_url
+
+__all__ = ["AUTOPILOTS", "BATTERY_SOURCES", "BridgeConfig", "CommandFailed", "FcuUrl",
+           "FlightController", "GridMapping", "LinkLost", "MissionEnergy", "POSITION_ONLY_MASK",
+           "Phase", "Telemetry", "check_waypoint", "parameter_table", "parameters",
+           "parse_fcu_url", "snap_to_grid"]

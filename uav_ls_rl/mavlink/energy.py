@@ -1,0 +1,104 @@
+# Copyright 2026 The uav_ls_rl authors
+# SPDX-License-Identifier: Apache-2.0
+"""The mission's energy and state on a real vehicle, counted as the simulator counts them.
+
+Each completed step spends a flying or a landed step of the scenario's model
+(:class:`uav_ls_rl.mission.Energy`). The autopilot's battery percentage, times the
+scenario's battery, is a second reading; ``battery_source`` picks the model's, the
+autopilot's, or the lower remaining energy of the two (``min``). The reported battery
+never rises during a mission, whatever the autopilot says after a reconnect.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from uav_ls_rl.mavlink.mapping import GridMapping, snap_to_grid
+from uav_ls_rl.mavlink.telemetry import Telemetry
+from uav_ls_rl.mission import UavState
+
+
+@dataclass(frozen=True)
+class DrainCheck:
+    """Measured against modelled drain, as fractions of the battery."""
+
+    measured: float
+    modelled: float
+    tolerance: float
+
+    @property
+    def differs(self) -> bool:
+        """Whether the two differ by more than the tolerance."""
+        return abs(self.measured - self.modelled) > self.tolerance
+
+    def describe(self) -> str:
+        """One line for the log and diagnostics."""
+        return (f"measured drain {100 * self.measured:.0f}% of the battery, modelled "
+                f"{100 * self.modelled:.1f}% (tolerance {100 * self.tolerance:.0f}%)")
+
+
+class MissionEnergy:
+    """Spent energy of one mission in the model's integer units; monotone by construction."""
+
+    def __init__(self, model, battery_source: str = "min", drain_tolerance: float = 0.1):
+        """``model`` is a :class:`uav_ls_rl.mission.MissionModel`."""
+        self.model = model
+        self.energy = model.energy
+        self.source = battery_source
+        self.tolerance = drain_tolerance
+        self.model_spent = 0      # what the scenario's model spent over the completed steps
+        self.spent = 0            # what the mission reports: never decreases
+        self.steps = 0
+        self.start_fraction: float | None = None
+
+    def _autopilot_spent(self, fraction: float | None) -> int | None:
+        if fraction is None:
+            return None
+        remaining_j = max(min(fraction, 1.0), 0.0) * self.energy.battery_j
+        return int(self.energy.spent_from_remaining_j(remaining_j))
+
+    def complete_step(self, landed: bool, fraction: float | None) -> int:
+        """Count a completed step (a landed or a flying one); return the reported spent."""
+        self.steps += 1
+        self.model_spent += self.energy.landed_units if landed else self.energy.flight_units
+        measured = self._autopilot_spent(fraction)
+        if self.source == "model" or measured is None:
+            spent = self.model_spent
+        elif self.source == "autopilot":
+            spent = measured
+        else:
+            spent = max(self.model_spent, measured)
+        self.spent = max(self.spent, spent)
+        return self.spent
+
+    def start(self, fraction: float | None) -> None:
+        """The mission starts (the initial state): remember the autopilot's reading."""
+        self.start_fraction = fraction
+
+    def drain(self, fraction: float | None) -> DrainCheck | None:
+        """Measured (autopilot) against modelled drain since the start; ``None``: unknown."""
+        if fraction is None or self.start_fraction is None:
+            return None
+        modelled = self.model_spent * float(self.energy.unit_j) / self.energy.battery_j
+        return DrainCheck(self.start_fraction - fraction, modelled, self.tolerance)
+
+    @property
+    def done(self) -> bool:
+        """MODEL.md's end of mission, on the reported energy."""
+        return bool(self.energy.exhausted(self.spent))
+
+    @property
+    def remaining_wh(self) -> float:
+        """Battery left in watt-hours, as ``uav/state`` carries it."""
+        return float(self.energy.remaining_j(self.spent)) / 3600.0
+
+    def state(self, telemetry: Telemetry, mapping: GridMapping) -> UavState | None:
+        """The vehicle snapped to the grid with the mission's battery; ``None``: no position."""
+        if telemetry.position_ned is None:
+            return None
+        scenario = self.model.scenario
+        x, y, _ = mapping.from_ned(*telemetry.position_ned)
+        gx, gy = snap_to_grid(x, y, scenario.cell_m, scenario.grid_points)
+        at_spot = bool(self.model.is_landing_spot[self.model.index_of((gx, gy))])
+        return UavState(float(gx), float(gy), self.remaining_wh,
+                        bool(telemetry.on_ground and at_spot), at_spot, self.done)

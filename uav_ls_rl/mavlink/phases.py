@@ -1,0 +1,68 @@
+# Copyright 2026 The uav_ls_rl authors
+# SPDX-License-Identifier: Apache-2.0
+"""The bridge's flight phases as an explicit state machine: the one table of transitions.
+
+:func:`check_transition` is the only judge of which phase may follow which; the flight
+code asks it on every change, so a phase the table does not allow is a bug found at once.
+"""
+
+from __future__ import annotations
+
+from enum import Enum
+
+
+class Phase(Enum):
+    """Where the bridge is in a flight (the value is what diagnostics show)."""
+
+    STARTING = "starting"
+    CONNECTING = "connecting"
+    WAITING_HEARTBEAT = "waiting for heartbeat"
+    LINK_LOST = "link lost"
+    SETTING_MODE = "setting mode"
+    ARMING = "arming"
+    TAKING_OFF = "taking off"
+    HOLDING = "holding"
+    FLYING = "flying"
+    LANDING = "landing"
+    LANDED = "landed"
+    SUSPENDED = "suspended"
+    DONE = "done"
+    STOPPED = "stopped"
+
+
+_P = Phase
+#: Phases every phase may go to: the link can drop, shutdown can come at any time, and the
+#: pilot or a failsafe can take the vehicle at any time.
+_ANYWHERE = {_P.LINK_LOST, _P.STOPPED, _P.SUSPENDED, _P.CONNECTING}
+_GETTING_READY = {_P.SETTING_MODE, _P.ARMING, _P.TAKING_OFF}
+TRANSITIONS: dict[Phase, set[Phase]] = {
+    _P.STARTING: {_P.WAITING_HEARTBEAT},
+    _P.CONNECTING: {_P.WAITING_HEARTBEAT},
+    _P.LINK_LOST: {_P.WAITING_HEARTBEAT},
+    _P.WAITING_HEARTBEAT: _GETTING_READY | {_P.HOLDING, _P.FLYING, _P.LANDED, _P.LANDING,
+                                            _P.DONE},
+    _P.SETTING_MODE: _GETTING_READY,
+    _P.ARMING: _GETTING_READY,
+    _P.TAKING_OFF: _GETTING_READY | {_P.HOLDING, _P.FLYING},
+    _P.HOLDING: {_P.FLYING, _P.LANDING, _P.HOLDING},
+    _P.FLYING: {_P.FLYING, _P.HOLDING, _P.LANDING, _P.LANDED},
+    _P.LANDING: {_P.LANDED, _P.DONE},
+    _P.LANDED: _GETTING_READY | {_P.LANDED, _P.LANDING, _P.DONE},
+    _P.SUSPENDED: _GETTING_READY | {_P.HOLDING, _P.FLYING, _P.LANDED, _P.LANDING, _P.DONE},
+    _P.DONE: {_P.DONE},
+    _P.STOPPED: {_P.STOPPED},
+}
+for _targets in TRANSITIONS.values():
+    _targets |= _ANYWHERE
+TRANSITIONS[_P.STOPPED] = {_P.STOPPED}
+TRANSITIONS[_P.DONE] = {_P.DONE, _P.STOPPED, _P.LINK_LOST, _P.CONNECTING}
+
+
+class PhaseError(RuntimeError):
+    """A phase change the table does not allow (a bug in the flight code)."""
+
+
+def check_transition(old: Phase, new: Phase) -> None:
+    """Raise :class:`PhaseError` unless ``old -> new`` is in :data:`TRANSITIONS`."""
+    if new not in TRANSITIONS[old]:
+        raise PhaseError(f"phase {old.value!r} cannot go to {new.value!r}")
