@@ -412,7 +412,7 @@ class FlightController(LinkMixin, IntakeMixin, CommandsMixin):
         if target is None:
             north, east, _ = self._wait_position()
             target = (north, east, -self.config.altitude_m)
-        self._set_stream(target)
+        self._set_stream(target, goal)
         self._set_phase(Phase.FLYING if goal is not None else Phase.HOLDING)
         seq = goal.seq if goal is not None else 0
         while not self._suspended:
@@ -421,11 +421,12 @@ class FlightController(LinkMixin, IntakeMixin, CommandsMixin):
                 return
             self._io_once(0.02)
 
-    def _set_stream(self, target: tuple[float, float, float]) -> None:
+    def _set_stream(self, target: tuple[float, float, float], goal: Goal | None) -> None:
+        """Stream a new target; its latency counts from the waypoint's arrival."""
         with self._lock:
             self._stream = target
             self._hold = target
-            self._stream_set = now()
+            self._stream_set = goal.received if goal is not None else now()
         self._send_setpoint(target)
 
     def _land_at(self, goal: Goal) -> None:
@@ -439,7 +440,7 @@ class FlightController(LinkMixin, IntakeMixin, CommandsMixin):
         self._ensure_airborne()   # takes off if allowed; suspends otherwise
         if self._suspended:
             return
-        self._set_stream(target)
+        self._set_stream(target, goal)
         self._set_phase(Phase.FLYING)
         while self._distance(target) > self.config.acceptance_radius_m:
             if self._goal is not goal or self._suspended:

@@ -238,6 +238,11 @@ class MavlinkBridgeNode(Node):
         controller = getattr(self, "controller", None)
         if controller is not None:
             controller.shutdown()
+            latency = sorted(controller.setpoint_latency_s)
+            if latency:
+                self._log("info", f"waypoint -> setpoint latency: p50 "
+                          f"{1e3 * latency[len(latency) // 2]:.2f} ms, max "
+                          f"{1e3 * latency[-1]:.2f} ms over {len(latency)} targets")
         self._closing = True
         return super().destroy_node()
 

@@ -1,0 +1,235 @@
+# Copyright 2026 The uav_ls_rl authors
+# SPDX-License-Identifier: Apache-2.0
+"""ArduCopter SITL as a child process, for the tests and benchmarks that fly the real autopilot.
+
+``UAV_LS_RL_SITL`` names a ``run-sitl``-style launcher (``-I N``, ``--speedup S``, ``-w``,
+other options passed to ``arducopter``). Each :class:`Sitl` runs in its own temporary
+directory (SITL writes ``eeprom.bin`` and logs there) on its own instance number, so
+several run side by side. Extra parameters go into a defaults file written there.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import socket
+import stat
+import subprocess
+import tempfile
+import time
+from pathlib import Path
+
+SITL_ENV = "UAV_LS_RL_SITL"
+SPEEDUP = 10
+#: A battery the mission cannot exhaust: the scenario's model then governs the mission.
+LARGE_BATTERY = {"SIM_BATT_CAP_AH": 1000.0, "BATT_CAPACITY": 1000000.0}
+
+
+def launcher() -> Path | None:
+    """The launcher named by ``UAV_LS_RL_SITL``, or ``None`` (the SITL tests skip)."""
+    value = os.environ.get(SITL_ENV, "")
+    return Path(value) if value and Path(value).is_file() else None
+
+
+def skip_reason() -> str:
+    """Why the SITL tests do not run here."""
+    return (f"{SITL_ENV} does not name a run-sitl launcher (set it to the path of "
+            "ArduCopter SITL's run-sitl to fly the real autopilot)")
+
+
+def _port_free(port: int) -> bool:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
+        try:
+            sock.bind(("127.0.0.1", port))
+        except OSError:
+            return False
+    return True
+
+
+def _runnable(path: Path, workdir: Path) -> Path:
+    """The launcher, or a copy of its folder with the run bits set if they are missing."""
+    if os.access(path, os.X_OK) and all(os.access(p, os.X_OK) for p in path.parent.iterdir()
+                                        if p.name == "arducopter"):
+        return path
+    copy = workdir / "sitl"
+    shutil.copytree(path.parent, copy)
+    for item in copy.iterdir():
+        item.chmod(item.stat().st_mode | stat.S_IWUSR | stat.S_IXUSR)
+    return copy / path.name
+
+
+class Sitl:
+    """One ArduCopter SITL: ``url`` for the bridge (serial0), ``monitor_url`` for a watcher."""
+
+    def __init__(self, params: dict[str, float] | None = None, speedup: int = SPEEDUP):
+        path = launcher()
+        if path is None:
+            raise RuntimeError(skip_reason())
+        self.workdir = Path(tempfile.mkdtemp(prefix="uav_ls_rl_sitl_"))
+        self.instance = next(n for n in range(1, 60)
+                             if all(_port_free(5760 + 10 * n + k) for k in (0, 2, 3)))
+        run = _runnable(path, self.workdir)
+        self.args = [str(run), "-I", str(self.instance), "--speedup", str(speedup)]
+        if params:
+            extra = self.workdir / "extra.parm"
+            extra.write_text("".join(f"{k} {v}\n" for k, v in params.items()))
+            self.args += ["--defaults", f"{run.parent / 'copter.parm'},{extra}"]
+        self.log = open(self.workdir / "sitl.log", "ab")
+        self.port = 5760 + 10 * self.instance
+        self._launch(wipe=True)
+
+    def _launch(self, wipe: bool) -> None:
+        self.process = subprocess.Popen(self.args + (["-w"] if wipe else []), cwd=self.workdir,
+                                        stdin=subprocess.DEVNULL, stdout=self.log,
+                                        stderr=subprocess.STDOUT, start_new_session=True)
+        deadline = time.monotonic() + 30
+        while _port_free(self.port):
+            if self.process.poll() is not None or time.monotonic() > deadline:
+                self.stop()
+                raise RuntimeError(f"SITL did not listen on {self.port}: "
+                                   f"{(self.workdir / 'sitl.log').read_text()[-500:]}")
+            time.sleep(0.05)
+
+    def reboot(self) -> None:
+        """Restart the autopilot as a power cycle does: same instance and saved state."""
+        self._kill()
+        self._launch(wipe=False)
+
+    @property
+    def url(self) -> str:
+        """``fcu_url`` of serial0 (SITL's clock starts when a client connects here)."""
+        return f"tcp:127.0.0.1:{self.port}"
+
+    @property
+    def monitor_url(self) -> str:
+        """serial1, for a second client watching the vehicle."""
+        return f"tcp:127.0.0.1:{self.port + 2}"
+
+    def stop(self) -> None:
+        """Stop SITL (its process group) and remove its directory."""
+        self._kill()
+        self.log.close()
+        shutil.rmtree(self.workdir, ignore_errors=True)
+
+    def _kill(self) -> None:
+        try:
+            os.killpg(self.process.pid, signal.SIGTERM)
+            self.process.wait(timeout=10)
+        except (ProcessLookupError, subprocess.TimeoutExpired):
+            try:
+                os.killpg(self.process.pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+            self.process.wait()
+
+
+class Monitor:
+    """A second MAVLink client on SITL's serial1: an independent witness of the vehicle."""
+
+    def __init__(self, url: str):
+        os.environ.setdefault("MAVLINK20", "1")
+        from pymavlink import mavutil
+        self.mavlink = mavutil.mavlink
+        self.conn = mavutil.mavlink_connection(url, source_system=254, retries=5)
+        self.conn.wait_heartbeat(timeout=30)
+        self.armed = False
+        self.custom_mode = -1
+        self.ned: tuple[float, float, float] | None = None
+        self.heartbeats = 0
+        for msg_id in (self.mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED,):
+            self.conn.mav.command_long_send(self.conn.target_system, self.conn.target_component,
+                                            self.mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0,
+                                            msg_id, 2e5, 0, 0, 0, 0, 0)
+
+    def poll(self) -> "Monitor":
+        """Read everything pending (no backlog: the newest values win)."""
+        while True:
+            msg = self.conn.recv_match(blocking=False)
+            if msg is None:
+                return self
+            kind = msg.get_type()
+            if kind == "HEARTBEAT" and msg.get_srcComponent() == 1:
+                self.heartbeats += 1
+                self.armed = bool(msg.base_mode & self.mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
+                self.custom_mode = msg.custom_mode
+            elif kind == "LOCAL_POSITION_NED":
+                self.ned = (msg.x, msg.y, msg.z)
+
+    def wait(self, condition, timeout: float, what: str) -> None:
+        """Poll until ``condition(self)`` holds; ``AssertionError`` after ``timeout``."""
+        deadline = time.monotonic() + timeout
+        while not condition(self.poll()):
+            if time.monotonic() > deadline:
+                raise AssertionError(f"timed out after {timeout:g} s waiting for {what} "
+                                     f"(armed {self.armed}, mode {self.custom_mode}, "
+                                     f"ned {self.ned})")
+            time.sleep(0.05)
+
+    def landed_at(self, x: float, y: float, radius_m: float = 3.0) -> bool:
+        """Disarmed on the ground within ``radius_m`` of grid ``(x, y)`` (origin at home)."""
+        if self.ned is None or self.armed:
+            return False
+        north, east, down = self.ned
+        return abs(down) < 1.0 and ((east - x) ** 2 + (north - y) ** 2) ** 0.5 <= radius_m
+
+    def close(self) -> None:
+        """Close the connection."""
+        self.conn.close()
+
+
+def evaluate_figure(scenario: str) -> dict:
+    """What ``uav-ls-rl evaluate --json`` reports for the shipped weights."""
+    import json
+    import sys
+    out = subprocess.run([sys.executable, "-m", "uav_ls_rl.cli", "evaluate", "--scenario",
+                          scenario, "--json"], capture_output=True, text=True, check=True,
+                         timeout=300)
+    return json.loads(out.stdout)
+
+
+def fly_mission(sitl: Sitl, scenario: str, min_step_s: float, log_dir: Path,
+                timeout_s: float, domain: int, bridge_params: dict | None = None) -> dict:
+    """Fly a whole mission: policy_node + channel_node + the bridge on SITL.
+
+    The bridge gets only ``fcu_url``, ``scenario``, ``publish_state`` and ``min_step_s``
+    (plus ``bridge_params``), the policy ``state_timeout_s``; the channel answers with
+    expected rates so that the tally compares with ``evaluate``. Returns the observed
+    mission, the wall time, the bridge's waypoint -> setpoint latencies and its log.
+    """
+    from uav_ls_rl.mission import MissionModel
+    from uav_ls_rl.scenario import load_scenario
+    try:
+        from uav_ls_rl.nodes.harness import NodeGroup, Observing
+    except ImportError:
+        from uav_ls_rl.commands.demo import NodeGroup, Observing
+
+    model = MissionModel(load_scenario(scenario))
+    deadline = time.monotonic() + timeout_s
+    with Observing(domain, model) as (observer, _), NodeGroup(domain, log_dir) as group:
+        started = time.monotonic()
+        bridge = group.start("mavlink_bridge_node", {
+            "fcu_url": sitl.url, "scenario": scenario, "publish_state": True,
+            "min_step_s": min_step_s, **(bridge_params or {})})
+        group.start("channel_node", {"scenario": scenario, "expected": True})
+
+        def wait(condition, what):
+            while not condition():
+                group.check_alive()
+                if time.monotonic() > deadline:
+                    raise AssertionError(f"timed out waiting for {what}; bridge log:\n"
+                                         f"{bridge.tail(15)}")
+                time.sleep(0.05)
+
+        wait(lambda: observer.matched("/sum_rate") and observer.matched("/uav/state"),
+             "bridge and channel")
+        group.start("policy_node", {"scenario": scenario, "state_timeout_s": 30.0,
+                                    "min_subscribers": 2})
+        wait(lambda: observer.done, "a done state")
+        done_s = time.monotonic() - started
+        result, expected, elapsed = observer.result()
+        wait(lambda: "mission over: landed" in bridge.output(), "the landing after done")
+        landed_s = time.monotonic() - started
+        states = [s for _, s in observer.states]
+    return dict(result=result, expected=expected, states=states, done_s=done_s,
+                landed_s=landed_s, bridge_log=bridge.output(), model=model)

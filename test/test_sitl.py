@@ -1,0 +1,137 @@
+# Copyright 2026 The uav_ls_rl authors
+# SPDX-License-Identifier: Apache-2.0
+"""The bridge against the real autopilot: ArduCopter SITL at speedup 10.
+
+Runs when ``UAV_LS_RL_SITL`` names a ``run-sitl`` launcher (``.ci/run`` sets it when
+``../shared/sitl/run-sitl`` exists) and is skipped, saying why, otherwise. One SITL with a
+large battery serves the module in order: a flight with a landing and a second take-off,
+a whole mission of the ROS nodes, and last a reboot of the vehicle.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import random
+import sys
+import time
+
+import pytest
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from nodes_support import wait_for  # noqa: E402
+from sitl_support import (LARGE_BATTERY, SPEEDUP, Monitor, Sitl, evaluate_figure,  # noqa: E402
+                          fly_mission, launcher, skip_reason)
+
+from uav_ls_rl.mavlink import BridgeConfig, FlightController  # noqa: E402
+
+pytestmark = pytest.mark.skipif(launcher() is None, reason=skip_reason())
+
+ALT = 40.0
+#: Wall seconds of one landed step: SITL flies a 100 m cell in about 1.2 s at speedup 10.
+MIN_STEP_S = 0.3
+SCENARIO = "paper_fig3_snr10"
+
+
+@pytest.fixture(scope="module")
+def sitl():
+    """One SITL (large battery) for the module; a monitor on its second port."""
+    vehicle = Sitl(LARGE_BATTERY)
+    try:
+        yield vehicle
+    finally:
+        vehicle.stop()
+
+
+def sitl_config(url: str, **changes) -> BridgeConfig:
+    """Timeouts in wall seconds: SITL's durations divided by the speedup, with margin."""
+    values = dict(fcu_url=url, altitude_m=ALT, min_step_s=0.05, arm_retry_s=0.5,
+                  takeoff_timeout_s=60.0, land_timeout_s=60.0)
+    values.update(changes)
+    return BridgeConfig(**values)
+
+
+def flown_to(monitor: Monitor, x: float, y: float, radius: float = 3.0) -> bool:
+    """Airborne within ``radius`` of grid ``(x, y)`` at altitude."""
+    if monitor.ned is None:
+        return False
+    north, east, down = monitor.ned
+    return math.hypot(east - x, north - y) <= radius and -down > ALT - 3
+
+
+def test_takeoff_waypoints_landing_and_takeoff_again(sitl):
+    controller = FlightController(sitl_config(sitl.url))
+    steps = []
+    controller.on_step = steps.append
+    controller.start()
+    monitor = None
+    try:
+        wait_for(lambda: steps, 120, "the first take-off (arming, 40 m)")
+        monitor = Monitor(sitl.monitor_url)
+        assert steps[0].step == "initial" and steps[0].armed
+        assert -steps[0].position_ned[2] > ALT - 3
+        assert controller.set_goal(100.0, 0.0, ALT)
+        monitor.wait(lambda m: flown_to(m, 100, 0), 30, "waypoint (100, 0)")
+        assert controller.set_goal(100.0, 0.0, 0.0)     # a landed stay there
+        monitor.wait(lambda m: m.landed_at(100, 0), 30, "landed at (100, 0)")
+        wait_for(lambda: steps[-1].step == "landed", 10, "the landed step")
+        assert controller.set_goal(0.0, 0.0, ALT)       # take off again, fly home
+        monitor.wait(lambda m: flown_to(m, 0, 0), 40, "take-off and waypoint (0, 0)")
+        assert controller.set_goal(0.0, 0.0, 0.0)
+        monitor.wait(lambda m: m.landed_at(0, 0), 30, "landed at home")
+        wait_for(lambda: len(steps) == 5, 10, "the last landed step")
+        assert [s.step for s in steps] == ["initial", "flying", "landed", "flying", "landed"]
+        assert not controller.telemetry().suspended
+    finally:
+        controller.shutdown(land=False, timeout_s=10)
+        if monitor is not None:
+            monitor.close()
+
+
+def test_whole_mission_ends_at_final_point_landed(sitl, tmp_path):
+    figure = evaluate_figure(SCENARIO)
+    mission = fly_mission(sitl, SCENARIO, MIN_STEP_S, tmp_path, timeout_s=600,
+                          domain=random.randint(121, 160))
+    result, model = mission["result"], mission["model"]
+    states = mission["states"]
+    assert states[-1].done and result.returned, mission["bridge_log"][-2000:]
+    assert len(states) - 1 == figure["steps"]
+    assert sum(s.landed for s in states[1:]) == figure["landed_steps"]   # the same rest
+    assert result.collected_data >= 0.98 * figure["collected_data"]
+    assert result.collected_data == pytest.approx(mission["expected"], rel=1e-9)
+    batteries = [s.battery_wh for s in states]
+    assert all(b >= a for a, b in zip(batteries[1:], batteries))   # never rises
+    monitor = Monitor(sitl.monitor_url)
+    try:
+        final = model.scenario.final_m
+        monitor.wait(lambda m: m.landed_at(*final), 30, "the vehicle landed at final_m")
+    finally:
+        monitor.close()
+    assert "mission done after" in mission["bridge_log"]
+
+
+def test_reboot_mid_mission_waits_for_resume(sitl):
+    controller = FlightController(sitl_config(sitl.url, heartbeat_timeout_s=1.0))
+    steps = []
+    controller.on_step = steps.append
+    controller.start()
+    try:
+        wait_for(lambda: steps, 120, "take-off")
+        assert controller.set_goal(100.0, 0.0, ALT)
+        wait_for(lambda: len(steps) >= 2, 30, "waypoint (100, 0)")
+        sitl.reboot()
+        wait_for(lambda: "after a link loss" in controller.telemetry().suspended, 60,
+                 "suspension after the reboot")
+        monitor = Monitor(sitl.monitor_url)
+        try:
+            # SITL would be ready to arm within seconds: watch it stay disarmed.
+            seen = monitor.poll().heartbeats
+            monitor.wait(lambda m: m.heartbeats >= seen + 8 * SPEEDUP // 10, 30,
+                         "8 heartbeats after the suspension")
+            assert not monitor.armed and controller.telemetry().phase == "suspended"
+            assert controller.resume()[0]
+            monitor.wait(lambda m: flown_to(m, 100, 0), 120, "take-off after ~/resume")
+        finally:
+            monitor.close()
+    finally:
+        controller.shutdown(land=False, timeout_s=10)
