@@ -20,19 +20,22 @@ policy_node:
     min_subscribers: 1         # first command once /uav/cmd has this many subscribers
     channel_wait_s: 2.0        # before the first command, wait this long for /sum_rate
 mavlink_bridge_node:
-  ros__parameters:
-    scenario: paper_fig3_snr10
-    fcu_url: "udpin:0.0.0.0:14550"  # tcp:127.0.0.1:5760 (ArduPilot SITL), udpin:0.0.0.0:14540 (PX4 SITL), /dev/ttyACM0,57600
-    autopilot: auto            # auto (from HEARTBEAT) | ardupilot | px4
-    # altitude_m: 40.0         # flying altitude above take-off (m); unset: the scenario's
-    origin_north_m: 0.0        # local NED north of grid (0, 0) (m); grid x -> east, y -> north
-    origin_east_m: 0.0         # local NED east of grid (0, 0) (m)
-    acceptance_radius_m: 2.0   # a waypoint is reached within this 3-D distance (m)
-    heartbeat_timeout_s: 3.0   # link lost after this long without the vehicle's HEARTBEAT
-    setpoint_rate_hz: 10.0     # position targets re-sent at this rate (>= 2)
-    land_on_exit: true         # Ctrl-C lands the vehicle when it is flying
-    publish_state: false       # true: publish /uav/state from the vehicle (replaces uav_sim_node)
-    # min_step_s: 8.0          # a step ends when reached and this long after its waypoint;
-    #                          # unset: the scenario's step time cell_m / speed_mps
-    arm_retry_s: 3.0           # wait between arming tries while the autopilot is not ready
-    arm_timeout_s: 120.0       # report failure after this long not ready to arm
+  ros__parameters:   # every parameter is described in docs/mavlink.md
+    scenario: "paper_fig3_snr10"
+    fcu_url: "udpin:0.0.0.0:14550"
+    autopilot: "auto"
+    # altitude_m: 40.0   # unset: the scenario's altitude_m
+    origin_north_m: 0.0
+    origin_east_m: 0.0
+    acceptance_radius_m: 2.0
+    heartbeat_timeout_s: 3.0
+    setpoint_rate_hz: 10.0
+    land_on_exit: true
+    land_when_done: true
+    publish_state: false
+    # min_step_s: 10.0   # unset: the scenario's step_s
+    battery_source: "min"
+    drain_tolerance: 0.1
+    frame_id: "map"
+    arm_retry_s: 3.0
+    arm_timeout_s: 120.0

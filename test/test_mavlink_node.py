@@ -26,6 +26,7 @@ from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import Trigger
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from mav_vehicle import MavVehicle, mav2  # noqa: E402
@@ -204,7 +205,7 @@ def test_flight_through_ros(launch, probe, vehicle):
     probe.send(150.0, 0.0, ALT)
     probe.send(5000.0, 0.0, ALT)
     probe.wait(lambda: log_of(proc).count("dropped waypoint") >= 3, 5, "three warnings")
-    time.sleep(0.3)
+    vehicle.wait_heartbeats(1)
     assert proc.poll() is None and near(vehicle, 100, 0)
     bad = [r for r in vehicle.messages("SET_POSITION_TARGET_LOCAL_NED") if r.time > t_bad
            and not (r.msg.x, r.msg.y) == (0.0, 100.0)]
@@ -226,12 +227,23 @@ def test_flight_through_ros(launch, probe, vehicle):
     assert {v.key: v.value for v in probe.diagnostics[-1].values}["link"] == "down"
     t_back = time.monotonic()
     vehicle.restore_link()
-    probe.wait(lambda: probe.diagnostics[-1].level == DiagnosticStatus.OK, 10,
-               "diagnostics OK again")
-    time.sleep(0.3)
+    # Back on the ground after a link loss: suspended, no arming until ~/resume.
+    probe.wait(lambda: probe.diagnostics[-1].level == DiagnosticStatus.WARN
+               and "after a link loss" in probe.diagnostics[-1].message, 10,
+               "diagnostics WARN: suspended")
+    probe.send(100.0, 500.0, ALT)
+    vehicle.wait_heartbeats(2)
     assert not [r for r in vehicle.commands(mav2.MAV_CMD_COMPONENT_ARM_DISARM)
                 if r.time > t_back] and vehicle.on_ground
     assert proc.poll() is None
+    client = probe.node.create_client(Trigger, "/mavlink_bridge_node/resume")
+    assert client.wait_for_service(timeout_sec=10)
+    future = client.call_async(Trigger.Request())
+    probe.wait(lambda: future.done(), 10, "the ~/resume answer")
+    assert future.result().success, future.result().message
+    probe.send(100.0, 500.0, ALT)
+    vehicle.wait_for(lambda: near(vehicle, 100, 500) and vehicle.altitude > ALT - 2, 15,
+                     "take-off and waypoint after ~/resume")
 
 
 def test_sigint_lands_the_vehicle(launch, vehicle):
@@ -245,7 +257,10 @@ def test_sigint_lands_the_vehicle(launch, vehicle):
     assert "landing" in log_of(proc)
 
 
-@pytest.mark.parametrize("url", ["nonsense", "tcp:127.0.0.1:notaport", "udpin:127.0.0.1"])
+@pytest.mark.parametrize("url", [
+    "nonsense", "tcp:127.0.0.1:notaport", "udpin:127.0.0.1", "/dev/ttyS0,99999999999999999999",
+    "tcp:127.0.0.1:99999999999999999999", "/dev/ttyS0,0", "udpout:127.0.0.1:70000",
+    "/dev/uav-ls-rl-no-such-port,57600", "tcp:" + "h" * 300 + ":5760"])
 def test_bad_fcu_url_exits_2_with_one_line(ros_env, url):
     result = subprocess.run(node_command(f"fcu_url:={url}"), env=ros_env, capture_output=True,
                             text=True, timeout=60, start_new_session=True)
