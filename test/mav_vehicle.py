@@ -175,8 +175,10 @@ class MavVehicle:
             self.events.append((time.monotonic(), "link restored"))
 
     def reboot(self) -> None:
-        """Restart as an autopilot does: the link drops, then disarmed on the ground in
-        STABILIZE (PX4: POSCTL) where it was, with no targets."""
+        """Restart as an autopilot does: the link drops, then it is back disarmed.
+
+        It comes back on the ground where it was, in STABILIZE (PX4: POSCTL), with no target.
+        """
         with self.lock:
             self.drop_link()
             self.mode = PX4_POSCTL if self.autopilot == "px4" else STABILIZE

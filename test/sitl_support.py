@@ -11,6 +11,7 @@ several run side by side. Extra parameters go into a defaults file written there
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import signal
 import socket
@@ -231,5 +232,8 @@ def fly_mission(sitl: Sitl, scenario: str, min_step_s: float, log_dir: Path,
         wait(lambda: "mission over: landed" in bridge.output(), "the landing after done")
         landed_s = time.monotonic() - started
         states = [s for _, s in observer.states]
+    log = bridge.output()   # after the shutdown: with the latency summary
+    latency = re.search(r"latency: p50 ([\d.]+) ms, max ([\d.]+) ms over (\d+)", log)
     return dict(result=result, expected=expected, states=states, done_s=done_s,
-                landed_s=landed_s, bridge_log=bridge.output(), model=model)
+                landed_s=landed_s, bridge_log=log, model=model,
+                latency_ms=tuple(float(v) for v in latency.groups()) if latency else None)

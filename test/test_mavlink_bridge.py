@@ -11,7 +11,6 @@ import sys
 import time
 from collections import deque
 
-import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -545,7 +544,8 @@ def test_mission_battery_never_rises(readings, source):
     last = energy.remaining_wh
     for landed, fraction in readings:
         spent = energy.complete_step(landed, fraction)
-        assert energy.remaining_wh <= last and spent >= energy.model_spent * (source != "autopilot")
+        assert energy.remaining_wh <= last
+        assert source == "autopilot" or spent >= energy.model_spent
         if source == "min" and fraction is not None:
             measured = model.energy.spent_from_remaining_j(fraction * model.energy.battery_j)
             assert spent >= measured

@@ -94,6 +94,7 @@ def autopilot_for(setting: str, heartbeat_autopilot: int) -> Autopilot | None:
     if setting == "ardupilot" or (
             setting == "auto" and heartbeat_autopilot == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA):
         return ArduPilot()
-    if setting == "px4" or (setting == "auto" and heartbeat_autopilot == mavlink.MAV_AUTOPILOT_PX4):
+    if setting == "px4" or (
+            setting == "auto" and heartbeat_autopilot == mavlink.MAV_AUTOPILOT_PX4):
         return Px4()
     return None

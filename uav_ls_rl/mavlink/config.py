@@ -120,7 +120,7 @@ class ParameterSpec:
             return f"{FROM_SCENARIO} {self.scenario_key}"
         if isinstance(self.default, bool):
             return str(self.default).lower()
-        return repr(self.default) if isinstance(self.default, str) else f"{self.default:g}"
+        return f"`{self.default}`" if isinstance(self.default, str) else f"{self.default:g}"
 
 
 def parameters() -> list[ParameterSpec]:

@@ -14,7 +14,6 @@ after a link loss), or in a mode the bridge did not set, it suspends and waits f
 
 from __future__ import annotations
 
-import logging
 import math
 import os
 import threading
@@ -26,7 +25,8 @@ from uav_ls_rl.mavlink.autopilots import Autopilot
 from uav_ls_rl.mavlink.commands import CommandFailed, CommandsMixin
 from uav_ls_rl.mavlink.config import BridgeConfig
 from uav_ls_rl.mavlink.link import LinkLost, LinkMixin, Stopping, now
-from uav_ls_rl.mavlink.phases import Phase, check_transition
+from uav_ls_rl.mavlink.phases import Phase
+from uav_ls_rl.mavlink.reporting import ReportingMixin
 from uav_ls_rl.mavlink.telemetry import IntakeMixin, Telemetry
 from uav_ls_rl.mavlink.wire import mavlink
 
@@ -43,7 +43,7 @@ class Goal:
     received: float
 
 
-class FlightController(LinkMixin, IntakeMixin, CommandsMixin):
+class FlightController(ReportingMixin, LinkMixin, IntakeMixin, CommandsMixin):
     """The flight, as a plain object with a worker thread; thread-safe public methods.
 
     Callbacks (called from the worker thread; keep them short): ``on_position(x, y, z)`` in
@@ -105,7 +105,7 @@ class FlightController(LinkMixin, IntakeMixin, CommandsMixin):
         self._goal_seq = 0
         self._step_done = -1
         self._stream: tuple[float, float, float] | None = None
-        self._stream_sent = self._stream_set = -math.inf
+        self._stream_sent = self._stream_set = self._airborne_since = -math.inf
         self._hold: tuple[float, float, float] | None = None
         self._last_status_key = None
         self._start_time = now()
@@ -203,63 +203,6 @@ class FlightController(LinkMixin, IntakeMixin, CommandsMixin):
     def running(self) -> bool:
         """Whether the worker thread is alive."""
         return self._thread is not None and self._thread.is_alive()
-
-    # ------------------------------------------------------------------ reporting
-
-    def _log(self, level: str, text: str) -> None:
-        if self._log_fn is not None:
-            self._log_fn(level, text)
-        else:
-            logging.getLogger("uav_ls_rl.mavlink").log(
-                {"debug": 10, "info": 20, "warn": 30, "error": 40}.get(level, 20), text)
-
-    def _emit_status(self) -> None:
-        snap = self.telemetry()
-        key = (snap.link_up, snap.mode, snap.armed, snap.phase, snap.suspended,
-               snap.last_error, snap.error_active)
-        if key != self._last_status_key:
-            self._last_status_key = key
-            self._call(self.on_status, snap)
-
-    def _call(self, callback, *args) -> None:
-        if callback is None:
-            return
-        try:
-            callback(*args)
-        except Exception as exc:  # a callback must never kill the flight thread
-            self._log("error", f"callback failed: {exc!r}")
-
-    def _set_phase(self, phase: Phase) -> None:
-        if phase == self._phase:
-            return
-        check_transition(self._phase, phase)
-        with self._lock:
-            self._phase = phase
-        if phase != self._logged_phase and phase != Phase.CONNECTING:
-            self._logged_phase = phase   # a reconnect loop logs "link lost" once
-            self._log("info", f"phase: {phase.value}")
-        self._emit_status()
-
-    def _error(self, text: str) -> None:
-        if text == self._last_error and self._error_active:
-            return   # the same failure again (a retry loop): said once is enough
-        with self._lock:
-            self._last_error = text
-            self._error_active = True
-        self._log("error", text)
-        self._emit_status()
-
-    def _clear_error(self) -> None:
-        if self._error_active:
-            with self._lock:
-                self._error_active = False
-            self._emit_status()
-
-    def _report_step(self, kind: str) -> None:
-        self._clear_error()
-        with self._lock:
-            snap = self._snapshot_locked(step=kind)
-        self._call(self.on_step, snap)
 
     # ------------------------------------------------------------------ safety
 
@@ -379,6 +322,7 @@ class FlightController(LinkMixin, IntakeMixin, CommandsMixin):
             self._stream = hold
             self._controlling = True
             self._flown = True
+            self._airborne_since = now()
         self._log("info", f"airborne at {self.config.altitude_m:g} m")
 
     def _fly(self) -> None:
@@ -426,7 +370,8 @@ class FlightController(LinkMixin, IntakeMixin, CommandsMixin):
         with self._lock:
             self._stream = target
             self._hold = target
-            self._stream_set = goal.received if goal is not None else now()
+            # A take-off in between is not latency: count from when flying could start.
+            self._stream_set = max(goal.received, self._airborne_since) if goal else now()
         self._send_setpoint(target)
 
     def _land_at(self, goal: Goal) -> None:
