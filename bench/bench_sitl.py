@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 import os
 import random
+import re
 import sys
 import tempfile
 from pathlib import Path
@@ -40,8 +41,8 @@ def main() -> int:
           f"{figure['landed_steps']} landed")
     print("| battery | min_step_s | steps (landed) | wall to done (s) | wall to landed (s) "
           "| collected (bit/Hz) | vs evaluate | ended | vehicle afterwards "
-          "| waypoint -> setpoint p50 / max (ms) |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+          "| autopilot drain at done | waypoint -> setpoint p50 / max (ms) |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     failed = False
     for battery in args.battery:
         for min_step_s in args.min_step_s:
@@ -64,13 +65,15 @@ def main() -> int:
             ratio = result.collected_data / figure["collected_data"]
             latency = run["latency_ms"]
             last = states[-1]
+            found = re.search(r"mission done after .*measured drain (\d+)%", run["bridge_log"])
+            drain = f"{found.group(1)}%" if found else "-"
             print(f"| {battery} | {min_step_s:g} | {len(states) - 1} "
                   f"({sum(s.landed for s in states[1:])}) | {run['done_s']:.1f} | "
                   f"{run['landed_s']:.1f} | {result.collected_data:.3f} | "
                   f"{100 * ratio:.2f}% | ({last.x_m:g}, {last.y_m:g}) "
                   f"{'final' if result.returned else 'NOT final'} | "
                   f"{'landed' if landed else 'NOT landed'} at ({east:.1f}, {north:.1f}, "
-                  f"{-down:.1f}) | "
+                  f"{-down:.1f}) | {drain} | "
                   + (f"{latency[0]:.2f} / {latency[1]:.2f} over {latency[2]:.0f} |"
                      if latency else "- |"), flush=True)
             failed |= not (result.returned and landed)

@@ -123,10 +123,11 @@ def test_reboot_mid_mission_waits_for_resume(sitl):
                  "suspension after the reboot")
         monitor = Monitor(sitl.monitor_url)
         try:
-            # SITL would be ready to arm within seconds: watch it stay disarmed.
+            # SITL is ready to arm 30-50 s of its time after a boot; its HEARTBEAT is 1 Hz of
+            # that time. Watch 60 of them: a bridge that would arm has armed by then.
             seen = monitor.poll().heartbeats
-            monitor.wait(lambda m: m.heartbeats >= seen + 8 * SPEEDUP // 10, 30,
-                         "8 heartbeats after the suspension")
+            monitor.wait(lambda m: m.heartbeats >= seen + 60, 60 * 2 / SPEEDUP + 30,
+                         "60 heartbeats after the suspension")
             assert not monitor.armed and controller.telemetry().phase == "suspended"
             assert controller.resume()[0]
             monitor.wait(lambda m: flown_to(m, 100, 0), 120, "take-off after ~/resume")

@@ -217,18 +217,20 @@ class MavlinkBridgeNode(Node):
         if self.state_pub is not None:
             self._publish(self.state_pub, state_to_msg(state))
         if state.done:
-            self._finish((state.x_m, state.y_m))
+            self._finish((state.x_m, state.y_m), drain)
 
-    def _finish(self, point) -> None:
+    def _finish(self, point, drain) -> None:
         final = tuple(float(v) for v in self.scenario.final_m)
         where = f"({point[0]:g}, {point[1]:g})"
+        energy = f"; {drain.describe()}" if drain is not None else ""
         if point == final:
             self._set_mission_status(DiagnosticStatus.OK, f"mission done after "
-                                     f"{self.energy.steps} steps at the final point {where}")
+                                     f"{self.energy.steps} steps at the final point "
+                                     f"{where}{energy}")
         else:
             self._set_mission_status(DiagnosticStatus.ERROR, f"mission FAILED: done after "
                                      f"{self.energy.steps} steps at {where}, away from "
-                                     f"final_m ({final[0]:g}, {final[1]:g})")
+                                     f"final_m ({final[0]:g}, {final[1]:g}){energy}")
         if self.config.land_when_done:
             self._log("info", "mission over: landing where the vehicle is")
         self.controller.end_mission(land=self.config.land_when_done)
