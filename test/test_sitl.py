@@ -69,16 +69,14 @@ def test_takeoff_waypoints_landing_and_takeoff_again(sitl):
         monitor = Monitor(sitl.monitor_url)
         assert steps[0].step == "initial" and steps[0].armed
         assert -steps[0].position_ned[2] > ALT - 3
-        assert controller.set_goal(100.0, 0.0, ALT)
-        monitor.wait(lambda m: flown_to(m, 100, 0), 30, "waypoint (100, 0)")
-        assert controller.set_goal(100.0, 0.0, 0.0)     # a landed stay there
-        monitor.wait(lambda m: m.landed_at(100, 0), 30, "landed at (100, 0)")
-        wait_for(lambda: steps[-1].step == "landed", 10, "the landed step")
-        assert controller.set_goal(0.0, 0.0, ALT)       # take off again, fly home
-        monitor.wait(lambda m: flown_to(m, 0, 0), 40, "take-off and waypoint (0, 0)")
-        assert controller.set_goal(0.0, 0.0, 0.0)
-        monitor.wait(lambda m: m.landed_at(0, 0), 30, "landed at home")
-        wait_for(lambda: len(steps) == 5, 10, "the last landed step")
+        # As the policy does: the next waypoint once the bridge reports the step.
+        for number, (x, y, z) in enumerate([(100, 0, ALT), (100, 0, 0), (0, 0, ALT), (0, 0, 0)]):
+            assert controller.set_goal(float(x), float(y), z)
+            wait_for(lambda: len(steps) == number + 2, 60, f"step to ({x}, {y}, {z})")
+            if z:
+                monitor.wait(lambda m: flown_to(m, x, y), 10, f"SITL at ({x}, {y}) aloft")
+            else:
+                monitor.wait(lambda m: m.landed_at(x, y), 10, f"SITL landed at ({x}, {y})")
         assert [s.step for s in steps] == ["initial", "flying", "landed", "flying", "landed"]
         assert not controller.telemetry().suspended
     finally:
