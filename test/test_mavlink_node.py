@@ -117,6 +117,14 @@ class Probe:
             time.sleep(0.02)
         raise AssertionError(f"timed out after {timeout} s waiting for {what}")
 
+    def resume(self):
+        """Call the bridge's ``~/resume`` (std_srvs/Trigger); return the response."""
+        client = self.node.create_client(Trigger, "/mavlink_bridge_node/resume")
+        assert client.wait_for_service(timeout_sec=10)
+        future = client.call_async(Trigger.Request())
+        self.wait(lambda: future.done(), 10, "the ~/resume answer")
+        return future.result()
+
     def close(self) -> None:
         """Stop spinning and shut the private context down."""
         self.context.try_shutdown()
@@ -236,11 +244,8 @@ def test_flight_through_ros(launch, probe, vehicle):
     assert not [r for r in vehicle.commands(mav2.MAV_CMD_COMPONENT_ARM_DISARM)
                 if r.time > t_back] and vehicle.on_ground
     assert proc.poll() is None
-    client = probe.node.create_client(Trigger, "/mavlink_bridge_node/resume")
-    assert client.wait_for_service(timeout_sec=10)
-    future = client.call_async(Trigger.Request())
-    probe.wait(lambda: future.done(), 10, "the ~/resume answer")
-    assert future.result().success, future.result().message
+    answer = probe.resume()
+    assert answer.success, answer.message
     probe.send(100.0, 500.0, ALT)
     vehicle.wait_for(lambda: near(vehicle, 100, 500) and vehicle.altitude > ALT - 2, 15,
                      "take-off and waypoint after ~/resume")

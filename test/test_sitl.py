@@ -22,6 +22,9 @@ from nodes_support import wait_for  # noqa: E402
 from sitl_support import (LARGE_BATTERY, SPEEDUP, Monitor, Sitl, evaluate_figure,  # noqa: E402
                           fly_mission, launcher, skip_reason)
 
+from diagnostic_msgs.msg import DiagnosticStatus  # noqa: E402
+from test_mavlink_node import launch, probe, ros_env  # noqa: E402,F401 (fixtures)
+
 from uav_ls_rl.mavlink import BridgeConfig, FlightController  # noqa: E402
 
 pytestmark = pytest.mark.skipif(launcher() is None, reason=skip_reason())
@@ -107,29 +110,29 @@ def test_whole_mission_ends_at_final_point_landed(sitl, tmp_path):
     assert "mission done after" in mission["bridge_log"]
 
 
-def test_reboot_mid_mission_waits_for_resume(sitl):
-    controller = FlightController(sitl_config(sitl.url, heartbeat_timeout_s=1.0))
-    steps = []
-    controller.on_step = steps.append
-    controller.start()
+def test_reboot_mid_mission_waits_for_resume(sitl, launch, probe):  # noqa: F811
+    # The bridge node as a process, as in a mission: it publishes the states.
+    launch(f"fcu_url:={sitl.url}", f"scenario:={SCENARIO}", "publish_state:=true",
+           "min_step_s:=0.05", "heartbeat_timeout_s:=1.0", "arm_retry_s:=0.5")
+    probe.wait(lambda: probe.states, 120, "the first uav/state, after the take-off")
+    probe.wait(lambda: probe.waypoint_pub.get_subscription_count() > 0, 10, "matching")
+    probe.send(100.0, 0.0, ALT)
+    probe.wait(lambda: (probe.states[-1].x_m, probe.states[-1].y_m) == (100.0, 0.0), 30,
+               "the state at (100, 0)")
+    sitl.reboot()
+    probe.wait(lambda: probe.diagnostics[-1].level == DiagnosticStatus.WARN
+               and "after a link loss" in probe.diagnostics[-1].message, 60,
+               "diagnostics WARN: suspended after the reboot")
+    monitor = Monitor(sitl.monitor_url)
     try:
-        wait_for(lambda: steps, 120, "take-off")
-        assert controller.set_goal(100.0, 0.0, ALT)
-        wait_for(lambda: len(steps) >= 2, 30, "waypoint (100, 0)")
-        sitl.reboot()
-        wait_for(lambda: "after a link loss" in controller.telemetry().suspended, 60,
-                 "suspension after the reboot")
-        monitor = Monitor(sitl.monitor_url)
-        try:
-            # SITL is ready to arm 30-50 s of its time after a boot; its HEARTBEAT is 1 Hz of
-            # that time. Watch 60 of them: a bridge that would arm has armed by then.
-            seen = monitor.poll().heartbeats
-            monitor.wait(lambda m: m.heartbeats >= seen + 60, 60 * 2 / SPEEDUP + 30,
-                         "60 heartbeats after the suspension")
-            assert not monitor.armed and controller.telemetry().phase == "suspended"
-            assert controller.resume()[0]
-            monitor.wait(lambda m: flown_to(m, 100, 0), 120, "take-off after ~/resume")
-        finally:
-            monitor.close()
+        # SITL is ready to arm 30-50 s of its time after a boot; its HEARTBEAT is 1 Hz of
+        # that time. Watch 60 of them: a bridge that would arm has armed by then.
+        seen = monitor.poll().heartbeats
+        monitor.wait(lambda m: m.heartbeats >= seen + 60, 60 * 2 / SPEEDUP + 30,
+                     "60 heartbeats after the suspension")
+        assert not monitor.armed and monitor.landed_at(0, 0, radius_m=150)
+        answer = probe.resume()
+        assert answer.success, answer.message
+        monitor.wait(lambda m: flown_to(m, 100, 0), 120, "take-off to (100, 0) after ~/resume")
     finally:
-        controller.shutdown(land=False, timeout_s=10)
+        monitor.close()
