@@ -514,6 +514,13 @@ def test_mission_state_from_vehicle_telemetry():
     state = energy.state(flying, mapping)
     assert state.ls_available and not state.landed
     assert energy.state(Telemetry(), mapping) is None
+    e = model.energy
+    energy.complete(Telemetry(on_ground=True, position_ned=(605.0, 103.0, 0.0), step="landed"),
+                    mapping)
+    assert energy.model_spent == e.landed_units          # down on the spot: a landed step
+    energy.complete(Telemetry(on_ground=True, position_ned=(5.0, 97.0, 0.0), step="landed"),
+                    mapping)
+    assert energy.model_spent == e.landed_units + e.flight_units   # off a spot: a hover
 
 
 def test_mission_energy_counts_model_steps_like_the_simulator():

@@ -254,7 +254,7 @@ def test_flight_through_ros(launch, probe, vehicle):
 def test_sigint_lands_the_vehicle(launch, vehicle):
     proc = launch(f"fcu_url:={vehicle.url}", f"scenario:={SCENARIO}", *FAST)
     vehicle.wait_for(lambda: vehicle.armed and vehicle.altitude > ALT - 2, 30, "take-off")
-    time.sleep(0.3)
+    vehicle.wait_heartbeats(1)
     proc.send_signal(signal.SIGINT)
     assert proc.wait(20) == 0
     assert len(vehicle.commands(mav2.MAV_CMD_NAV_LAND)) == 1

@@ -92,13 +92,31 @@ class MissionEnergy:
         """Battery left in watt-hours, as ``uav/state`` carries it."""
         return float(self.energy.remaining_j(self.spent)) / 3600.0
 
-    def state(self, telemetry: Telemetry, mapping: GridMapping) -> UavState | None:
-        """The vehicle snapped to the grid with the mission's battery; ``None``: no position."""
+    def grid_point(self, telemetry: Telemetry,
+                   mapping: GridMapping) -> tuple[float, float, bool] | None:
+        """``(x, y, at a landing spot)`` of the vehicle snapped to the grid; ``None``: unknown."""
         if telemetry.position_ned is None:
             return None
         scenario = self.model.scenario
         x, y, _ = mapping.from_ned(*telemetry.position_ned)
         gx, gy = snap_to_grid(x, y, scenario.cell_m, scenario.grid_points)
-        at_spot = bool(self.model.is_landing_spot[self.model.index_of((gx, gy))])
-        return UavState(float(gx), float(gy), self.remaining_wh,
-                        bool(telemetry.on_ground and at_spot), at_spot, self.done)
+        return float(gx), float(gy), bool(self.model.is_landing_spot[
+            self.model.index_of((gx, gy))])
+
+    def complete(self, telemetry: Telemetry, mapping: GridMapping) -> int:
+        """Count the step ``telemetry`` reports: landed only if down on a landing spot.
+
+        A stay anywhere else is a hover in the model, whatever the vehicle did.
+        """
+        point = self.grid_point(telemetry, mapping)
+        landed = telemetry.step == "landed" and point is not None and point[2]
+        return self.complete_step(bool(landed), telemetry.battery_fraction)
+
+    def state(self, telemetry: Telemetry, mapping: GridMapping) -> UavState | None:
+        """The vehicle snapped to the grid with the mission's battery; ``None``: no position."""
+        point = self.grid_point(telemetry, mapping)
+        if point is None:
+            return None
+        x, y, at_spot = point
+        return UavState(x, y, self.remaining_wh, bool(telemetry.on_ground and at_spot),
+                        at_spot, self.done)

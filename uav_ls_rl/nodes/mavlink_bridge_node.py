@@ -200,7 +200,7 @@ class MavlinkBridgeNode(Node):
             self.energy.start(t.battery_fraction)
             self.mission_status = (DiagnosticStatus.OK, "flying")
         else:
-            self.energy.complete_step(t.step == "landed", t.battery_fraction)
+            self.energy.complete(t, self.config.mapping)
         drain = self.energy.drain(t.battery_fraction)
         if drain is not None and drain.differs != self.drain_warned:
             self.drain_warned = drain.differs
