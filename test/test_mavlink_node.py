@@ -77,14 +77,21 @@ class Probe:
         self.waypoint_pub = self.node.create_publisher(PoseStamped, "/uav/waypoint", RELIABLE)
         self.node.create_subscription(PoseStamped, "/uav/pose", self._keep(self.poses),
                                       RELIABLE)
-        self.node.create_subscription(DiagnosticArray, "/diagnostics", lambda m: self._keep(
-            self.diagnostics)(m.status[0]), RELIABLE)
+        self.mission: list[DiagnosticStatus] = []
+        self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics,
+                                      RELIABLE)
         self.node.create_subscription(Float64MultiArray, "/uav/state", lambda m: self._keep(
             self.states)(state_from_msg(m)), LATCHED)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.thread = threading.Thread(target=self._spin, daemon=True)
         self.thread.start()
+
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        with self.lock:
+            for status in msg.status:
+                kind = status.name.rsplit(": ", 1)[-1]
+                (self.mission if kind == "mission" else self.diagnostics).append(status)
 
     def _keep(self, store: list):
         def keep(msg):
@@ -249,6 +256,34 @@ def test_flight_through_ros(launch, probe, vehicle):
     probe.send(100.0, 500.0, ALT)
     vehicle.wait_for(lambda: near(vehicle, 100, 500) and vehicle.altitude > ALT - 2, 15,
                      "take-off and waypoint after ~/resume")
+
+
+def test_mission_ending_away_from_final_is_reported_failed(launch, probe, vehicle, tmp_path):
+    from conftest import TINY, write_scenario
+    scenario = write_scenario(tmp_path, TINY)     # 8 Wh: about 8 flying steps
+    proc = launch(f"fcu_url:={vehicle.url}", f"scenario:={scenario}", "publish_state:=true",
+                  *FAST)
+    probe.wait(lambda: probe.states, 30, "the first uav/state")
+    probe.wait(lambda: probe.waypoint_pub.get_subscription_count() > 0, 10, "matching")
+    while not probe.states[-1].done:               # hover at the start until the end
+        count = len(probe.states)
+        assert count < 20, "the mission never ended"
+        probe.send(0.0, 0.0, ALT)
+        probe.wait(lambda: len(probe.states) > count, 10, f"state {count}")
+    batteries = [s.battery_wh for s in probe.states]
+    assert batteries[0] == TINY["uav"]["battery_wh"]
+    assert all(b < a for a, b in zip(batteries, batteries[1:]))   # a flying step each
+    probe.wait(lambda: probe.mission and "mission FAILED" in probe.mission[-1].message, 10,
+               "the failure on /diagnostics")
+    assert probe.mission[-1].level == DiagnosticStatus.ERROR
+    assert "away from final_m (400, 400)" in log_of(proc)
+    vehicle.wait_for(lambda: vehicle.on_ground and not vehicle.armed, 15, "landed")
+    assert near(vehicle, 0, 0) and len(vehicle.commands(mav2.MAV_CMD_NAV_LAND)) == 1
+    probe.send(100.0, 0.0, ALT)
+    probe.wait(lambda: "the mission is over" in log_of(proc), 5, "the waypoint dropped")
+    t0 = time.monotonic()
+    vehicle.wait_heartbeats(2)
+    assert [r for r in vehicle.commands() if r.time > t0] == [] and proc.poll() is None
 
 
 def test_sigint_lands_the_vehicle(launch, vehicle):
