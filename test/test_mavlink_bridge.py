@@ -434,7 +434,9 @@ BAD_URLS = ("", "bogus:1", "tcp:127.0.0.1", "tcp:127.0.0.1:x", "udpin:127.0.0.1:
             "/dev/ttyS0,\u0663\u0663", "tcp:127.0.0.1:\u0665\u0667\u0666\u0660",
             "udpin:0.0.0.0:+14550", "tcp:127.0.0.1: 5760", "tcp:\x00:5760",
             "tcp:" + "a" * 300 + ":5760", "udpout:" + "x" * 70 + ":1", "/dev/",
-            "/dev/tty\x00S0", "tcp:host name:1", "udpin:[::1]:14550", "/dev/ttyS0,4e9")
+            "/dev/tty\x00S0", "tcp:host name:1", "udpin:[::1]:14550", "/dev/ttyS0,4e9",
+            "tcp:999.1:5760", "tcp:1.2.3.4.5:5760", "tcp:-bad-:5760", "tcp:a..b:5760",
+            "udpin:256.0.0.1:14550")
 
 
 def test_bad_fcu_url_is_a_user_error():
@@ -447,10 +449,14 @@ def test_bad_fcu_url_is_a_user_error():
         BridgeConfig(fcu_url="tcp:127.0.0.1:5760", setpoint_rate_hz=1).validate()
 
 
+#: Host text without letters: never a name that needs a DNS lookup (no network in tests).
+no_names = st.text(st.characters(blacklist_categories=("Lu", "Ll", "Lt", "Lm", "Lo")),
+                   max_size=40)
+
+
 @settings(max_examples=300, deadline=None)
 @given(st.sampled_from(["tcp:", "tcpin:", "udpin:", "udpout:", "udp:", "/dev/ttyS0", ""]),
-       st.text(max_size=40), st.one_of(st.integers(-10 ** 30, 10 ** 30).map(str),
-                                       st.text(max_size=12)))
+       no_names, st.one_of(st.integers(-10 ** 30, 10 ** 30).map(str), st.text(max_size=12)))
 def test_any_fcu_url_parses_or_is_a_user_error(prefix, middle, number):
     for text in (prefix + middle + ":" + number, prefix + middle + "," + number,
                  prefix + "127.0.0.1:" + number, prefix + "," + number):

@@ -8,6 +8,7 @@ one-line :class:`~uav_ls_rl.errors.UserError` naming the problem; nothing else e
 
 from __future__ import annotations
 
+import re
 import socket
 from dataclasses import dataclass
 
@@ -18,6 +19,7 @@ from uav_ls_rl.mavlink.wire import mavutil
 BAUD_RANGE = (50, 12_000_000)
 MAX_URL_CHARS = 256
 
+_LABEL = re.compile(r"^(?!-)[A-Za-z0-9-]{1,63}(?<!-)$")
 _NET_KINDS = {"tcp": "tcp", "tcpin": "tcpin", "udpin": "udpin", "udpout": "udpout",
               "udp": "udpin"}
 _URL_HELP = ("expected tcp:HOST:PORT, tcpin:HOST:PORT, udpin:HOST:PORT, udpout:HOST:PORT "
@@ -61,6 +63,28 @@ def _number(text: str, what: str, low: int, high: int, bad) -> int:
     return value
 
 
+def _check_host(host: str, port: int, bad) -> None:
+    """An IPv4 address, or a host name (RFC 1123) that resolves.
+
+    A name whose last label is a number can only be a dotted-quad address, so text that
+    is not a name is refused before any lookup.
+    """
+    shown = host if len(host) <= 40 else host[:37] + "..."
+    labels = host.split(".")
+    if labels[-1].isdigit():
+        try:
+            socket.inet_pton(socket.AF_INET, host)
+        except OSError:
+            raise bad(f"host {shown!r} is not an IPv4 address") from None
+        return
+    if len(host) > 253 or not all(_LABEL.match(label) for label in labels):
+        raise bad(f"host {shown!r} is not a host name or IPv4 address")
+    try:
+        socket.getaddrinfo(host, port, socket.AF_INET)
+    except (OSError, UnicodeError, ValueError):
+        raise bad(f"unknown host {shown!r}") from None
+
+
 def parse_fcu_url(text: object) -> FcuUrl:
     """Validate an ``fcu_url``; a :class:`UserError` says what is wrong in one line."""
     text = str(text).strip()
@@ -81,10 +105,7 @@ def parse_fcu_url(text: object) -> FcuUrl:
         if not sep2 or not host:
             raise bad("missing HOST:PORT")
         port = _number(port_text, "port", 1, 65535, bad)
-        try:
-            socket.getaddrinfo(host, port, socket.AF_INET)
-        except (OSError, UnicodeError, ValueError):
-            raise bad(f"unknown host {host!r}") from None
+        _check_host(host, port, bad)
         return FcuUrl(text, _NET_KINDS[scheme], host=host, port=port)
     if text.startswith("/dev/") or text.upper().startswith("COM"):
         device, comma, baud_text = text.partition(",")
