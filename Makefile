@@ -26,6 +26,7 @@ bench: $(STAMP)
 	$(PY) bench/bench_core.py
 	$(PY) bench/bench_ros.py --missions 5
 	$(PY) bench/bench_mavlink.py
+	if [ -n "$${UAV_LS_RL_SITL:-}" ]; then $(PY) bench/bench_sitl.py; fi
 	$(PY) bench/bench_sb3.py --seconds 60
 	$(PY) bench/bench_policy.py
 	$(PY) bench/bench_train.py
