@@ -105,8 +105,11 @@ def test_simulator_paces_steps_from_the_params_file(peer, tmp_path):
     for step in range(1, 4):
         cmd.publish(UInt8(data=3))
         wait_for(lambda: len(observer.states) > step, 5, "a paced step")
-    arrivals = [t for t, _ in observer.states[1:]]
-    assert min(np.diff(arrivals)) > 0.2
+    # The simulator's own stamps, not arrival times: delivery jitter must not count.
+    wait_for(lambda: len(observer.received["/uav/pose"]) >= 3, 5, "a pose per step")
+    stamps = [p.header.stamp.sec + 1e-9 * p.header.stamp.nanosec
+              for p in observer.received["/uav/pose"][-3:]]
+    assert min(np.diff(stamps)) > 0.2
     assert observer.states[-1][1].y_m == 300
 
 
