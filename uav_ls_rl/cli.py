@@ -22,6 +22,7 @@ COMMANDS = {
     "evaluate": "fly the greedy policy of trained weights and compare with the optimum",
     "plot": "draw a scenario and its optimal (or a policy's) trajectory",
     "demo": "fly one mission with the ROS 2 nodes as separate processes",
+    "adapt": "fly missions in a true world, adapting the policy from measured sum rates",
 }
 
 

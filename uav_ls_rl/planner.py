@@ -53,6 +53,33 @@ def reachable_levels(model: MissionModel) -> np.ndarray:
     return np.unique(np.concatenate(parts).astype(np.int64))
 
 
+def _value_after(model: MissionModel, value_landed: np.ndarray,
+                 value_flown: np.ndarray) -> np.ndarray:
+    """Value ``(..., points, 9)`` of the state each action leads to (Bellman's backup).
+
+    ``value_landed`` / ``value_flown``: values ``(..., points)`` at the battery level after a
+    landed / a flying step.
+    """
+    nxt = model.next_point
+    return np.where(model.lands, value_landed[..., nxt], value_flown[..., nxt])
+
+
+def action_values(plan: OptimalPlan) -> np.ndarray:
+    """Optimal Q-values ``(levels, points, 9)``: data of the step plus the best data to go.
+
+    ``-inf`` where the action cannot end at ``final_m`` (or leaves the grid) and on levels
+    where the mission is already over.
+    """
+    model, levels = plan.model, plan.levels
+    top = len(levels) - 1
+    after_fly = np.minimum(np.searchsorted(levels, levels + model.energy.flight_units), top)
+    after_land = np.minimum(np.searchsorted(levels, levels + model.energy.landed_units), top)
+    gain = np.where(model.off_grid, -np.inf, model.collected(model.next_point))
+    q = gain + _value_after(model, plan.value[after_land], plan.value[after_fly])
+    q[model.energy.exhausted(levels)] = -np.inf
+    return q
+
+
 def solve(model: MissionModel) -> OptimalPlan:
     """Backward induction from the emptiest battery level to the full battery."""
     levels = reachable_levels(model)
@@ -70,7 +97,7 @@ def solve(model: MissionModel) -> OptimalPlan:
         if exhausted[i]:
             value[i] = end_value
             continue
-        q = gain + np.where(model.lands, value[after_land[i]][nxt], value[after_fly[i]][nxt])
+        q = gain + _value_after(model, value[after_land[i]], value[after_fly[i]])
         action[i] = np.argmax(q, axis=1)
         value[i] = np.take_along_axis(q, action[i][:, None].astype(np.intp), axis=1)[:, 0]
     return OptimalPlan(model, levels, value, action)

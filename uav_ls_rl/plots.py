@@ -134,3 +134,24 @@ def plot_learning_curve(episodes: Sequence[float], collected: Sequence[float],
     ax.grid(alpha=0.3)
     fig.tight_layout()
     _save(fig, path)
+
+
+def plot_adaptation(curves: dict[str, Sequence[float]], nominal_ratio: float,
+                    path: str | os.PathLike, title: str = "") -> None:
+    """Share of the true optimum per mission while adapting, against the nominal plan's."""
+    fig, ax = plt.subplots(figsize=(7.4, 4.2))
+    for label, ratios in curves.items():
+        ratios = np.asarray(ratios, dtype=float)
+        ax.plot(np.arange(1, len(ratios) + 1), ratios, marker="o", markersize=3,
+                linewidth=1.5, label=label)
+    ax.axhline(1.0, color="black", linestyle="--", label="optimum of the true world (DP)")
+    ax.axhline(nominal_ratio, color="tab:red", linestyle=":",
+               label=f"nominal plan in the true world ({100 * nominal_ratio:.0f}%)")
+    ax.set_xlabel("mission")
+    ax.set_ylabel("share of the true optimum")
+    ax.set_ylim(0.0, 1.05)
+    ax.set_title(title, fontsize=10)
+    ax.legend(fontsize=8, loc="lower right")
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    _save(fig, path)

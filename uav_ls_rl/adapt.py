@@ -1,0 +1,365 @@
+# Copyright 2026 The uav_ls_rl authors
+# SPDX-License-Identifier: Apache-2.0
+"""Adapting a deployed policy to a world that is not its scenario, from measured sum rates.
+
+The :class:`Learner` is built from the *nominal* scenario and the weights trained on it, and
+afterwards receives nothing but what a UAV measures: ``(point, spent, action, next_point,
+next_spent, measured_sum_rate)`` per step. The grid, UAV and energy of the true world equal
+the nominal ones (:func:`check_compatible`), so the learner knows the dynamics and the
+battery shield exactly; only the channel is unknown.
+
+Model-based learning (``method="model"`` and ``"dqn"``): the sum rate map is the nominal
+one plus a correction, a Gaussian-process posterior of ``measured - nominal`` over the grid
+(a running mean per visited point, shrunk toward the prior by the fading noise, and spread to
+unvisited neighbours). Missions are planned on an optimistic map (posterior mean plus
+``beta`` posterior deviations, so places not yet measured are worth a visit) whenever that
+promises more than ``explore_margin`` over the mean map; the adapted policy for keeps is
+the one planned on the mean map. The Q-network is then fitted to the plan: ``"model"``
+regresses it onto the exact Q-values of the dynamic program on the map (fitted value
+iteration), ``"dqn"`` fine-tunes it with the project's trainer on imagined missions in the
+map. ``method="live"`` is model-free: n-step double Q-learning on the flown transitions
+only, with epsilon-greedy exploration under the shield.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import math
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import torch
+from torch import nn
+
+from uav_ls_rl.dqn import (DEFAULT, NStepAccumulator, ReplayBuffer, TorchObservation,
+                           new_state, q_state, reward_scale, train)
+from uav_ls_rl.errors import UserError
+from uav_ls_rl.mission import NUM_ACTIONS, MissionModel, fly
+from uav_ls_rl.planner import action_values, solve
+from uav_ls_rl.policy import QNetwork, QPolicy
+from uav_ls_rl.scenario import Scenario
+
+METHODS = ("model", "dqn", "live")
+
+#: Scenario keys that may differ between the nominal scenario and the true world.
+WORLD_KEYS = ("users_m", "obstacles", "channel")
+
+
+def check_compatible(nominal: Scenario, world: Scenario) -> None:
+    """One-line :class:`UserError` unless only users, obstacles and channel differ."""
+    a, b = nominal.to_dict(), world.to_dict()
+    differ = []
+    for section in ("grid", "uav"):
+        differ += [f"{section}.{k}" for k in a[section] if a[section][k] != b[section][k]]
+    if a["landing_spots_m"] != b["landing_spots_m"]:
+        differ.append("landing_spots_m")
+    if differ:
+        raise UserError(f"world '{world.name}' does not match scenario '{nominal.name}' in "
+                        f"{', '.join(differ)}: only {', '.join(WORLD_KEYS)} may differ")
+
+
+@dataclass(frozen=True)
+class AdaptConfig:
+    """Hyperparameters of the learner (the defaults are the ones benchmarked)."""
+
+    method: str = "model"
+    length_cells: float = 1.5        # correlation length of the rate correction, grid cells
+    prior_sd: float = 0.3            # prior deviation of the correction / best nominal rate
+    beta: float = 1.0                # optimism: posterior deviations added when exploring
+    explore_margin: float = 0.02     # explore only if optimism promises this much more
+    noise_prior_samples: float = 4.0  # weight of the nominal fading variance per point
+    fit_steps: int = 3000            # "model": most gradient steps per fit
+    fit_batch: int = 1024
+    fit_lr: float = 1e-3
+    fit_target: float = 0.998        # "model": stop once the net flies this share of the plan
+    dqn_episodes: int = 2000         # "dqn": most imagined episodes per fit
+    live_epsilon: float = 0.1        # "live": exploration on real missions
+    live_updates: int = 400          # "live": gradient steps after each mission
+    seed: int = 0
+
+
+class CorrectedRates:
+    """A sum rate map standing in for :class:`uav_ls_rl.channel.RateMaps` in a model.
+
+    Imagined missions collect the map's value exactly (the map is already a mean).
+    """
+
+    def __init__(self, sum_rate: np.ndarray):
+        self.expected_sum_rate = np.asarray(sum_rate, dtype=float).copy()
+        self.expected_sum_rate.setflags(write=False)
+
+    def sample_rates(self, rng: np.random.Generator, point_idx) -> np.ndarray:
+        """The map at ``point_idx`` as one column (the env sums over users)."""
+        return self.expected_sum_rate[np.asarray(point_idx)][:, None]
+
+
+def model_with_rates(model: MissionModel, sum_rate: np.ndarray) -> MissionModel:
+    """The same grid, dynamics and shield as ``model``, collecting ``sum_rate`` instead."""
+    out = copy.copy(model)
+    out.rates = CorrectedRates(sum_rate)
+    return out
+
+
+class RateBelief:
+    """What the learner believes about the sum rate at every grid point.
+
+    A Gaussian process on ``measured - nominal`` with a squared-exponential kernel over the
+    grid; the measurements at one point enter as their mean with variance ``noise / count``,
+    the fading noise being the nominal one per point, shrunk toward what was measured.
+    """
+
+    def __init__(self, nominal: MissionModel, cfg: AdaptConfig):
+        self.prior = nominal.rates.expected_sum_rate.astype(float)
+        rng = np.random.default_rng(12345)
+        samples = np.stack([nominal.rates.sample_rates(rng, np.arange(nominal.num_points))
+                            .sum(axis=1) for _ in range(256)])
+        floor = (0.01 * self.prior.max()) ** 2 + 1e-12
+        self.noise_prior = np.maximum(samples.var(axis=0), floor)
+        self.prior_samples = cfg.noise_prior_samples
+        self.signal_var = (cfg.prior_sd * self.prior.max()) ** 2
+        dist_sq = ((nominal.points_m[:, None, :] - nominal.points_m[None, :, :]) ** 2).sum(-1)
+        length_m = cfg.length_cells * nominal.scenario.cell_m
+        self.kernel = self.signal_var * np.exp(-dist_sq / (2.0 * length_m ** 2))
+        self.count = np.zeros(nominal.num_points)
+        self.total = np.zeros(nominal.num_points)
+        self.total_sq = np.zeros(nominal.num_points)
+
+    def add(self, point: np.ndarray, sum_rate: np.ndarray) -> None:
+        """Record measured sum rates at grid points."""
+        np.add.at(self.count, point, 1.0)
+        np.add.at(self.total, point, sum_rate)
+        np.add.at(self.total_sq, point, np.square(sum_rate))
+
+    def posterior(self) -> tuple[np.ndarray, np.ndarray]:
+        """Mean and standard deviation of the sum rate at every grid point."""
+        seen = np.flatnonzero(self.count)
+        if len(seen) == 0:
+            return self.prior.copy(), np.full_like(self.prior, math.sqrt(self.signal_var))
+        n = self.count[seen]
+        mean = self.total[seen] / n
+        sample_var = np.maximum(self.total_sq[seen] / n - mean ** 2, 0.0) * n / np.maximum(
+            n - 1, 1)
+        noise = ((self.prior_samples * self.noise_prior[seen] + (n - 1) * sample_var)
+                 / (self.prior_samples + n - 1))
+        gram = self.kernel[np.ix_(seen, seen)] + np.diag(noise / n)
+        cross = self.kernel[:, seen]
+        factor = np.linalg.cholesky(gram)
+        alpha = np.linalg.solve(factor.T, np.linalg.solve(factor, mean - self.prior[seen]))
+        half = np.linalg.solve(factor, cross.T)
+        var = np.maximum(self.signal_var - (half ** 2).sum(axis=0), 0.0)
+        return np.maximum(self.prior + cross @ alpha, 0.0), np.sqrt(var)
+
+
+class Learner:
+    """Adapts a Q-network policy from the UAV's own measurements, mission after mission.
+
+    Built from the nominal scenario and its trained network only; the true world reaches it
+    solely through :meth:`observe`. :meth:`end_mission` runs the learning and returns the new
+    weights; :meth:`policy` is what to fly next, :meth:`final_policy` what to keep.
+    """
+
+    def __init__(self, nominal: Scenario, network: QNetwork, metadata: dict[str, Any],
+                 cfg: AdaptConfig = AdaptConfig()):
+        if cfg.method not in METHODS:
+            raise UserError(f"unknown adaptation method {cfg.method!r}; choose from "
+                            f"{', '.join(METHODS)}")
+        self.cfg = cfg
+        self.nominal = MissionModel(nominal)
+        self.metadata = dict(metadata)
+        self.encoding = str(metadata.get("encoding", "onehot"))
+        self.encode = TorchObservation(self.nominal, self.encoding)
+        self.scale = reward_scale(self.nominal, DEFAULT)
+        self.belief = RateBelief(self.nominal, cfg)
+        self.rng = np.random.default_rng(cfg.seed)
+        torch.manual_seed(cfg.seed)
+        self._network = copy.deepcopy(network).eval()
+        self._final: QNetwork | None = None
+        self.missions = 0
+        self.log: list[dict[str, Any]] = []
+        self._mission: list[tuple] = []
+        if cfg.method == "live":
+            self.buffer = ReplayBuffer(200_000)
+            self.trainee = copy.deepcopy(self._network).train()
+            self.target = copy.deepcopy(self._network)
+            self.optimizer = torch.optim.Adam(self.trainee.parameters(), lr=1e-4)
+
+    # -- what the UAV measures -------------------------------------------------------------
+    def observe(self, point: int, spent: int, action: int, next_point: int, next_spent: int,
+                measured_sum_rate: float) -> None:
+        """Record one step: the state, the action, the next state and its measured sum rate."""
+        self._mission.append((int(point), int(spent), int(action), int(next_point),
+                              int(next_spent), float(measured_sum_rate)))
+
+    def policy(self, explore: bool = True):
+        """``act(point, spent) -> action`` with the current network under the shield.
+
+        With ``explore`` the ``live`` method is epsilon-greedy among the safe actions.
+        """
+        greedy = QPolicy(self._network, self.nominal, self.metadata)
+        if not (explore and self.cfg.method == "live"):
+            return greedy.act
+        rng, epsilon, model = self.rng, self.cfg.live_epsilon, self.nominal
+
+        def act(point, spent):
+            if rng.random() < epsilon:
+                safe = np.flatnonzero(model.safe_actions(point, spent))
+                if len(safe):
+                    return int(rng.choice(safe))
+            return greedy.act(point, spent)
+        return act
+
+    @property
+    def network(self) -> QNetwork:
+        """The network flown next (replaced, never modified in place, by end_mission)."""
+        return self._network
+
+    # -- learning ---------------------------------------------------------------------------
+    def end_mission(self) -> dict[str, torch.Tensor]:
+        """Learn from the mission just flown; return the weights to fly the next one with."""
+        steps = self._mission
+        self._mission = []
+        self.missions += 1
+        entry: dict[str, Any] = {"mission": self.missions, "steps": len(steps)}
+        if steps:
+            arr = np.array(steps, dtype=float)
+            self.belief.add(arr[:, 3].astype(np.int64), arr[:, 5])
+        if self.cfg.method == "live":
+            entry.update(self._learn_live(steps))
+        else:
+            entry.update(self._learn_model())
+        self.log.append(entry)
+        return q_state(self._network)
+
+    def final_policy(self):
+        """``act(point, spent)`` of the policy to keep: planned on the mean rate map."""
+        return QPolicy(self.final_network(), self.nominal, self.metadata).act
+
+    def final_network(self) -> QNetwork:
+        """The network to keep (and save): the current one unless it was exploring."""
+        if self._final is None:
+            if self.cfg.method == "live" or self.missions == 0:
+                self._final = self._network
+            else:
+                mean, _ = self.belief.posterior()
+                self._final, _ = self._fit(model_with_rates(self.nominal, mean),
+                                           copy.deepcopy(self._network))
+        return self._final
+
+    def _learn_model(self) -> dict[str, Any]:
+        mean, sd = self.belief.posterior()
+        mean_model = model_with_rates(self.nominal, mean)
+        bold_model = model_with_rates(self.nominal, mean + self.cfg.beta * sd)
+        mean_value = solve(mean_model).optimal_data
+        bold_value = solve(bold_model).optimal_data
+        explore = bold_value > (1.0 + self.cfg.explore_margin) * mean_value
+        start = time.perf_counter()
+        network, fitted = self._fit(bold_model if explore else mean_model,
+                                    copy.deepcopy(self._network))
+        fit_s = time.perf_counter() - start
+        self._network = network
+        self._final = None if explore else network
+        return {"explore": bool(explore), "planned_mean": mean_value,
+                "planned_optimistic": bold_value, "fit": fitted, "fit_s": round(fit_s, 2)}
+
+    def _fit(self, model: MissionModel, network: QNetwork) -> tuple[QNetwork, float]:
+        """Fit ``network`` to the optimal plan of ``model``; returns it and its share of it."""
+        plan = solve(model)
+        if self.cfg.method == "dqn":
+            return self._fit_dqn(model, network, plan.optimal_data)
+        return self._fit_values(model, network, plan)
+
+    def _fit_values(self, model: MissionModel, network: QNetwork, plan) -> tuple[QNetwork,
+                                                                                 float]:
+        """Regress Q onto the plan's exact Q-values, weighting the states it flies through."""
+        cfg = self.cfg
+        q_all = action_values(plan) * self.scale            # (levels, points, 9)
+        valid = np.isfinite(q_all)
+        level_idx, point_idx = np.nonzero(valid.any(axis=2))
+        flown = fly(model, plan.best_action)
+        path_points = np.array([model.index_of(p) for p in flown.trajectory[:-1]])
+        path_spent = np.concatenate([[0], np.cumsum(model.step_cost[path_points,
+                                                                    flown.actions])[:-1]])
+        path_level = np.searchsorted(plan.levels, path_spent)
+        optimizer = torch.optim.Adam(network.parameters(), lr=cfg.fit_lr)
+        target_t = torch.from_numpy(np.where(valid, q_all, 0.0).astype(np.float32))
+        valid_t = torch.from_numpy(valid)
+        best, best_share = q_state(network), -math.inf
+        half = cfg.fit_batch // 2
+        for step in range(cfg.fit_steps + 1):
+            if step % 250 == 0:
+                result = fly(model, QPolicy(network, model, self.metadata).act)
+                share = result.collected_data / plan.optimal_data if result.returned else 0.0
+                if share > best_share:
+                    best, best_share = q_state(network), share
+                if share >= cfg.fit_target or step == cfg.fit_steps:
+                    break
+            pick = self.rng.integers(0, len(level_idx), size=half)
+            on_path = self.rng.integers(0, len(path_level), size=cfg.fit_batch - half)
+            levels = np.concatenate([level_idx[pick], path_level[on_path]])
+            points = np.concatenate([point_idx[pick], path_points[on_path]])
+            q = network(self.encode(points, plan.levels[levels]))
+            mask = valid_t[levels, points]
+            err = (q - target_t[levels, points])[mask]
+            loss = (err ** 2).mean()
+            optimizer.zero_grad(set_to_none=True)
+            loss.backward()
+            optimizer.step()
+        network.load_state_dict(best)
+        return network.eval(), float(best_share)
+
+    def _fit_dqn(self, model: MissionModel, network: QNetwork,
+                 optimal_data: float) -> tuple[QNetwork, float]:
+        """Fine-tune with the project's trainer on imagined missions in ``model``."""
+        cfg = dataclasses.replace(DEFAULT, eps_start=0.2, eps_decay_episodes=300.0,
+                                  learning_starts=1_000, eval_every_episodes=100)
+        state = new_state(model, cfg, int(self.rng.integers(2 ** 31)))
+        state.q_network.load_state_dict(q_state(network))
+        state.target_network.load_state_dict(q_state(network))
+        train(model, cfg, state, optimal_data=optimal_data, episodes=self.cfg.dqn_episodes,
+              stop_ratio=self.cfg.fit_target)
+        network.load_state_dict(state.best_state)
+        return network.eval(), float(state.best_ratio)
+
+    def _learn_live(self, steps: list[tuple]) -> dict[str, Any]:
+        """Model-free: n-step double DQN on every transition flown so far."""
+        if steps:
+            arr = np.array(steps, dtype=float)
+            point, spent, action, nxt, nxt_spent = (arr[:, i].astype(np.int64)
+                                                    for i in range(5))
+            reward = arr[:, 5] * self.nominal.step_s * self.scale
+            acc = NStepAccumulator(1, DEFAULT.n_step, 1.0)
+            last = len(steps) - 1
+            for t in range(len(steps)):
+                out = acc.push(point[t:t + 1], spent[t:t + 1], action[t:t + 1],
+                               reward[t:t + 1], nxt[t:t + 1], nxt_spent[t:t + 1],
+                               np.array([t == last]))
+                if out is not None:
+                    self.buffer.add(*out)
+        net, target, model = self.trainee, self.target, self.nominal
+        losses = []
+        for update in range(self.cfg.live_updates if self.buffer.size else 0):
+            batch = self.buffer.sample(self.rng, 256)
+            next_obs = self.encode(batch["next_point"], batch["next_spent"])
+            safe = model.safe_actions(batch["next_point"], batch["next_spent"])
+            safe |= ~safe.any(axis=1, keepdims=True)
+            mask = torch.from_numpy(safe)
+            with torch.no_grad():
+                pick = net(next_obs).masked_fill(~mask, -math.inf).argmax(1)
+                value = target(next_obs).gather(1, pick[:, None])[:, 0]
+                discount = torch.from_numpy(batch["discount"])
+                goal = torch.from_numpy(batch["ret"]) + discount * torch.where(
+                    discount > 0, value, 0.0)
+            taken = net(self.encode(batch["point"], batch["spent"])).gather(
+                1, torch.from_numpy(batch["action"])[:, None])[:, 0]
+            loss = nn.functional.huber_loss(taken, goal)
+            self.optimizer.zero_grad(set_to_none=True)
+            loss.backward()
+            self.optimizer.step()
+            losses.append(float(loss.detach()))
+            if (update + 1) % 100 == 0:
+                target.load_state_dict(net.state_dict())
+        self._network = copy.deepcopy(net).eval()
+        return {"loss": float(np.mean(losses)) if losses else None}
