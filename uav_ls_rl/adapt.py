@@ -37,7 +37,7 @@ from torch import nn
 from uav_ls_rl.dqn import (DEFAULT, NStepAccumulator, ReplayBuffer, TorchObservation,
                            new_state, q_state, reward_scale, train)
 from uav_ls_rl.errors import UserError
-from uav_ls_rl.mission import NUM_ACTIONS, MissionModel, fly
+from uav_ls_rl.mission import MissionModel, fly
 from uav_ls_rl.planner import action_values, solve
 from uav_ls_rl.policy import QNetwork, QPolicy
 from uav_ls_rl.scenario import Scenario

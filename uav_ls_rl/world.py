@@ -81,8 +81,8 @@ def fly_mission(world: World, act, observe=None) -> Flown:
     return Flown(result, world.ratio(result))
 
 
-def adapt_in_world(learner, world: World, missions: int, progress=None) -> tuple[list[Flown],
-                                                                                Flown]:
+def adapt_in_world(learner, world: World, missions: int,
+                   progress=None) -> tuple[list[Flown], Flown]:
     """Fly ``missions`` learning missions, then the greedy mission of the kept policy."""
     flown = []
     for k in range(missions):
