@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import copy
+import dataclasses
 import json
 import sys
 import time
@@ -99,21 +100,24 @@ def first_mission_at(ratios, level: float):
     return None
 
 
-def run_one(pair: str, method: str, seed: int, missions: int, weights: Path) -> dict:
+def run_one(pair: str, method: str, seed: int, missions: int, weights: Path,
+            beta: float | None = None) -> dict:
     """One adaptation run, scored like ``uav-ls-rl adapt --json``."""
     nominal_dict, true_dict = PAIRS[pair]
     nominal, true = scenario_from_dict(nominal_dict), scenario_from_dict(true_dict)
     check_compatible(nominal, true)
     policy = QPolicy.load(weights, nominal)
     world = World(true, seed=seed)
-    learner = Learner(nominal, policy.network, policy.metadata,
-                      AdaptConfig(method=method, seed=seed + 1))
+    cfg = AdaptConfig(method=method, seed=seed + 1)
+    if beta is not None:
+        cfg = dataclasses.replace(cfg, beta=beta)
+    learner = Learner(nominal, policy.network, policy.metadata, cfg)
     start = time.perf_counter()
     flown, final = adapt_in_world(learner, world, missions)
     wall = time.perf_counter() - start
     _, plan = optimal_mission(MissionModel(nominal))
     ratios = [f.ratio for f in flown]
-    return {"pair": pair, "method": method, "seed": seed, "ratios": ratios,
+    return {"pair": pair, "method": method, "beta": cfg.beta, "seed": seed, "ratios": ratios,
             "returned_all": all(f.result.returned for f in flown),
             "nominal_plan_ratio": fly_mission(world, plan.best_action).ratio,
             "final_ratio": final.ratio, "final_returned": final.result.returned,
@@ -130,6 +134,7 @@ def main() -> int:
                         choices=("model", "dqn", "live"))
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
     parser.add_argument("--missions", type=int, default=20)
+    parser.add_argument("--beta", type=float, help="optimism of the model-based methods")
     parser.add_argument("--cache", type=Path, default=Path("runs/bench_adapt"))
     parser.add_argument("--json", type=Path, help="write every run here")
     parser.add_argument("--plot-dir", type=Path, help="write one curve PNG per pair here")
@@ -151,7 +156,7 @@ def main() -> int:
         weights = nominal_weights(pair, PAIRS[pair][0], args.cache)
         for method in args.methods:
             for seed in args.seeds:
-                run = run_one(pair, method, seed, args.missions, weights)
+                run = run_one(pair, method, seed, args.missions, weights, args.beta)
                 runs.append(run)
                 r = run["ratios"]
                 print(f"| {pair} | {method} | {seed} | {100 * run['nominal_plan_ratio']:.1f}% | "
@@ -166,7 +171,8 @@ def main() -> int:
         from uav_ls_rl.plots import plot_adaptation
         for pair in args.pairs:
             chosen = [r for r in runs if r["pair"] == pair]
-            curves = {f"{r['method']}, seed {r['seed']}": r["ratios"] for r in chosen}
+            curves = {f"{r['method']} (beta {r['beta']:g}), seed {r['seed']}": r["ratios"]
+                      for r in chosen}
             plot_adaptation(curves, chosen[0]["nominal_plan_ratio"],
                             args.plot_dir / f"adapt_{pair}.png",
                             title=f"{pair}: share of the true optimum per mission")

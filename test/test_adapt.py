@@ -163,8 +163,10 @@ def test_learner_sees_only_its_measurements():
     for k in range(2):
         for step in seen_steps[bounds[k]:bounds[k + 1]]:
             replay.observe(*step)
-        weights = replay.end_mission()
-    for name, value in learner.network.state_dict().items():
+        replay.end_mission()
+    assert replay.log == learner.log
+    weights = replay.weights()
+    for name, value in learner.weights().items():
         assert torch.equal(value, weights[name])
 
 
@@ -182,17 +184,34 @@ def test_every_mission_returns(method):
 def test_belief_follows_measurements_and_keeps_the_prior_elsewhere():
     model = MissionModel(scenario_from_dict(NOMINAL))
     belief = RateBelief(model, AdaptConfig())
-    mean0, sd0 = belief.posterior()
-    np.testing.assert_allclose(mean0, model.rates.expected_sum_rate)
-    here = model.index_of([300, 100])
-    far = model.index_of([0, 400])
-    target = 0.3 * model.rates.expected_sum_rate[here]
-    belief.add(np.full(200, here), np.full(200, target))
-    mean, sd = belief.posterior()
-    assert mean[here] == pytest.approx(target, rel=0.05)
-    assert sd[here] < 0.1 * sd0[here]
-    assert abs(mean[far] - mean0[far]) < 0.05 * mean0[far]
-    assert sd[far] == pytest.approx(sd0[far], rel=0.05)
+    mean0, sd0 = belief.log_posterior()
+    np.testing.assert_allclose(belief.rate_map(), model.rates.expected_sum_rate)
+    # A path along the south edge measures the nominal rates, except at one shadowed point.
+    path = [model.index_of([x, 0]) for x in range(0, 500, 100)]
+    here, far = model.index_of([300, 0]), model.index_of([0, 400])
+    nominal = model.rates.expected_sum_rate
+    for point in path:
+        value = 0.3 * nominal[point] if point == here else nominal[point]
+        belief.add(np.full(50, point), np.full(50, value))
+    assert belief.fit_offset() == 0.0
+    rate = belief.rate_map()
+    assert rate[here] == pytest.approx(0.3 * nominal[here], rel=0.1)
+    assert rate[far] == pytest.approx(nominal[far], rel=0.05)
+    _, sd = belief.log_posterior()
+    assert sd[here] < 0.2 * sd0[here]
+    assert sd[far] > 0.5 * sd0[far]
+
+
+def test_belief_finds_another_cell_edge_snr():
+    model = MissionModel(scenario_from_dict(NOMINAL))
+    lower = copy.deepcopy(NOMINAL)
+    lower["channel"]["cell_edge_snr_db"] -= 12
+    truth = MissionModel(scenario_from_dict(lower)).rates.expected_sum_rate
+    belief = RateBelief(model, AdaptConfig())
+    path = [model.index_of([x, x]) for x in range(0, 500, 100)]
+    belief.add(np.repeat(path, 20), np.repeat(truth[path], 20))
+    assert belief.fit_offset() == -12.0
+    np.testing.assert_allclose(belief.rate_map(), truth, rtol=1e-6)
 
 
 def test_action_values_agree_with_the_plan():

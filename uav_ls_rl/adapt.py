@@ -8,11 +8,12 @@ next_spent, measured_sum_rate)`` per step. The grid, UAV and energy of the true 
 the nominal ones (:func:`check_compatible`), so the learner knows the dynamics and the
 battery shield exactly; only the channel is unknown.
 
-Model-based learning (``method="model"`` and ``"dqn"``): the sum rate map is the nominal
-one plus a correction, a Gaussian-process posterior of ``measured - nominal`` over the grid
-(a running mean per visited point, shrunk toward the prior by the fading noise, and spread to
-unvisited neighbours). Missions are planned on an optimistic map (posterior mean plus
-``beta`` posterior deviations, so places not yet measured are worth a visit) whenever that
+Model-based learning (``method="model"`` and ``"dqn"``): the believed sum rate map is the
+nominal one at the cell-edge SNR offset that best explains the measurements, times a
+correction, a Gaussian-process posterior of ``log(measured / prior)`` over the grid (the
+running mean per visited point, shrunk toward the prior by the fading noise, and spread to
+unvisited neighbours). Missions are planned on an optimistic map (``beta`` posterior
+deviations above the mean, so places not yet measured are worth a visit) whenever that
 promises more than ``explore_margin`` over the mean map; the adapted policy for keeps is
 the one planned on the mean map. The Q-network is then fitted to the plan: ``"model"``
 regresses it onto the exact Q-values of the dynamic program on the map (fitted value
@@ -34,6 +35,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from uav_ls_rl.channel import expected_rate
 from uav_ls_rl.dqn import (DEFAULT, NStepAccumulator, ReplayBuffer, TorchObservation,
                            new_state, q_state, reward_scale, train)
 from uav_ls_rl.errors import UserError
@@ -66,11 +68,14 @@ class AdaptConfig:
     """Hyperparameters of the learner (the defaults are the ones benchmarked)."""
 
     method: str = "model"
-    length_cells: float = 1.5        # correlation length of the rate correction, grid cells
-    prior_sd: float = 0.3            # prior deviation of the correction / best nominal rate
-    beta: float = 1.0                # optimism: posterior deviations added when exploring
+    length_cells: float = 1.0        # correlation length of the rate correction, grid cells
+    prior_sd: float = 1.0            # prior deviation of the local log rate correction
+    level_sd: float = 0.5            # prior deviation of the map-wide log rate correction
+    offset_range_db: tuple[float, float] = (-40.0, 20.0)   # cell-edge SNR offsets tried
+    beta: float = 0.5                # optimism: posterior deviations added when exploring
     explore_margin: float = 0.02     # explore only if optimism promises this much more
     noise_prior_samples: float = 4.0  # weight of the nominal fading variance per point
+    misfit_sd: float = 0.03          # log rate misfit a point mean keeps however often measured
     fit_steps: int = 3000            # "model": most gradient steps per fit
     fit_batch: int = 1024
     fit_lr: float = 1e-3
@@ -106,23 +111,36 @@ def model_with_rates(model: MissionModel, sum_rate: np.ndarray) -> MissionModel:
 class RateBelief:
     """What the learner believes about the sum rate at every grid point.
 
-    A Gaussian process on ``measured - nominal`` with a squared-exponential kernel over the
-    grid; the measurements at one point enter as their mean with variance ``noise / count``,
-    the fading noise being the nominal one per point, shrunk toward what was measured.
+    A Gaussian process on the log ratio ``log(measured / nominal)``, with a constant kernel
+    (the whole map is off by one factor, as for another cell-edge SNR) plus a
+    squared-exponential one over the grid (local changes: buildings, moved users). The
+    measurements at one point enter as the log of their running mean, with the variance of
+    that log under fading: the nominal squared coefficient of variation per point, shrunk
+    toward the one measured, over the count.
     """
 
     def __init__(self, nominal: MissionModel, cfg: AdaptConfig):
-        self.prior = nominal.rates.expected_sum_rate.astype(float)
+        self.nominal_rate = nominal.rates.expected_sum_rate.astype(float)
+        self.prior = self.nominal_rate
+        self.tiny = 1e-9 * max(float(self.prior.max()), 1e-300)
+        # The nominal map as it would be at other cell-edge SNRs, one row per offset.
+        self.offsets_db = np.arange(cfg.offset_range_db[0], cfg.offset_range_db[1] + 0.5, 1.0)
+        gain = 10.0 ** (self.offsets_db / 10.0)
+        snr = nominal.rates.snr
+        self.offset_maps = np.stack([
+            expected_rate(snr * g, nominal.rates.fading, nominal.rates.rayleigh_sigma).sum(1)
+            for g in gain])
         rng = np.random.default_rng(12345)
         samples = np.stack([nominal.rates.sample_rates(rng, np.arange(nominal.num_points))
                             .sum(axis=1) for _ in range(256)])
-        floor = (0.01 * self.prior.max()) ** 2 + 1e-12
-        self.noise_prior = np.maximum(samples.var(axis=0), floor)
+        self.cv2_prior = np.maximum(samples.var(axis=0) / (self.prior + self.tiny) ** 2, 1e-4)
         self.prior_samples = cfg.noise_prior_samples
-        self.signal_var = (cfg.prior_sd * self.prior.max()) ** 2
+        self.nugget = cfg.misfit_sd ** 2
+        self.signal_var = cfg.prior_sd ** 2 + cfg.level_sd ** 2
         dist_sq = ((nominal.points_m[:, None, :] - nominal.points_m[None, :, :]) ** 2).sum(-1)
         length_m = cfg.length_cells * nominal.scenario.cell_m
-        self.kernel = self.signal_var * np.exp(-dist_sq / (2.0 * length_m ** 2))
+        self.kernel = (cfg.level_sd ** 2
+                       + cfg.prior_sd ** 2 * np.exp(-dist_sq / (2.0 * length_m ** 2)))
         self.count = np.zeros(nominal.num_points)
         self.total = np.zeros(nominal.num_points)
         self.total_sq = np.zeros(nominal.num_points)
@@ -133,24 +151,48 @@ class RateBelief:
         np.add.at(self.total, point, sum_rate)
         np.add.at(self.total_sq, point, np.square(sum_rate))
 
-    def posterior(self) -> tuple[np.ndarray, np.ndarray]:
-        """Mean and standard deviation of the sum rate at every grid point."""
+    def fit_offset(self) -> float:
+        """The SNR offset (dB) that best explains the point means (least absolute log error).
+
+        Robust to a few points that differ for local reasons (a building, a moved user):
+        every visited point counts once, whatever its number of measurements.
+        """
         seen = np.flatnonzero(self.count)
         if len(seen) == 0:
-            return self.prior.copy(), np.full_like(self.prior, math.sqrt(self.signal_var))
+            return 0.0
+        mean = self.total[seen] / self.count[seen]
+        error = np.abs(np.log(mean + self.tiny) - np.log(self.offset_maps[:, seen] + self.tiny))
+        cost = error.sum(axis=1) + 1e-9 * np.abs(self.offsets_db)   # ties: the smallest shift
+        best = int(np.argmin(cost))
+        self.prior = self.offset_maps[best]
+        return float(self.offsets_db[best])
+
+    def log_posterior(self) -> tuple[np.ndarray, np.ndarray]:
+        """Mean and deviation of ``log(rate / prior rate)`` at every grid point."""
+        self.fit_offset()
+        seen = np.flatnonzero(self.count)
+        if len(seen) == 0:
+            return np.zeros_like(self.prior), np.full_like(self.prior,
+                                                           math.sqrt(self.signal_var))
         n = self.count[seen]
-        mean = self.total[seen] / n
-        sample_var = np.maximum(self.total_sq[seen] / n - mean ** 2, 0.0) * n / np.maximum(
-            n - 1, 1)
-        noise = ((self.prior_samples * self.noise_prior[seen] + (n - 1) * sample_var)
-                 / (self.prior_samples + n - 1))
-        gram = self.kernel[np.ix_(seen, seen)] + np.diag(noise / n)
+        mean = self.total[seen] / n + self.tiny
+        sample_cv2 = (np.maximum(self.total_sq[seen] / n - mean ** 2, 0.0)
+                      * n / np.maximum(n - 1, 1) / mean ** 2)
+        cv2 = ((self.prior_samples * self.cv2_prior[seen] + (n - 1) * sample_cv2)
+               / (self.prior_samples + n - 1))
+        gram = self.kernel[np.ix_(seen, seen)] + np.diag(cv2 / n + self.nugget)
         cross = self.kernel[:, seen]
         factor = np.linalg.cholesky(gram)
-        alpha = np.linalg.solve(factor.T, np.linalg.solve(factor, mean - self.prior[seen]))
+        ratio = np.log(mean / (self.prior[seen] + self.tiny))
+        alpha = np.linalg.solve(factor.T, np.linalg.solve(factor, ratio))
         half = np.linalg.solve(factor, cross.T)
         var = np.maximum(self.signal_var - (half ** 2).sum(axis=0), 0.0)
-        return np.maximum(self.prior + cross @ alpha, 0.0), np.sqrt(var)
+        return cross @ alpha, np.sqrt(var)
+
+    def rate_map(self, optimism: float = 0.0) -> np.ndarray:
+        """The believed sum rate map; ``optimism`` posterior deviations above the mean."""
+        log_mean, log_sd = self.log_posterior()
+        return self.prior * np.exp(log_mean + optimism * log_sd)
 
 
 class Learner:
@@ -176,7 +218,9 @@ class Learner:
         self.rng = np.random.default_rng(cfg.seed)
         torch.manual_seed(cfg.seed)
         self._network = copy.deepcopy(network).eval()
-        self._final: QNetwork | None = None
+        self._kept: QNetwork | None = None
+        self._plan = None
+        self._mean_model: MissionModel | None = None
         self.missions = 0
         self.log: list[dict[str, Any]] = []
         self._mission: list[tuple] = []
@@ -193,15 +237,26 @@ class Learner:
         self._mission.append((int(point), int(spent), int(action), int(next_point),
                               int(next_spent), float(measured_sum_rate)))
 
-    def policy(self, explore: bool = True):
-        """``act(point, spent) -> action`` with the current network under the shield.
+    def policy(self):
+        """``act(point, spent) -> action`` for the next mission, always inside the shield.
 
-        With ``explore`` the ``live`` method is epsilon-greedy among the safe actions.
+        Model-based methods fly the plan of their belief (the exact optimum of the believed
+        map, a table look-up) once a mission has been measured, the network before that;
+        ``live`` flies its network epsilon-greedily among the safe actions.
         """
-        greedy = QPolicy(self._network, self.nominal, self.metadata)
-        if not (explore and self.cfg.method == "live"):
+        model = self.nominal
+        if self._plan is not None:
+            plan = self._plan
+
+            def act_plan(point, spent):
+                action = plan.best_action(point, spent)
+                safe = model.safe_actions(point, spent)
+                return action if safe[action] or not safe.any() else int(np.argmax(safe))
+            return act_plan
+        greedy = QPolicy(self._network, model, self.metadata)
+        if self.cfg.method != "live":
             return greedy.act
-        rng, epsilon, model = self.rng, self.cfg.live_epsilon, self.nominal
+        rng, epsilon = self.rng, self.cfg.live_epsilon
 
         def act(point, spent):
             if rng.random() < epsilon:
@@ -211,14 +266,12 @@ class Learner:
             return greedy.act(point, spent)
         return act
 
-    @property
-    def network(self) -> QNetwork:
-        """The network flown next (replaced, never modified in place, by end_mission)."""
-        return self._network
-
     # -- learning ---------------------------------------------------------------------------
-    def end_mission(self) -> dict[str, torch.Tensor]:
-        """Learn from the mission just flown; return the weights to fly the next one with."""
+    def end_mission(self) -> dict[str, Any]:
+        """Learn from the mission just flown (milliseconds for the model-based methods).
+
+        Returns this mission's entry of :attr:`log`.
+        """
         steps = self._mission
         self._mission = []
         self.missions += 1
@@ -226,43 +279,49 @@ class Learner:
         if steps:
             arr = np.array(steps, dtype=float)
             self.belief.add(arr[:, 3].astype(np.int64), arr[:, 5])
+        self._kept = None
         if self.cfg.method == "live":
             entry.update(self._learn_live(steps))
         else:
             entry.update(self._learn_model())
         self.log.append(entry)
-        return q_state(self._network)
+        return entry
+
+    def network(self) -> QNetwork:
+        """The Q-network to keep and save, fitted to the plan of the mean belief (cached).
+
+        A new object after each mission, never modified once returned.
+        """
+        if self._kept is None:
+            if self.cfg.method == "live" or self.missions == 0:
+                self._kept = self._network
+            else:
+                start = time.perf_counter()
+                self._network, fitted = self._fit(self._mean_model,
+                                                  copy.deepcopy(self._network))
+                self.log[-1].update({"fit": fitted,
+                                     "fit_s": round(time.perf_counter() - start, 2)})
+                self._kept = self._network
+        return self._kept
+
+    def weights(self) -> dict[str, torch.Tensor]:
+        """A copy of the parameters of :meth:`network`."""
+        return q_state(self.network())
 
     def final_policy(self):
-        """``act(point, spent)`` of the policy to keep: planned on the mean rate map."""
-        return QPolicy(self.final_network(), self.nominal, self.metadata).act
-
-    def final_network(self) -> QNetwork:
-        """The network to keep (and save): the current one unless it was exploring."""
-        if self._final is None:
-            if self.cfg.method == "live" or self.missions == 0:
-                self._final = self._network
-            else:
-                mean, _ = self.belief.posterior()
-                self._final, _ = self._fit(model_with_rates(self.nominal, mean),
-                                           copy.deepcopy(self._network))
-        return self._final
+        """``act(point, spent)`` of the kept network, greedy under the shield."""
+        return QPolicy(self.network(), self.nominal, self.metadata).act
 
     def _learn_model(self) -> dict[str, Any]:
-        mean, sd = self.belief.posterior()
-        mean_model = model_with_rates(self.nominal, mean)
-        bold_model = model_with_rates(self.nominal, mean + self.cfg.beta * sd)
-        mean_value = solve(mean_model).optimal_data
-        bold_value = solve(bold_model).optimal_data
-        explore = bold_value > (1.0 + self.cfg.explore_margin) * mean_value
-        start = time.perf_counter()
-        network, fitted = self._fit(bold_model if explore else mean_model,
-                                    copy.deepcopy(self._network))
-        fit_s = time.perf_counter() - start
-        self._network = network
-        self._final = None if explore else network
-        return {"explore": bool(explore), "planned_mean": mean_value,
-                "planned_optimistic": bold_value, "fit": fitted, "fit_s": round(fit_s, 2)}
+        self._mean_model = model_with_rates(self.nominal, self.belief.rate_map())
+        bold_model = model_with_rates(self.nominal, self.belief.rate_map(self.cfg.beta))
+        mean_plan, bold_plan = solve(self._mean_model), solve(bold_model)
+        explore = bold_plan.optimal_data > (1.0 + self.cfg.explore_margin) * \
+            mean_plan.optimal_data
+        self._plan = bold_plan if explore else mean_plan
+        return {"explore": bool(explore), "planned_mean": mean_plan.optimal_data,
+                "planned_optimistic": bold_plan.optimal_data,
+                "offset_db": self.belief.fit_offset()}
 
     def _fit(self, model: MissionModel, network: QNetwork) -> tuple[QNetwork, float]:
         """Fit ``network`` to the optimal plan of ``model``; returns it and its share of it."""
@@ -275,7 +334,7 @@ class Learner:
                                                                                  float]:
         """Regress Q onto the plan's exact Q-values, weighting the states it flies through."""
         cfg = self.cfg
-        q_all = action_values(plan) * self.scale            # (levels, points, 9)
+        q_all = action_values(plan) * reward_scale(model, DEFAULT)   # (levels, points, 9)
         valid = np.isfinite(q_all)
         level_idx, point_idx = np.nonzero(valid.any(axis=2))
         flown = fly(model, plan.best_action)

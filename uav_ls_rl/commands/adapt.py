@@ -82,7 +82,7 @@ def run(args: argparse.Namespace) -> int:
         meta["adapted"] = {"world_name": true.name, "world_hash": true.content_hash,
                            "method": args.method, "missions": args.missions,
                            "seed": args.seed, "final_ratio": final.ratio}
-        save_policy(folder / "policy.pt", learner.final_network(), meta)
+        save_policy(folder / "policy.pt", learner.network(), meta)
         from uav_ls_rl.plots import plot_adaptation
         plot_adaptation({f"adapting ({args.method})": [f.ratio for f in flown]}, nominal_ratio,
                         folder / "adapt.png",
