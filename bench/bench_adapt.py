@@ -126,6 +126,18 @@ def run_one(pair: str, method: str, seed: int, missions: int, weights: Path,
             "wall_s": round(wall, 1), "log": learner.log}
 
 
+def plot_curves(runs: list[dict], folder: Path) -> None:
+    """One PNG per pair: every run's per-mission share of the true optimum."""
+    from uav_ls_rl.plots import plot_adaptation
+    for pair in dict.fromkeys(r["pair"] for r in runs):
+        chosen = [r for r in runs if r["pair"] == pair]
+        curves = {(f"{r['method']}, seed {r['seed']}" if r["method"] == "live" else
+                   f"{r['method']} (beta {r['beta']:g}), seed {r['seed']}"): r["ratios"]
+                  for r in chosen}
+        plot_adaptation(curves, chosen[0]["nominal_plan_ratio"], folder / f"adapt_{pair}.png",
+                        title=f"{pair}: share of the true optimum per mission")
+
+
 def main() -> int:
     """Run the selected pairs, methods and seeds; print a Markdown table."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -138,6 +150,8 @@ def main() -> int:
     parser.add_argument("--cache", type=Path, default=Path("runs/bench_adapt"))
     parser.add_argument("--json", type=Path, help="write every run here")
     parser.add_argument("--plot-dir", type=Path, help="write one curve PNG per pair here")
+    parser.add_argument("--plot-from", type=Path, nargs="+", metavar="JSON",
+                        help="only draw the seed-0 curves of earlier --json files")
     parser.add_argument("--write-pairs", type=Path,
                         help="only write the pairs as NAME_nominal.yaml / NAME_true.yaml here")
     args = parser.parse_args()
@@ -147,6 +161,10 @@ def main() -> int:
         for name, (nominal, true) in PAIRS.items():
             (args.write_pairs / f"{name}_nominal.yaml").write_text(yaml.safe_dump(nominal))
             (args.write_pairs / f"{name}_true.yaml").write_text(yaml.safe_dump(true))
+        return 0
+    if args.plot_from:
+        runs = [r for f in args.plot_from for r in json.loads(f.read_text()) if r["seed"] == 0]
+        plot_curves(runs, args.plot_dir or Path("."))
         return 0
     runs = []
     print("| pair | method | seed | nominal plan | missions 1-5 | mission 20 | min over "
@@ -168,14 +186,7 @@ def main() -> int:
     if args.json:
         args.json.write_text(json.dumps(runs, indent=1))
     if args.plot_dir:
-        from uav_ls_rl.plots import plot_adaptation
-        for pair in args.pairs:
-            chosen = [r for r in runs if r["pair"] == pair]
-            curves = {f"{r['method']} (beta {r['beta']:g}), seed {r['seed']}": r["ratios"]
-                      for r in chosen}
-            plot_adaptation(curves, chosen[0]["nominal_plan_ratio"],
-                            args.plot_dir / f"adapt_{pair}.png",
-                            title=f"{pair}: share of the true optimum per mission")
+        plot_curves(runs, args.plot_dir)
     return 0
 
 

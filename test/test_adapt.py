@@ -83,7 +83,10 @@ def test_adapt_json_contract_and_learning(pair, tmp_path, capsys):
     assert policy.metadata["adapted"]["world_name"] == TRUE["name"]
     assert not [p for p in out.iterdir() if p.name.startswith(".")]
     assert (out / "adapt.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    assert main(["evaluate", "--scenario", str(nominal), "--weights", str(out), "--json"]) == 0
+    # ... and for the world they were adapted to, where they fly the final mission again.
+    assert main(["evaluate", "--scenario", str(true), "--weights", str(out), "--json"]) == 0
+    evaluated = json.loads(capsys.readouterr().out)
+    assert evaluated["ratio"] == pytest.approx(result["final"]["ratio"], rel=1e-9)
 
 
 @pytest.mark.parametrize("section, key, value", [

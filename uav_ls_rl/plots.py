@@ -14,6 +14,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.patches import Rectangle  # noqa: E402
+from matplotlib.ticker import MaxNLocator  # noqa: E402
 
 from uav_ls_rl.files import atomic_write  # noqa: E402
 from uav_ls_rl.mission import MissionModel, MissionResult  # noqa: E402
@@ -148,6 +149,7 @@ def plot_adaptation(curves: dict[str, Sequence[float]], nominal_ratio: float,
     ax.axhline(nominal_ratio, color="tab:red", linestyle=":",
                label=f"nominal plan in the true world ({100 * nominal_ratio:.0f}%)")
     ax.set_xlabel("mission")
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set_ylabel("share of the true optimum")
     ax.set_ylim(0.0, 1.05)
     ax.set_title(title, fontsize=10)

@@ -167,6 +167,8 @@ class QPolicy:
     def load(cls, weights: str | os.PathLike | None, scenario: Scenario) -> "QPolicy":
         """Load weights for ``scenario``; ``None`` picks the shipped weights whose hash matches.
 
+        Weights adapted by ``uav-ls-rl adapt`` also load for the world they were adapted to.
+
         Raises a one-line :class:`UserError` if none are shipped, if the file is corrupt or
         foreign, or if it was trained for another scenario.
         """
@@ -174,7 +176,9 @@ class QPolicy:
         payload = _read(path)
         meta = payload["metadata"]
         trained_for = meta.get("scenario_hash")
-        if trained_for != scenario.content_hash:
+        adapted = meta.get("adapted")
+        adapted_to = adapted.get("world_hash") if isinstance(adapted, dict) else None
+        if scenario.content_hash not in (trained_for, adapted_to):
             raise UserError(
                 f"{path}: weights were trained for scenario '{meta.get('scenario_name')}' "
                 f"(hash {str(trained_for)[:12]}), not for '{scenario.name}' (hash "
