@@ -20,7 +20,7 @@ import pytest
 
 from nodes_support import free_domain, REPO, wait_for
 from test_launch_file import console_scripts, LAUNCH, module_constant
-from uav_ls_rl.commands.demo import Observing, ros_env
+from uav_ls_rl.nodes.harness import Observing, ros_env
 from uav_ls_rl.mission import MissionModel
 from uav_ls_rl.scenario import load_scenario
 
@@ -66,7 +66,8 @@ def test_executables_land_where_ros2_run_finds_them(install):
     for name in expected:
         assert (lib / name).is_file() and os.access(lib / name, os.X_OK), name
     share = install / "share" / "uav_ls_rl"
-    for path in ("package.xml", "config/params.yaml", "launch/mission.launch.py",
+    for path in ("package.xml", "config/params.yaml", "config/fastdds_profile.xml",
+                 "launch/mission.launch.py",
                  "config/scenarios/paper_fig3_snr10.yaml"):
         assert (share / path).is_file(), path
     index = install / "share" / "ament_index" / "resource_index" / "packages" / "uav_ls_rl"

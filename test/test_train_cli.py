@@ -3,12 +3,13 @@
 """Tests of ``uav-ls-rl train`` and ``uav-ls-rl evaluate``: outputs, resume, Ctrl-C, bad input."""
 
 import csv
+import dataclasses
 import json
 import os
 import signal
 import subprocess
 import sys
-import time
+from pathlib import Path
 
 import pytest
 import torch
@@ -31,7 +32,7 @@ def trained(tmp_path_factory):
     scenario_file.write_text(yaml.safe_dump(TINY))
     out = folder / "out"
     code = main(["train", "--scenario", str(scenario_file), "--out", str(out),
-                 "--time-limit", "40", "--stop-ratio", "0.99", "--seed", "1",
+                 "--episodes", "3000", "--stop-ratio", "0.99", "--seed", "1",
                  "--no-progress"])
     assert code == 0
     return scenario_file, out
@@ -58,6 +59,82 @@ def test_train_writes_every_output(trained):
     assert meta["config"] == dqn.DEFAULT.to_dict()
     assert meta["training"]["episodes"] == len(rows)
     assert meta["training"]["stopped"] == "ratio" and meta["training"]["ratio"] >= 0.99
+
+
+def test_training_writes_tensorboard_scalars_matching_the_csv_tables(trained):
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    _, out = trained
+    events = EventAccumulator(str(out))
+    events.Reload()
+    tags = set(events.Tags()["scalars"])
+    assert {"episode/collected_data", "episode/steps", "greedy/ratio", "greedy/collected_data",
+            "train/loss", "train/epsilon", "train/env_steps_per_s"} <= tags
+    with open(out / "metrics.csv", newline="") as f:
+        metrics = list(csv.DictReader(f))
+    with open(out / "greedy.csv", newline="") as f:
+        greedy = list(csv.DictReader(f))
+    episode_data = events.Scalars("episode/collected_data")
+    assert [e.step for e in episode_data] == [int(r["env_steps"]) for r in metrics]
+    assert [e.value for e in episode_data] == pytest.approx(
+        [float(r["collected_data"]) for r in metrics], rel=1e-6)
+    ratios = events.Scalars("greedy/ratio")
+    assert [e.value for e in ratios] == pytest.approx([float(r["ratio"]) for r in greedy],
+                                                      rel=1e-6)
+    assert ratios[-1].value >= 0.99
+    assert all(e.value > 0 for e in events.Scalars("train/env_steps_per_s"))
+    assert len(events.Scalars("train/loss")) == sum(r["loss"] != "nan" for r in metrics)
+
+
+def test_every_config_field_is_settable_from_file_and_command_line(trained, tmp_path, capsys):
+    scenario_file, _ = trained
+    config = tmp_path / "run.yaml"
+    config.write_text("num_envs: 4\nhidden: [16, 8]\nn_step: 4\nshield: false\n")
+    out = tmp_path / "configured"
+    assert main(["train", "--scenario", str(scenario_file), "--out", str(out), "--episodes",
+                 "60", "--config", str(config), "--set", "n_step=2", "--set",
+                 "learning_rate=5e-4", "--no-progress"]) == 0
+    meta = read_metadata(out / "policy.pt")
+    expected = dict(dqn.DEFAULT.to_dict(), num_envs=4, hidden=[16, 8], n_step=2, shield=False,
+                    learning_rate=5e-4)
+    assert meta["config"] == expected          # --set applies after the file
+    assert meta["hidden"] == [16, 8] and meta["shield"] is False
+    # The printed configuration reads back as a config file and gives the same run setup.
+    capsys.readouterr()
+    assert main(["train", "--scenario", str(scenario_file), "--preset", "paper",
+                 "--set", "batch_size=48", "--print-config"]) == 0
+    printed = tmp_path / "printed.yaml"
+    printed.write_text(capsys.readouterr().out)
+    assert yaml.safe_load(printed.read_text()) == dict(dqn.PAPER.to_dict(), batch_size=48)
+    assert main(["train", "--scenario", str(scenario_file), "--config", str(printed),
+                 "--print-config"]) == 0
+    assert yaml.safe_load(capsys.readouterr().out) == dict(dqn.PAPER.to_dict(), batch_size=48)
+
+
+def test_bad_config_is_one_line_and_exit_2(trained, tmp_path, capsys):
+    scenario_file, out = trained
+    target = tmp_path / "never"
+    base = ["train", "--scenario", str(scenario_file), "--out", str(target)]
+    unknown = tmp_path / "unknown.yaml"
+    unknown.write_text("num_envs: 4\nlearning_rat: 0.1\n")
+    _fails(capsys, base + ["--config", str(unknown)], "unknown field 'learning_rat'")
+    broken = tmp_path / "broken.yaml"
+    broken.write_text("num_envs: [4\n")
+    _fails(capsys, base + ["--config", str(broken)], "not valid YAML")
+    listing = tmp_path / "list.yaml"
+    listing.write_text("- num_envs\n")
+    _fails(capsys, base + ["--config", str(listing)], "must be a mapping")
+    _fails(capsys, base + ["--config", str(tmp_path / "none.yaml")], "no such config file")
+    _fails(capsys, base + ["--set", "num_envs"], "expected FIELD=VALUE")
+    _fails(capsys, base + ["--set", "num_envs=4.5"], "num_envs: must be an integer")
+    _fails(capsys, base + ["--set", "shield=maybe"], "shield: must be true or false")
+    _fails(capsys, base + ["--set", "gamma=0"], "gamma: must be in (0, 1]")
+    _fails(capsys, base + ["--set", "hidden=[]"], "non-empty list of positive integers")
+    _fails(capsys, base + ["--set", "encoding=pixels"], "encoding: must be one of")
+    _fails(capsys, base + ["--preset", "default", "--set", "preset=paper"], "contradicts")
+    _fails(capsys, ["train", "--scenario", str(scenario_file), "--resume", str(out),
+                    "--set", "n_step=2"], "cannot change a resumed run")
+    assert not target.exists(), "nothing may be written on bad input"
 
 
 def test_evaluate_reports_the_greedy_mission_against_the_optimum(trained, capsys):
@@ -158,17 +235,16 @@ def test_ctrl_c_saves_a_checkpoint_that_resumes(trained, tmp_path):
     scenario_file, _ = trained
     out = tmp_path / "interrupted"
     cmd = [sys.executable, "-m", "uav_ls_rl.cli", "train", "--scenario", str(scenario_file),
-           "--out", str(out), "--time-limit", "120"]
+           "--out", str(out), "--episodes", "1000000"]
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env,
                             text=True)
     try:
         seen = ""
-        while "train default" not in seen:          # the progress bar is up: training runs
+        while "greedy=" not in seen:     # the bar shows a greedy check: episodes are done
             char = proc.stderr.read(1)
             assert char, f"trainer exited early: {seen}"
             seen += char
-        time.sleep(1.5)
         proc.send_signal(signal.SIGINT)
         stdout, _ = proc.communicate(timeout=60)
     finally:
@@ -182,3 +258,23 @@ def test_ctrl_c_saves_a_checkpoint_that_resumes(trained, tmp_path):
     assert main(["train", "--scenario", str(scenario_file), "--resume", str(out),
                  "--episodes", str(done + 40), "--no-progress"]) == 0
     assert read_metadata(out / "policy.pt")["training"]["episodes"] >= done + 40
+
+
+def _cell_value(text):
+    value = yaml.safe_load(text)
+    return float(value) if isinstance(value, str) and value[:1].isdigit() else value
+
+
+def test_the_documented_config_table_is_the_dataclass():
+    docs = Path(__file__).resolve().parent.parent / "docs" / "training.md"
+    rows = {}
+    for line in docs.read_text().splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if len(cells) == 4 and cells[0].startswith("`") and cells[0].endswith("`"):
+            name = cells[0].strip("`")
+            if name in dqn.DEFAULT.to_dict():
+                rows[name] = (_cell_value(cells[1]), _cell_value(cells[2]))
+    assert list(rows) == [f.name for f in dataclasses.fields(dqn.DqnConfig)]
+    for name, (default, paper) in rows.items():
+        assert default == dqn.DEFAULT.to_dict()[name], name
+        assert paper == dqn.PAPER.to_dict()[name], name

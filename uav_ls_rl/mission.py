@@ -1,6 +1,6 @@
 # Copyright 2026 The uav_ls_rl authors
 # SPDX-License-Identifier: Apache-2.0
-"""The mission rules of MODEL.md: grid, the nine actions, exact battery accounting, shield.
+"""The mission rules of docs/model.md: grid, the nine actions, exact battery accounting, shield.
 
 This module is the one place the dynamics live. The Gymnasium env, the batched env, the
 optimal planner, the trainer and the ROS simulator all step missions through
@@ -22,9 +22,11 @@ from fractions import Fraction
 import numpy as np
 
 from uav_ls_rl.channel import RateMaps
+from uav_ls_rl.grid import point_index
 from uav_ls_rl.scenario import Scenario
+from uav_ls_rl.units import wh_to_j
 
-#: Grid offsets of the nine actions, in MODEL.md's order.
+#: Grid offsets of the nine actions, in the order of docs/model.md.
 ACTION_OFFSETS = np.array([[0, 0], [1, 0], [1, 1], [0, 1], [-1, 1],
                            [-1, 0], [-1, -1], [0, -1], [1, -1]], dtype=np.int64)
 ACTION_NAMES = ("stay", "+x", "+x+y", "+y", "-x+y", "-x", "-x-y", "-y", "+x-y")
@@ -59,7 +61,7 @@ class Energy:
         flight_j = (_exact(scenario.flight_power_w) + _exact(scenario.comm_power_w)) * dt
         landed_j = _exact(scenario.comm_power_w) * dt
         unit = _gcd(flight_j, landed_j)
-        battery = _exact(scenario.battery_wh) * 3600 / unit
+        battery = wh_to_j(_exact(scenario.battery_wh)) / unit
         if battery > 2 ** 40:
             raise ValueError("battery and step energies share no unit coarse enough to count in")
         flight_units = int(flight_j / unit)
@@ -90,7 +92,7 @@ class Energy:
         return np.maximum(spent, 0).astype(np.int64)
 
     def exhausted(self, spent: np.ndarray) -> np.ndarray:
-        """MODEL.md's end of mission: the battery is below one flying step's energy."""
+        """The end of a mission (docs/model.md): the battery is below one flying step's energy."""
         return np.asarray(spent) > self.last_spent
 
     def flying_steps_left(self, spent: np.ndarray) -> np.ndarray:
@@ -141,9 +143,7 @@ class MissionModel:
 
     def index_of(self, point_m) -> int:
         """Flat index of a grid point given in metres."""
-        ix = int(round(point_m[0] / self.scenario.cell_m))
-        iy = int(round(point_m[1] / self.scenario.cell_m))
-        return iy * self.n + ix
+        return point_index(point_m, self.scenario.cell_m, self.n)
 
     def step(self, point: np.ndarray, spent: np.ndarray, action: np.ndarray):
         """Apply actions; returns ``(next_point, next_spent, landed, off_grid)``.
@@ -173,6 +173,15 @@ class MissionModel:
         spent = np.asarray(spent)[..., None]
         return self.can_return(self.next_point[point, np.arange(NUM_ACTIONS)],
                                spent + self.step_cost[point, np.arange(NUM_ACTIONS)])
+
+    def shield_mask(self, point: np.ndarray, spent: np.ndarray) -> np.ndarray:
+        """The shield as every shielded chooser applies it: the one home of its fallback.
+
+        The safe actions of :meth:`safe_actions`; where none is safe (the state is already
+        beyond return), all nine, so that the chooser falls back to plain greedy.
+        """
+        safe = self.safe_actions(point, spent)
+        return safe | ~safe.any(axis=-1, keepdims=True)
 
     def collected(self, point: np.ndarray) -> np.ndarray:
         """Return the expected data of a step that ends at ``point``: ``dt * sum_k E[R_k]``."""
@@ -210,6 +219,16 @@ class MissionResult:
     def landed_steps(self) -> int:
         """Number of steps spent landed."""
         return int(sum(self.landed))
+
+    def ratio_to(self, optimal_data: float) -> float:
+        """Collected data as a share of the optimum; 0 for a mission that did not return.
+
+        The one rule for reporting a mission against the optimum: a failed mission never
+        counts as a share above 0, whatever it collected on the way.
+        """
+        if not self.returned or not optimal_data > 0:
+            return 0.0
+        return self.collected_data / optimal_data
 
     def to_json(self) -> dict:
         """Return the JSON object of the command-line tools."""
