@@ -21,6 +21,9 @@ policy_node:
     min_subscribers: 1         # first command once /uav/cmd has this many subscribers
     channel_wait_s: 2.0        # before the first command, wait this long for /sum_rate
     frame_id: map              # frame of the published waypoints
+    learn: false               # true: adapt from the measured sum_rate after each mission
+    save_weights: ""           # with learn: adapted weights written here after each mission
+    learn_seed: 0              # with learn: seed of the learner
 mission_recorder:
   ros__parameters:
     output: ""                 # MCAP file; empty: mission_<date>_<time>.mcap in the working dir

@@ -55,6 +55,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         f"in {DEMO_DOMAINS.start}..{DEMO_DOMAINS.stop - 1})")
     parser.add_argument("--timeout", type=float, default=300.0, metavar="S",
                         help="give up when the mission is not over after this long")
+    parser.add_argument("--learn", action="store_true",
+                        help="fly --missions missions, policy_node learning from the "
+                        "measured sum rates (channel_node runs --world, sampled fading)")
+    parser.add_argument("--world", metavar="TRUE",
+                        help="with --learn: the scenario channel_node runs (default: "
+                        "--scenario)")
+    parser.add_argument("--missions", type=int, default=1, metavar="K",
+                        help="with --learn: missions to fly one after the other")
+    parser.add_argument("--save-weights", metavar="PT",
+                        help="with --learn: where policy_node saves the adapted weights")
+    parser.add_argument("--json", action="store_true",
+                        help="with --learn: print the per-mission figures as JSON")
 
 
 def _check(args: argparse.Namespace) -> None:
@@ -86,6 +98,11 @@ def run(args: argparse.Namespace) -> int:
 
     _check(args)
     scenario_path = resolve_scenario_path(args.scenario).resolve()
+    if args.learn:
+        from uav_ls_rl.commands.demo_learn import run_learning
+        return run_learning(args, scenario_path)
+    if args.world or args.missions != 1 or args.save_weights or args.json:
+        raise UserError("--world, --missions, --save-weights and --json need --learn")
     scenario = load_scenario(scenario_path)
     weights = args.weights
     if weights is not None and Path(weights).is_dir():   # a train output folder, as evaluate

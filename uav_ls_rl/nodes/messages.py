@@ -155,6 +155,10 @@ class DataTally:
             paired.setdefault(index, rate)
         return {i: r for i, r in paired.items() if first <= i < self.states}
 
+    def rates_by_state(self) -> dict[int, float]:
+        """State index (0 = the initial state) -> its rate, where that is known for sure."""
+        return dict(self._paired())
+
     @property
     def paired_steps(self) -> int:
         """How many steps the tally covers."""

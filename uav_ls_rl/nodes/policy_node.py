@@ -10,6 +10,11 @@ mission is done. Without a state for ``state_timeout_s`` it warns and stops comm
 until states come back. Exactly one commander may drive a mission: while another node
 publishes on ``/uav/cmd`` it logs an error and sends nothing (the other one, if it is a
 ``policy_node``, does the same), until it is gone.
+
+With ``learn`` it adapts its policy to the world it flies in from the rates it measures
+(:class:`uav_ls_rl.online.OnlineLearner`): after each mission it learns in the background,
+saves the weights to ``save_weights`` and flies the next mission (a fresh start state
+after ``done``) with the adapted policy. The battery shield is then always on.
 """
 
 from __future__ import annotations
@@ -57,12 +62,25 @@ class PolicyNode(Node):
             "/sum_rate publisher so that the tally is complete", 0.0, 60.0)
         self.frame_id = declare(self, "frame_id", "map",
                                 "frame of the published poses, paths and markers")
+        learn = declare(self, "learn", False, "adapt the policy from the measured /sum_rate "
+                        "after each mission and fly the next mission with it")
+        save_weights = declare(self, "save_weights", "", "with learn: write the adapted "
+                               "weights here (atomically) after each mission; empty: do not")
+        learn_seed = declare(self, "learn_seed", 0, "with learn: seed of the learner",
+                             0, 2 ** 31 - 1)
         import torch
 
         from uav_ls_rl.policy import QPolicy  # torch is heavy: only the policy node needs it
         torch.set_num_threads(1)  # one small forward pass per step: threads only add latency
         self.policy = QPolicy.load(weights or None, scenario)
         self.model = self.policy.model
+        self.learner = None
+        if learn:
+            from uav_ls_rl.online import OnlineLearner
+            self.learner = OnlineLearner(scenario, self.policy, learn_seed, save_weights or None,
+                                         self.get_logger().info)
+            self.shield = True
+        self.pending_index = 0
         self.tally = DataTally(self.model.step_s)
         self.latency_s: list[float] = []
         self.last_state = time.monotonic()
@@ -103,9 +121,13 @@ class PolicyNode(Node):
         if self.stale:
             self.stale = False
             self.get_logger().info("/uav/state is back: commanding again")
+        if self.finished and self.learner is not None and spent == 0 and not state.done:
+            self.next_mission()
         if self.finished or self.done_at is not None:
             return
         self.tally.add_state(collecting=spent > 0)
+        if self.learner is not None:
+            self.pending_index = self.learner.record_state(point, spent)
         if state.done:
             self.pending = None
             self.done_at = time.monotonic()
@@ -176,7 +198,11 @@ class PolicyNode(Node):
             return
         point, spent, received = self.pending
         self.pending = None
-        action = int(self.policy.act(point, spent, shield=self.shield))
+        if self.learner is not None:
+            action = int(self.learner.act(point, spent))
+            self.learner.record_action(self.pending_index, action)
+        else:
+            action = int(self.policy.act(point, spent, shield=self.shield))
         self.cmd_pub.publish(UInt8(data=action))
         waypoint = PoseStamped()
         waypoint.header.frame_id = self.frame_id
@@ -258,6 +284,20 @@ class PolicyNode(Node):
             f"mission done: collected {tally.collected:.6f} bit/Hz over "
             f"{tally.paired_steps} steps{gap}; decision latency p50 {np.percentile(lat, 50):.3f} "
             f"ms p99 {np.percentile(lat, 99):.3f} ms over {len(self.latency_s)} decisions")
+        if self.learner is not None:
+            self.learner.end_mission(tally.rates_by_state())
+
+    def next_mission(self) -> None:
+        """A fresh start state after a finished mission: fly it with the latest policy."""
+        self.finished = False
+        self.done_at = None
+        self.tally = DataTally(self.model.step_s)
+        self.latency_s = []
+        self.first_command_ns = self.first_rate_ns = self.gate_source = None
+        self.learner.new_mission()
+        self.get_logger().info("next mission: "
+                               + ("still learning, flying the previous policy"
+                                  if self.learner.busy else "flying the adapted policy"))
 
 
 def main(args: list[str] | None = None) -> int:

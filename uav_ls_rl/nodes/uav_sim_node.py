@@ -7,7 +7,9 @@ It publishes the initial state (latched), then steps once per valid command thro
 battery and path. Once the battery is exhausted it publishes ``done = 1`` and ignores
 further commands. ``step_period_s > 0`` applies the latest command at that pace instead
 of at once, for a real-time view in RViz. Topic names are relative (the node's namespace);
-poses, path and markers are stamped with ``frame_id``.
+poses, path and markers are stamped with ``frame_id``. Once a mission is over, the
+``~/start_mission`` service (``std_srvs/Trigger``) starts the next one from the start with
+a full battery, so that a learning policy can fly missions one after the other.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ from nav_msgs.msg import Path
 from rclpy.node import Node
 from sensor_msgs.msg import BatteryState
 from std_msgs.msg import ColorRGBA, Float64MultiArray, UInt8
+from std_srvs.srv import Trigger
 from visualization_msgs.msg import Marker, MarkerArray
 
 from uav_ls_rl.mission import MissionModel, NUM_ACTIONS
@@ -64,6 +67,8 @@ class UavSimNode(Node):
         self.create_subscription(UInt8, "uav/cmd", self.on_cmd, RELIABLE)
         if self.step_period_s > 0:
             self.create_timer(self.step_period_s, self.apply_pending)
+        self.create_service(Trigger, "~/start_mission", self.on_start_mission)
+        self.missions = 1
         marker_pub.publish(self.markers())
         self.publish_state()
         self.get_logger().info(
@@ -93,6 +98,23 @@ class UavSimNode(Node):
             self.pending = int(msg.data)
         else:
             self.step(int(msg.data))
+
+    def on_start_mission(self, request, response):
+        """``~/start_mission``: back to the start with a full battery, if the mission is over."""
+        if not self.done:
+            response.success = False
+            response.message = f"mission {self.missions} is still being flown"
+            return response
+        self.point, self.spent, self.landed = self.model.start, 0, False
+        self.pending = None
+        self.missions += 1
+        self.path = Path()
+        self.path.header.frame_id = self.frame_id
+        self.publish_state()
+        response.success = True
+        response.message = f"mission {self.missions} started"
+        self.get_logger().info(response.message)
+        return response
 
     def apply_pending(self) -> None:
         """Timer tick of the real-time mode: apply the latest command, if any."""
