@@ -1,0 +1,55 @@
+# Copyright 2026 The uav_ls_rl authors
+# SPDX-License-Identifier: Apache-2.0
+"""``policy_node -p learn:=true`` over DDS: missions in a row, adapting to the true world."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+
+from conftest import write_scenario
+from nodes_support import free_domain
+from test_adapt import NOMINAL, TRUE, untrained_weights
+
+from uav_ls_rl.policy import QPolicy
+from uav_ls_rl.scenario import scenario_from_dict
+from uav_ls_rl.world import World, fly_mission
+
+MISSIONS = 3
+
+
+def test_policy_node_learns_across_missions_and_saves_its_weights(tmp_path):
+    nominal = write_scenario(tmp_path, NOMINAL, "nominal.yaml")
+    true = write_scenario(tmp_path, TRUE, "true.yaml")
+    weights = untrained_weights(tmp_path / "w.pt", scenario_from_dict(NOMINAL))
+    saved = tmp_path / "adapted" / "policy.pt"
+    process = subprocess.Popen(
+        [sys.executable, "-m", "uav_ls_rl.cli", "demo", "--learn", "--scenario", str(nominal),
+         "--world", str(true), "--weights", str(weights), "--missions", str(MISSIONS),
+         "--seed", "1", "--save-weights", str(saved), "--json",
+         "--domain-id", str(free_domain()), "--timeout", "300"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, stdin=subprocess.DEVNULL,
+        start_new_session=True)
+    try:
+        out, err = process.communicate(timeout=360)
+    finally:
+        if process.poll() is None:
+            os.killpg(process.pid, signal.SIGKILL)
+            process.wait()
+    assert process.returncode == 0, err
+    result = json.loads(out)
+    missions = result["missions"]
+    assert [m["mission"] for m in missions] == list(range(1, MISSIONS + 1))
+    assert all(m["returned"] for m in missions)          # the shield holds on every mission
+    # Mission 1 flies the untrained weights: the same mission as in process.
+    world = World(scenario_from_dict(TRUE))
+    first = fly_mission(world, QPolicy.load(weights, scenario_from_dict(NOMINAL)).act)
+    assert missions[0]["ratio"] == first.ratio < 0.5
+    # Learning from the measured rates carried into the next missions and the saved weights.
+    assert max(m["ratio"] for m in missions[1:]) >= 0.95
+    adapted = QPolicy.load(saved, scenario_from_dict(NOMINAL))
+    assert adapted.metadata["adapted"]["missions"] == MISSIONS
+    assert result["final"]["ratio"] == fly_mission(world, adapted.act).ratio >= 0.95
