@@ -77,12 +77,12 @@ class OnlineLearner:
                 self.learner.observe(*step)
             entry = self.learner.end_mission()
             self.missions += 1
+            self.act = self.learner.policy()   # the plan: before the slower network fit
             saved = ""
             if self.save_weights is not None:
                 self.metadata["adapted"]["missions"] = self.missions
                 save_policy(self.save_weights, self.learner.network(), self.metadata)
                 saved = f", weights saved to {self.save_weights}"
-            self.act = self.learner.policy()
             self.report(f"adapted after mission {self.missions}: {len(steps)} steps learned, "
                         f"{'exploring' if entry.get('explore') else 'exploiting'} next, "
                         f"planned {entry.get('planned_mean', 0.0):.3f} bit/Hz{saved}")

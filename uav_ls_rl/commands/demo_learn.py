@@ -58,7 +58,7 @@ def run_learning(args, nominal_path: Path) -> int:
               f"{args.missions} missions, policy_node learning", flush=True)
     log_dir = Path(tempfile.mkdtemp(prefix="uav_ls_rl_demo_"))
     try:
-        flown = _fly_missions(args, world, domain, node_params, log_dir)
+        flown, policy_lines = _fly_missions(args, world, domain, node_params, log_dir)
     except BaseException:
         print(f"demo: node logs kept in {log_dir}", file=sys.stderr)
         raise
@@ -66,7 +66,8 @@ def run_learning(args, nominal_path: Path) -> int:
     final = fly_mission(world, QPolicy.load(save, nominal).act)
     out = {"scenario": nominal.name, "world": true.name, "seed": args.seed,
            "optimal": world.optimal_data,
-           "missions": [{"mission": k + 1, **f.to_json()} for k, f in enumerate(flown)],
+           "missions": [{"mission": k + 1, **f.to_json(), "policy_node": line}
+                        for k, (f, line) in enumerate(zip(flown, policy_lines))],
            "final": final.to_json(), "weights": str(save)}
     if args.json:
         print(json.dumps(out))
@@ -80,11 +81,13 @@ def run_learning(args, nominal_path: Path) -> int:
     return 0 if all(f.result.returned for f in flown) else 1
 
 
-def _count(group, text: str) -> int:
+def _policy_lines(group, text: str) -> list[str]:
+    """The policy node's log lines that contain ``text``, what follows it."""
     for node in group.nodes:
         if node.name == "policy_node":
-            return node.output().count(text)
-    return 0
+            return [line.split(text, 1)[1].strip() for line in node.output().splitlines()
+                    if text in line]
+    return []
 
 
 def _fly_missions(args, world, domain, node_params, log_dir):
@@ -98,7 +101,7 @@ def _fly_missions(args, world, domain, node_params, log_dir):
     from uav_ls_rl.world import Flown
 
     model = world.model
-    flown = []
+    flown, policy_lines = [], []
     with Observing(domain, model, topics=FOLLOWED_TOPICS) as (observer, _):
         client = observer.create_client(Trigger, "/uav_sim_node/start_mission")
         with NodeGroup(domain, log_dir) as group:
@@ -108,7 +111,7 @@ def _fly_missions(args, world, domain, node_params, log_dir):
             for k in range(1, args.missions + 1):
                 wait_until(group, deadline, f"mission {k} did not end and get learned from",
                            lambda: observer.done and len(observer.states) > first
-                           and _count(group, "adapted after mission") >= k)
+                           and len(_policy_lines(group, "adapted after mission")) >= k)
                 states = [s for _, s in observer.states[first:]]
                 points = [grid_point(model, s.x_m, s.y_m) for s in states]
                 data = float(sum(model.collected(p) for p in points[1:]))
@@ -116,6 +119,7 @@ def _fly_missions(args, world, domain, node_params, log_dir):
                                        [s.landed for s in states[1:]],
                                        points[-1] == model.final)
                 flown.append(Flown(result, world.ratio(result)))
+                policy_lines.append(_policy_lines(group, "mission done:")[k - 1])
                 if not args.json:
                     print(f"  mission {k}: {100 * flown[-1].ratio:.1f}% of the optimum",
                           flush=True)
@@ -128,4 +132,4 @@ def _fly_missions(args, world, domain, node_params, log_dir):
                 wait_until(group, deadline, "~/start_mission did not answer", future.done)
                 if not future.result().success:
                     raise NodeFailed(f"~/start_mission refused: {future.result().message}")
-    return flown
+    return flown, policy_lines
