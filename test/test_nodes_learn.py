@@ -9,6 +9,7 @@ import os
 import signal
 import subprocess
 import sys
+import time
 
 from conftest import write_scenario
 from nodes_support import free_domain
@@ -53,3 +54,27 @@ def test_policy_node_learns_across_missions_and_saves_its_weights(tmp_path):
     adapted = QPolicy.load(saved, scenario_from_dict(NOMINAL))
     assert adapted.metadata["adapted"]["missions"] == MISSIONS
     assert result["final"]["ratio"] == fly_mission(world, adapted.act).ratio >= 0.95
+
+
+def test_start_mission_is_refused_while_a_mission_is_flown(tmp_path):
+    from std_srvs.srv import Trigger
+
+    from uav_ls_rl.mission import MissionModel
+    from uav_ls_rl.nodes.harness import NodeGroup, Observing, wait_until
+
+    nominal = write_scenario(tmp_path, NOMINAL, "nominal.yaml")
+    model = MissionModel(scenario_from_dict(NOMINAL))
+    domain = free_domain()
+    with Observing(domain, model) as (observer, _):
+        client = observer.create_client(Trigger, "/uav_sim_node/start_mission")
+        with NodeGroup(domain, tmp_path) as group:
+            group.start("uav_sim_node", {"scenario": nominal})
+            deadline = time.monotonic() + 60
+            wait_until(group, deadline, "the simulator's first state", lambda: observer.states)
+            assert client.wait_for_service(timeout_sec=30.0)
+            future = client.call_async(Trigger.Request())
+            wait_until(group, deadline, "an answer", future.done)
+    assert future.result().success is False
+    assert "still being flown" in future.result().message
+    assert len(observer.states) == 1 and observer.states[0][1].battery_wh == NOMINAL["uav"][
+        "battery_wh"]
