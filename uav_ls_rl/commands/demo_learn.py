@@ -17,7 +17,6 @@ import random
 import shutil
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 from uav_ls_rl.errors import UserError
@@ -58,7 +57,9 @@ def run_learning(args, nominal_path: Path) -> int:
               f"{args.missions} missions, policy_node learning", flush=True)
     log_dir = Path(tempfile.mkdtemp(prefix="uav_ls_rl_demo_"))
     try:
-        flown, policy_lines = _fly_missions(args, world, domain, node_params, log_dir)
+        from uav_ls_rl.nodes.learning_run import fly_missions
+        flown, policy_lines = fly_missions(world, domain, node_params, log_dir, args.missions,
+                                           args.timeout, progress=not args.json)
     except BaseException:
         print(f"demo: node logs kept in {log_dir}", file=sys.stderr)
         raise
@@ -79,57 +80,3 @@ def run_learning(args, nominal_path: Path) -> int:
         print(f"final greedy mission with the saved weights: {100 * final.ratio:.1f}% of the "
               f"optimum {world.optimal_data:.1f} bit/Hz ({save})")
     return 0 if all(f.result.returned for f in flown) else 1
-
-
-def _policy_lines(group, text: str) -> list[str]:
-    """The policy node's log lines that contain ``text``, what follows it."""
-    for node in group.nodes:
-        if node.name == "policy_node":
-            return [line.split(text, 1)[1].strip() for line in node.output().splitlines()
-                    if text in line]
-    return []
-
-
-def _fly_missions(args, world, domain, node_params, log_dir):
-    """Start the nodes, fly the missions, start each next one once the policy has learned."""
-    from std_srvs.srv import Trigger
-
-    from uav_ls_rl.mission import MissionResult
-    from uav_ls_rl.nodes.harness import (FOLLOWED_TOPICS, NodeFailed, NodeGroup, Observing,
-                                         start_mission, wait_until)
-    from uav_ls_rl.nodes.messages import grid_point
-    from uav_ls_rl.world import Flown
-
-    model = world.model
-    flown, policy_lines = [], []
-    with Observing(domain, model, topics=FOLLOWED_TOPICS) as (observer, _):
-        client = observer.create_client(Trigger, "/uav_sim_node/start_mission")
-        with NodeGroup(domain, log_dir) as group:
-            deadline = time.monotonic() + args.timeout
-            start_mission(group, observer, node_params, deadline)
-            first = 0
-            for k in range(1, args.missions + 1):
-                wait_until(group, deadline, f"mission {k} did not end and get learned from",
-                           lambda: observer.done and len(observer.states) > first
-                           and len(_policy_lines(group, "adapted after mission")) >= k)
-                states = [s for _, s in observer.states[first:]]
-                points = [grid_point(model, s.x_m, s.y_m) for s in states]
-                data = float(sum(model.collected(p) for p in points[1:]))
-                result = MissionResult(data, [[s.x_m, s.y_m] for s in states], [],
-                                       [s.landed for s in states[1:]],
-                                       points[-1] == model.final)
-                flown.append(Flown(result, world.ratio(result)))
-                policy_lines.append(_policy_lines(group, "mission done:")[k - 1])
-                if not args.json:
-                    print(f"  mission {k}: {100 * flown[-1].ratio:.1f}% of the optimum",
-                          flush=True)
-                if k == args.missions:
-                    break
-                first = len(observer.states)
-                if not client.wait_for_service(timeout_sec=10.0):
-                    raise NodeFailed("uav_sim_node offers no ~/start_mission service")
-                future = client.call_async(Trigger.Request())
-                wait_until(group, deadline, "~/start_mission did not answer", future.done)
-                if not future.result().success:
-                    raise NodeFailed(f"~/start_mission refused: {future.result().message}")
-    return flown, policy_lines

@@ -1,0 +1,67 @@
+# Copyright 2026 The uav_ls_rl authors
+# SPDX-License-Identifier: Apache-2.0
+"""Missions one after the other with a learning ``policy_node`` (``demo --learn``, tests).
+
+After each mission it waits until ``policy_node`` logs that it has learned, scores the
+mission in the true world and starts the next one through ``uav_sim_node``'s
+``~/start_mission`` service.
+"""
+
+from __future__ import annotations
+
+import time
+
+from std_srvs.srv import Trigger
+
+from uav_ls_rl.mission import MissionResult
+from uav_ls_rl.nodes.harness import (FOLLOWED_TOPICS, NodeFailed, NodeGroup, Observing,
+                                     start_mission, wait_until)
+from uav_ls_rl.nodes.messages import grid_point
+from uav_ls_rl.world import Flown
+
+
+def _policy_lines(group, text: str) -> list[str]:
+    """The policy node's log lines that contain ``text``, what follows it."""
+    for node in group.nodes:
+        if node.name == "policy_node":
+            return [line.split(text, 1)[1].strip() for line in node.output().splitlines()
+                    if text in line]
+    return []
+
+
+def fly_missions(world, domain: int, node_params: dict, log_dir, missions: int,
+                 timeout_s: float, progress: bool = True):
+    """Start the nodes, fly the missions, start each next one once the policy has learned."""
+    model = world.model
+    flown, policy_lines = [], []
+    with Observing(domain, model, topics=FOLLOWED_TOPICS) as (observer, _):
+        client = observer.create_client(Trigger, "/uav_sim_node/start_mission")
+        with NodeGroup(domain, log_dir) as group:
+            deadline = time.monotonic() + timeout_s
+            start_mission(group, observer, node_params, deadline)
+            first = 0
+            for k in range(1, missions + 1):
+                wait_until(group, deadline, f"mission {k} did not end and get learned from",
+                           lambda: observer.done and len(observer.states) > first
+                           and len(_policy_lines(group, "adapted after mission")) >= k)
+                states = [s for _, s in observer.states[first:]]
+                points = [grid_point(model, s.x_m, s.y_m) for s in states]
+                data = float(sum(model.collected(p) for p in points[1:]))
+                result = MissionResult(data, [[s.x_m, s.y_m] for s in states], [],
+                                       [s.landed for s in states[1:]],
+                                       points[-1] == model.final)
+                flown.append(Flown(result, world.ratio(result)))
+                policy_lines.append(_policy_lines(group, "mission done:")[k - 1])
+                if progress:
+                    print(f"  mission {k}: {100 * flown[-1].ratio:.1f}% of the optimum",
+                          flush=True)
+                if k == missions:
+                    break
+                first = len(observer.states)
+                if not client.wait_for_service(timeout_sec=10.0):
+                    raise NodeFailed("uav_sim_node offers no ~/start_mission service")
+                future = client.call_async(Trigger.Request())
+                wait_until(group, deadline, "~/start_mission did not answer", future.done)
+                if not future.result().success:
+                    raise NodeFailed(f"~/start_mission refused: {future.result().message}")
+    return flown, policy_lines
