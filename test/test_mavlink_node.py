@@ -26,6 +26,7 @@ from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import Trigger
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from mav_vehicle import MavVehicle, mav2  # noqa: E402
@@ -76,14 +77,21 @@ class Probe:
         self.waypoint_pub = self.node.create_publisher(PoseStamped, "/uav/waypoint", RELIABLE)
         self.node.create_subscription(PoseStamped, "/uav/pose", self._keep(self.poses),
                                       RELIABLE)
-        self.node.create_subscription(DiagnosticArray, "/diagnostics", lambda m: self._keep(
-            self.diagnostics)(m.status[0]), RELIABLE)
+        self.mission: list[DiagnosticStatus] = []
+        self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics,
+                                      RELIABLE)
         self.node.create_subscription(Float64MultiArray, "/uav/state", lambda m: self._keep(
             self.states)(state_from_msg(m)), LATCHED)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.thread = threading.Thread(target=self._spin, daemon=True)
         self.thread.start()
+
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        with self.lock:
+            for status in msg.status:
+                kind = status.name.rsplit(": ", 1)[-1]
+                (self.mission if kind == "mission" else self.diagnostics).append(status)
 
     def _keep(self, store: list):
         def keep(msg):
@@ -115,6 +123,14 @@ class Probe:
                     return
             time.sleep(0.02)
         raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+
+    def resume(self):
+        """Call the bridge's ``~/resume`` (std_srvs/Trigger); return the response."""
+        client = self.node.create_client(Trigger, "/mavlink_bridge_node/resume")
+        assert client.wait_for_service(timeout_sec=10)
+        future = client.call_async(Trigger.Request())
+        self.wait(lambda: future.done(), 10, "the ~/resume answer")
+        return future.result()
 
     def close(self) -> None:
         """Stop spinning and shut the private context down."""
@@ -204,7 +220,7 @@ def test_flight_through_ros(launch, probe, vehicle):
     probe.send(150.0, 0.0, ALT)
     probe.send(5000.0, 0.0, ALT)
     probe.wait(lambda: log_of(proc).count("dropped waypoint") >= 3, 5, "three warnings")
-    time.sleep(0.3)
+    vehicle.wait_heartbeats(1)
     assert proc.poll() is None and near(vehicle, 100, 0)
     bad = [r for r in vehicle.messages("SET_POSITION_TARGET_LOCAL_NED") if r.time > t_bad
            and not (r.msg.x, r.msg.y) == (0.0, 100.0)]
@@ -226,18 +242,54 @@ def test_flight_through_ros(launch, probe, vehicle):
     assert {v.key: v.value for v in probe.diagnostics[-1].values}["link"] == "down"
     t_back = time.monotonic()
     vehicle.restore_link()
-    probe.wait(lambda: probe.diagnostics[-1].level == DiagnosticStatus.OK, 10,
-               "diagnostics OK again")
-    time.sleep(0.3)
+    # Back on the ground after a link loss: suspended, no arming until ~/resume.
+    probe.wait(lambda: probe.diagnostics[-1].level == DiagnosticStatus.WARN
+               and "after a link loss" in probe.diagnostics[-1].message, 10,
+               "diagnostics WARN: suspended")
+    probe.send(100.0, 500.0, ALT)
+    vehicle.wait_heartbeats(2)
     assert not [r for r in vehicle.commands(mav2.MAV_CMD_COMPONENT_ARM_DISARM)
                 if r.time > t_back] and vehicle.on_ground
     assert proc.poll() is None
+    answer = probe.resume()
+    assert answer.success, answer.message
+    probe.send(100.0, 500.0, ALT)
+    vehicle.wait_for(lambda: near(vehicle, 100, 500) and vehicle.altitude > ALT - 2, 15,
+                     "take-off and waypoint after ~/resume")
+
+
+def test_mission_ending_away_from_final_is_reported_failed(launch, probe, vehicle, tmp_path):
+    from conftest import TINY, write_scenario
+    scenario = write_scenario(tmp_path, TINY)     # 8 Wh: about 8 flying steps
+    proc = launch(f"fcu_url:={vehicle.url}", f"scenario:={scenario}", "publish_state:=true",
+                  *FAST)
+    probe.wait(lambda: probe.states, 30, "the first uav/state")
+    probe.wait(lambda: probe.waypoint_pub.get_subscription_count() > 0, 10, "matching")
+    while not probe.states[-1].done:               # hover at the start until the end
+        count = len(probe.states)
+        assert count < 20, "the mission never ended"
+        probe.send(0.0, 0.0, ALT)
+        probe.wait(lambda: len(probe.states) > count, 10, f"state {count}")
+    batteries = [s.battery_wh for s in probe.states]
+    assert batteries[0] == TINY["uav"]["battery_wh"]
+    assert all(b < a for a, b in zip(batteries, batteries[1:]))   # a flying step each
+    probe.wait(lambda: probe.mission and "mission FAILED" in probe.mission[-1].message, 10,
+               "the failure on /diagnostics")
+    assert probe.mission[-1].level == DiagnosticStatus.ERROR
+    assert "away from final_m (400, 400)" in log_of(proc)
+    vehicle.wait_for(lambda: vehicle.on_ground and not vehicle.armed, 15, "landed")
+    assert near(vehicle, 0, 0) and len(vehicle.commands(mav2.MAV_CMD_NAV_LAND)) == 1
+    probe.send(100.0, 0.0, ALT)
+    probe.wait(lambda: "the mission is over" in log_of(proc), 5, "the waypoint dropped")
+    t0 = time.monotonic()
+    vehicle.wait_heartbeats(2)
+    assert [r for r in vehicle.commands() if r.time > t0] == [] and proc.poll() is None
 
 
 def test_sigint_lands_the_vehicle(launch, vehicle):
     proc = launch(f"fcu_url:={vehicle.url}", f"scenario:={SCENARIO}", *FAST)
     vehicle.wait_for(lambda: vehicle.armed and vehicle.altitude > ALT - 2, 30, "take-off")
-    time.sleep(0.3)
+    vehicle.wait_heartbeats(1)
     proc.send_signal(signal.SIGINT)
     assert proc.wait(20) == 0
     assert len(vehicle.commands(mav2.MAV_CMD_NAV_LAND)) == 1
@@ -245,7 +297,10 @@ def test_sigint_lands_the_vehicle(launch, vehicle):
     assert "landing" in log_of(proc)
 
 
-@pytest.mark.parametrize("url", ["nonsense", "tcp:127.0.0.1:notaport", "udpin:127.0.0.1"])
+@pytest.mark.parametrize("url", [
+    "nonsense", "tcp:127.0.0.1:notaport", "udpin:127.0.0.1", "/dev/ttyS0,99999999999999999999",
+    "tcp:127.0.0.1:99999999999999999999", "/dev/ttyS0,0", "udpout:127.0.0.1:70000",
+    "/dev/uav-ls-rl-no-such-port,57600", "tcp:" + "h" * 300 + ":5760"])
 def test_bad_fcu_url_exits_2_with_one_line(ros_env, url):
     result = subprocess.run(node_command(f"fcu_url:={url}"), env=ros_env, capture_output=True,
                             text=True, timeout=60, start_new_session=True)
