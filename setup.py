@@ -46,6 +46,7 @@ setup(
             "ros-jazzy-rmw-fastrtps-cpp",
             "mcap>=1.1",
             "mcap-ros2-support>=0.5",
+            "ros-jazzy-std-srvs",
         ],
         "test": [
             "pytest>=7",
