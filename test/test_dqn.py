@@ -142,7 +142,7 @@ def test_torch_observation_equals_the_env_encoding(tiny, encoding):
     rng = np.random.default_rng(2)
     point = rng.integers(0, model.num_points, 300)
     spent = rng.integers(0, model.energy.last_spent + 12, 300)
-    fast = dqn.TorchObservation(model, encoding)(point, spent).numpy()
+    fast = dqn.torch_observation(model, encoding)(point, spent).numpy()
     np.testing.assert_allclose(fast, encode_observation(model, point, spent, encoding),
                                atol=1e-6)
 

@@ -92,7 +92,7 @@ def test_torch_features_equal_the_numpy_encoding():
     rng = np.random.default_rng(0)
     point = rng.integers(0, model.num_points, 400)
     spent = rng.integers(0, model.energy.last_spent + 20, 400)
-    fast = dqn.TorchObservation(model, "fourier")(point, spent).numpy()
+    fast = dqn.torch_observation(model, "fourier")(point, spent).numpy()
     np.testing.assert_allclose(fast, encode_observation(model, point, spent, "fourier"),
                                atol=1e-6)
 

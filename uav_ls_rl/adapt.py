@@ -36,8 +36,8 @@ import torch
 from torch import nn
 
 from uav_ls_rl.channel import expected_rate
-from uav_ls_rl.dqn import (DEFAULT, NStepAccumulator, ReplayBuffer, TorchObservation,
-                           new_state, q_state, reward_scale, train)
+from uav_ls_rl.dqn import (DEFAULT, NStepAccumulator, ReplayBuffer, new_state, q_state,
+                           reward_scale, torch_observation, train)
 from uav_ls_rl.errors import UserError
 from uav_ls_rl.mission import MissionModel, fly
 from uav_ls_rl.planner import action_values, solve
@@ -212,7 +212,7 @@ class Learner:
         self.nominal = MissionModel(nominal)
         self.metadata = dict(metadata)
         self.encoding = str(metadata.get("encoding", "onehot"))
-        self.encode = TorchObservation(self.nominal, self.encoding)
+        self.encode = torch_observation(self.nominal, self.encoding)
         self.scale = reward_scale(self.nominal, DEFAULT)
         self.belief = RateBelief(self.nominal, cfg)
         self.rng = np.random.default_rng(cfg.seed)

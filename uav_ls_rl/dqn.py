@@ -144,14 +144,19 @@ def reward_config(model: MissionModel, cfg: DqnConfig) -> RewardConfig:
                         landing_bonus=cfg.landing_bonus)
 
 
-class TorchObservation:
-    """The observation encodings of :mod:`uav_ls_rl.env`, as one table look-up in torch."""
+def torch_observation(model: MissionModel, encoding: str):
+    """The trainer's torch encoder of ``encoding``: ``(point, spent) -> (N, obs_size)``.
 
-    def __new__(cls, model: MissionModel, encoding: str):
-        """The ``fourier`` encoding has its own torch form (two battery-dependent columns)."""
-        if encoding == "fourier":
-            return features.TorchFeatures(model)
-        return super().__new__(cls)
+    ``fourier`` has its own form (:class:`uav_ls_rl.features.TorchFeatures`, three
+    battery-dependent columns); the others are one table look-up (:class:`TorchObservation`).
+    """
+    if encoding == "fourier":
+        return features.TorchFeatures(model)
+    return TorchObservation(model, encoding)
+
+
+class TorchObservation:
+    """The one-battery-column encodings of :mod:`uav_ls_rl.env`, as a table look-up in torch."""
 
     def __init__(self, model: MissionModel, encoding: str):
         from uav_ls_rl.env import encode_observation
@@ -403,7 +408,7 @@ def train(model: MissionModel, cfg: DqnConfig, state: TrainState, *, optimal_dat
     rng = state.rng
     q_net, target_net, optimizer, buffer = (state.q_network, state.target_network,
                                             state.optimizer, state.buffer)
-    encode = TorchObservation(model, cfg.encoding)
+    encode = torch_observation(model, cfg.encoding)
     env = BatchedMissionEnv(model, cfg.num_envs, rates="sampled", encoding=cfg.encoding,
                             rewards=reward_config(model, cfg), seed=int(rng.integers(2 ** 63)))
     nstep = NStepAccumulator(cfg.num_envs, cfg.n_step, cfg.gamma)
