@@ -138,13 +138,36 @@ def test_fine_preset_trains_a_fine_grid_through_its_curriculum(small_fine):
                        episodes=5_000, stop_ratio=0.99)
     assert reason == "ratio", f"best greedy ratio only {state.best_ratio:.3f}"
     assert state.best_result["returned"] and state.best_result["landed_steps"] > 0
-    (grid, stage_episodes, stage_steps, _, stage_ratio), = state.stages
-    assert grid == 11 and stage_ratio > 0.9
+    assert {row[0] for row in state.stages} == {11}          # attempts of one stage
+    stage_episodes = sum(row[1] for row in state.stages)
+    stage_steps = sum(row[2] for row in state.stages)
+    assert max(row[4] for row in state.stages) > 0.9
     # The fine stage counts on from the coarse one and explores from the seeded epsilon.
     fine_rows = [row for row in state.metrics]
     assert fine_rows[0][0] == stage_episodes + 1 and state.env_steps > stage_steps
     assert fine_rows[0][6] <= curriculum.SEEDED["eps_start"] + 1e-9
     assert state.first_ratio_99_episode > stage_episodes
+
+
+def test_a_stalled_coarsest_stage_starts_again_and_the_best_attempt_seeds_the_next(
+        small_fine, monkeypatch):
+    model, _ = small_fine
+    monkeypatch.setattr(curriculum, "ATTEMPT_EPISODES", 40)   # too few to reach 99%
+    cfg = dataclasses.replace(dqn.FINE, num_envs=8, buffer_size=5_000, learning_starts=256,
+                              batch_size=32, eval_every_episodes=20)
+    state = dqn.new_state(model, cfg, 0)
+    seeded, _, stopped = curriculum.coarse_stages(model, cfg, state, episodes=10_000)
+    assert stopped is None and seeded.eps_start == curriculum.SEEDED["eps_start"]
+    assert len(state.stages) == curriculum.ATTEMPTS
+    assert all(row[0] == 11 and 40 <= row[1] < 40 + cfg.num_envs for row in state.stages)
+    assert state.episodes == sum(row[1] for row in state.stages)
+    ratios = [row[4] for row in state.stages]
+    assert len(set(ratios)) > 1                                    # new weights each time
+    # The run now holds the best attempt's weights: its greedy coarse mission is the best.
+    coarse = MissionModel(curriculum.coarse_scenario(model.scenario, 11))
+    optimal, _ = optimal_mission(coarse)
+    flown = dqn.greedy_mission(coarse, state.q_network, cfg.encoding, cfg.shield)
+    assert flown.ratio_to(optimal.collected_data) == pytest.approx(max(ratios))
 
 
 def test_train_command_picks_the_fine_preset_for_a_fine_grid(tmp_path):

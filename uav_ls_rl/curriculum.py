@@ -13,7 +13,11 @@ from the weights of the one before; a seeded stage explores less (:data:`SEEDED`
 A coarse stage ends once its greedy mission reaches :data:`STAGE_RATIO` of that grid's
 dynamic-programming optimum (the signal ``--stop-ratio`` uses for the last stage), or when
 its budget is spent: :data:`STAGE_TIME_SHARE` of the run's time limit, or
-:data:`STAGE_EPISODES` missions.
+:data:`STAGE_EPISODES` missions. The coarsest stage, the only one trained from fresh
+weights, runs as up to :data:`ATTEMPTS` attempts of :data:`ATTEMPT_EPISODES` missions, each
+from new weights and a new seed, and the best attempt seeds the next stage: a fresh run
+that has not found the optimum's route by then has usually settled on one with a wasted
+step and rarely leaves it, while a new one usually gets there first.
 """
 
 from __future__ import annotations
@@ -32,6 +36,11 @@ STAGE_RATIO = 0.99
 STAGE_TIME_SHARE = 0.2
 #: ... or after this many missions.
 STAGE_EPISODES = 3000
+#: The coarsest stage starts again from new weights after this many missions below
+#: STAGE_RATIO ...
+ATTEMPT_EPISODES = 2500
+#: ... at most this many times in all (within the stage's share of the time limit).
+ATTEMPTS = 6
 #: What a stage seeded by a coarser one changes: its Q-values are nearly right, so it
 #: starts at low epsilon, starts most missions where the real one starts, and checks its
 #: greedy mission often (each check can keep better weights).
@@ -99,30 +108,38 @@ def coarse_stages(model: MissionModel, cfg, state, *, time_limit_s=None, episode
             optimal, _ = optimal_mission(coarse)
         except UserError:   # snapping made the coarse mission infeasible: skip the grid
             continue
-        left = None if time_limit_s is None else time_limit_s - (state.wall_s - wall_start)
-        budget = STAGE_EPISODES if episodes is None else min(STAGE_EPISODES,
-                                                             episodes - state.episodes)
-        if budget < 1 or (left is not None and left <= 0):
+        stage_wall = state.wall_s
+        attempts, attempt_episodes = ((ATTEMPTS, ATTEMPT_EPISODES) if weights is None
+                                      else (1, STAGE_EPISODES))
+        best = reason = None
+        for _ in range(attempts):
+            budget = attempt_episodes if episodes is None else min(attempt_episodes,
+                                                                   episodes - state.episodes)
+            limit = None
+            if time_limit_s is not None:
+                limit = min(time_limit_s - (state.wall_s - wall_start),
+                            STAGE_TIME_SHARE * time_limit_s - (state.wall_s - stage_wall))
+            if budget < 1 or (limit is not None and limit <= 0):
+                break
+            sub = dqn.new_state(coarse, stage_cfg, int(state.rng.integers(2 ** 31)))
+            if weights is not None:
+                sub.q_network.load_state_dict(weights)
+                sub.target_network.load_state_dict(weights)
+            reason = dqn.train(coarse, stage_cfg, sub, optimal_data=optimal.collected_data,
+                               episodes=budget, time_limit_s=limit,
+                               stop_ratio=STAGE_RATIO, between_steps=(
+                                   None if between_steps is None
+                                   else lambda _sub: between_steps(state)))
+            _count_stage(state, grid, sub)
+            if best is None or sub.best_score > best.best_score:
+                best = sub
+            if reason != "episodes":
+                break
+        if best is None:
             break
-        limit = None if left is None else min(left, STAGE_TIME_SHARE * time_limit_s)
-        sub = dqn.new_state(coarse, stage_cfg, int(state.rng.integers(2 ** 31)))
-        if weights is not None:
-            sub.q_network.load_state_dict(weights)
-            sub.target_network.load_state_dict(weights)
-        reason = dqn.train(coarse, stage_cfg, sub, optimal_data=optimal.collected_data,
-                           episodes=budget, time_limit_s=limit,
-                           stop_ratio=STAGE_RATIO, between_steps=(
-                               None if between_steps is None
-                               else lambda _sub: between_steps(state)))
-        weights = sub.best_state
+        weights = best.best_state
         state.q_network.load_state_dict(weights)
         state.target_network.load_state_dict(weights)
-        state.episodes += sub.episodes
-        state.stage_start_episode = state.episodes
-        state.env_steps += sub.env_steps
-        state.wall_s += sub.wall_s
-        state.stages.append((grid, sub.episodes, sub.env_steps, round(sub.wall_s, 3),
-                             sub.best_ratio))
         if reason not in ("ratio", "time", "episodes"):
             return cfg, time_limit_s, reason
         stage_cfg = seeded_config(cfg)
@@ -131,3 +148,13 @@ def coarse_stages(model: MissionModel, cfg, state, *, time_limit_s=None, episode
     if time_limit_s is not None:
         time_limit_s = max(time_limit_s - (state.wall_s - wall_start), 0.0)
     return seeded_config(cfg), time_limit_s, None
+
+
+def _count_stage(state, grid: int, sub) -> None:
+    """Add a finished stage (or attempt) ``sub`` to the run's counters and stage rows."""
+    state.episodes += sub.episodes
+    state.stage_start_episode = state.episodes
+    state.env_steps += sub.env_steps
+    state.wall_s += sub.wall_s
+    state.stages.append((grid, sub.episodes, sub.env_steps, round(sub.wall_s, 3),
+                         sub.best_ratio))
