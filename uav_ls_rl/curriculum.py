@@ -12,12 +12,12 @@ from the weights of the one before; a seeded stage explores less (:data:`SEEDED`
 
 A coarse stage ends once its greedy mission reaches :data:`STAGE_RATIO` of that grid's
 dynamic-programming optimum (the signal ``--stop-ratio`` uses for the last stage), or when
-its budget is spent: :data:`STAGE_TIME_SHARE` of the run's time limit, or
-:data:`STAGE_EPISODES` missions. The coarsest stage, the only one trained from fresh
-weights, runs as up to :data:`ATTEMPTS` attempts of :data:`ATTEMPT_EPISODES` missions, each
-from new weights and a new seed, and the best attempt seeds the next stage: a fresh run
-that has not found the optimum's route by then has usually settled on one with a wasted
-step and rarely leaves it, while a new one usually gets there first.
+its share of the run's time limit (:data:`STAGE_TIME_SHARE`) is spent. It runs as attempts
+of :data:`ATTEMPT_EPISODES` missions, up to :data:`ATTEMPTS`, each from the same starting
+weights (fresh ones on the coarsest grid) with a new seed, and the best attempt seeds the
+next stage. A run that has not found the optimum's route by then has usually settled on
+one with a wasted step or a short rest and rarely leaves it, while a new attempt usually
+gets there first (``docs/training.md``, "Fine grids").
 """
 
 from __future__ import annotations
@@ -32,14 +32,12 @@ from uav_ls_rl.scenario import Scenario, scenario_from_dict
 COARSEST_GRID = 11
 #: A coarse stage ends when its greedy mission collects this fraction of its optimum ...
 STAGE_RATIO = 0.99
-#: ... or after this share of the run's time limit ...
+#: ... or after this share of the run's time limit.
 STAGE_TIME_SHARE = 0.2
-#: ... or after this many missions.
-STAGE_EPISODES = 3000
-#: The coarsest stage starts again from new weights after this many missions below
+#: A stage starts again from its starting weights after this many missions below
 #: STAGE_RATIO ...
 ATTEMPT_EPISODES = 2500
-#: ... at most this many times in all (within the stage's share of the time limit).
+#: ... at most this many attempts in all.
 ATTEMPTS = 6
 #: What a stage seeded by a coarser one changes: its Q-values are nearly right, so it
 #: starts at low epsilon, starts most missions where the real one starts, and checks its
@@ -109,11 +107,9 @@ def coarse_stages(model: MissionModel, cfg, state, *, time_limit_s=None, episode
         except UserError:   # snapping made the coarse mission infeasible: skip the grid
             continue
         stage_wall = state.wall_s
-        attempts, attempt_episodes = ((ATTEMPTS, ATTEMPT_EPISODES) if weights is None
-                                      else (1, STAGE_EPISODES))
         best = reason = None
-        for _ in range(attempts):
-            budget = attempt_episodes if episodes is None else min(attempt_episodes,
+        for _ in range(ATTEMPTS):
+            budget = ATTEMPT_EPISODES if episodes is None else min(ATTEMPT_EPISODES,
                                                                    episodes - state.episodes)
             limit = None
             if time_limit_s is not None:
