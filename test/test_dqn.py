@@ -14,7 +14,7 @@ import pytest
 import torch
 from conftest import TINY
 
-from uav_ls_rl import dqn
+from uav_ls_rl import dqn, replay
 from uav_ls_rl.env import encode_observation
 from uav_ls_rl.mission import MissionModel
 from uav_ls_rl.planner import optimal_mission
@@ -38,7 +38,7 @@ def quick(**changes) -> dqn.DqnConfig:
 
 
 def test_replay_buffer_wraps_and_keeps_the_newest():
-    buffer = dqn.ReplayBuffer(5)
+    buffer = replay.ReplayBuffer(5)
     for start, count in ((0, 3), (3, 4)):
         values = np.arange(start, start + count)
         buffer.add(values, values + 100, values % 9, values * 0.5, np.ones(count), values + 1,
@@ -54,15 +54,15 @@ def test_replay_buffer_wraps_and_keeps_the_newest():
 
 
 def test_replay_buffer_survives_a_checkpoint_round_trip():
-    buffer = dqn.ReplayBuffer(10)
+    buffer = replay.ReplayBuffer(10)
     values = np.arange(7)
     buffer.add(values, values, values, values * 1.5, values * 0.1, values, values)
     data = io.BytesIO()
     torch.save(buffer.state_dict(), data)
     data.seek(0)
-    again = dqn.ReplayBuffer.from_state_dict(torch.load(data, weights_only=True))
+    again = replay.ReplayBuffer.from_state_dict(torch.load(data, weights_only=True))
     assert (again.size, again.cursor, again.capacity) == (7, 7, 10)
-    for name in dqn.ReplayBuffer.FIELDS:
+    for name in replay.ReplayBuffer.FIELDS:
         np.testing.assert_array_equal(getattr(again, name), getattr(buffer, name))
 
 
@@ -99,7 +99,7 @@ def test_nstep_transitions_match_the_definition(n, gamma, cut):
     rng = np.random.default_rng(n)
     num_envs, steps = 3, 60
     streams = [[] for _ in range(num_envs)]
-    acc = dqn.NStepAccumulator(num_envs, n, gamma)
+    acc = replay.NStepAccumulator(num_envs, n, gamma)
     emitted = []
     state = rng.integers(0, 1000, size=(num_envs, 2))
     for t in range(steps):

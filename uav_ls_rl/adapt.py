@@ -36,12 +36,12 @@ import torch
 from torch import nn
 
 from uav_ls_rl.channel import expected_rate
-from uav_ls_rl.dqn import (DEFAULT, NStepAccumulator, ReplayBuffer, new_state, q_state,
-                           reward_scale, torch_observation, train)
+from uav_ls_rl.dqn import DEFAULT, new_state, q_state, reward_scale, torch_observation, train
 from uav_ls_rl.errors import UserError
 from uav_ls_rl.mission import MissionModel, fly
 from uav_ls_rl.planner import action_values, solve
 from uav_ls_rl.policy import QNetwork, QPolicy
+from uav_ls_rl.replay import NStepAccumulator, ReplayBuffer
 from uav_ls_rl.scenario import Scenario
 
 METHODS = ("model", "dqn", "live")
