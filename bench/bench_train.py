@@ -136,8 +136,9 @@ def scale_table(grids: list[int], layouts: list[str], seeds: list[int],
                 stop_ratio: float) -> list[dict]:
     """The scale table: each run in a fresh process (its own peak memory)."""
     print("| grid | scenario | cell [m] | optimal steps | preset | seed | time to 99% [s] | "
-          "episodes to 99% | final % of optimum | env steps/s | peak RSS [MB] |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|")
+          "episodes to 99% | final % of optimum | stages: grid missions -> % of its optimum | "
+          "env steps/s | peak RSS [MB] |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     results = []
     for grid in grids:
         limit = 1800.0 if grid > 41 else 300.0
@@ -154,7 +155,8 @@ def scale_table(grids: list[int], layouts: list[str], seeds: list[int],
                 print(f"| {grid} | {layout} | {model.scenario.cell_m:g} | {steps} | "
                       f"{r['preset']} | {seed} | {_fmt(r['time_to_99_s'], '.1f')} | "
                       f"{_fmt(r['episodes_to_99'], 'd')} | {100 * r['best_ratio']:.2f} | "
-                      f"{r['train_env_steps_per_s']:.0f} | {r['peak_rss_mb']:.0f} |",
+                      f"{_stages(r['stages'])} | {r['train_env_steps_per_s']:.0f} | "
+                      f"{r['peak_rss_mb']:.0f} |",
                       flush=True)
     return results
 
@@ -172,6 +174,11 @@ def env_speed(name: str, num_envs: int, seconds: float = 3.0) -> float:
             env.reset(env.done)
         steps += num_envs
     return steps / (time.perf_counter() - start)
+
+
+def _stages(rows) -> str:
+    """Coarse stages (and their attempts) as ``grid: missions -> % of its optimum``."""
+    return "; ".join(f"{row[0]}: {row[1]} -> {100 * row[4]:.1f}" for row in rows) or "-"
 
 
 def _fmt(value, spec):

@@ -46,8 +46,9 @@ def main() -> int:
     state = dqn.new_state(model, cfg, args.seed)
     cpu0 = time.process_time()
 
-    def progress(st, eps, ratio):
-        print(f"  ep {st.episodes:6d} steps {st.env_steps:9d} t {st.wall_s:6.1f} "
+    def progress(st, eps, ratio, stage=None):
+        where = f"stage {stage:3d}" if stage else "         "
+        print(f"  {where} ep {st.episodes:6d} steps {st.env_steps:9d} t {st.wall_s:6.1f} "
               f"eps {eps:.3f} greedy {100 * ratio:6.2f}%", flush=True)
     reason = dqn.train(model, cfg, state, optimal_data=optimal.collected_data,
                        time_limit_s=args.time_limit, stop_ratio=args.stop_ratio,

@@ -134,9 +134,17 @@ def test_fine_preset_trains_a_fine_grid_through_its_curriculum(small_fine):
     cfg = dataclasses.replace(dqn.FINE, num_envs=8, buffer_size=20_000, learning_starts=256,
                               batch_size=64)
     state = dqn.new_state(model, cfg, 0)
+    reports = []
     reason = dqn.train(model, cfg, state, optimal_data=optimal.collected_data,
-                       episodes=5_000, stop_ratio=0.99)
+                       episodes=5_000, stop_ratio=0.99,
+                       progress=lambda st, eps, ratio, stage=None: reports.append(
+                           (stage, st is state, st.episodes)))
     assert reason == "ratio", f"best greedy ratio only {state.best_ratio:.3f}"
+    # Progress is reported in every stage: first the coarse one's own state, then the run's.
+    stages = [stage for stage, _, _ in reports]
+    assert stages[0] == 11 and stages[-1] is None
+    assert stages == sorted(stages, key=lambda stage: stage is None)
+    assert all(is_run == (stage is None) for stage, is_run, _ in reports)
     assert state.best_result["returned"] and state.best_result["landed_steps"] > 0
     assert {row[0] for row in state.stages} == {11}          # attempts of one stage
     stage_episodes = sum(row[1] for row in state.stages)
@@ -149,22 +157,27 @@ def test_fine_preset_trains_a_fine_grid_through_its_curriculum(small_fine):
     assert state.first_ratio_99_episode > stage_episodes
 
 
-def test_a_stalled_coarsest_stage_starts_again_and_the_best_attempt_seeds_the_next(
-        small_fine, monkeypatch):
-    model, _ = small_fine
+def test_a_stalled_coarse_stage_starts_again_and_its_best_attempt_seeds_the_next(
+        monkeypatch):
+    model = MissionModel(scenario_from_dict(dict(SMALL_FINE, grid={"size_m": 400,
+                                                                   "cell_m": 10})))
     monkeypatch.setattr(curriculum, "ATTEMPT_EPISODES", 40)   # too few to reach 99%
+    monkeypatch.setattr(curriculum, "SEEDED_ATTEMPT_EPISODES", 20)
     cfg = dataclasses.replace(dqn.FINE, num_envs=8, buffer_size=5_000, learning_starts=256,
                               batch_size=32, eval_every_episodes=20)
     state = dqn.new_state(model, cfg, 0)
     seeded, _, stopped = curriculum.coarse_stages(model, cfg, state, episodes=10_000)
     assert stopped is None and seeded.eps_start == curriculum.SEEDED["eps_start"]
-    assert len(state.stages) == curriculum.ATTEMPTS
-    assert all(row[0] == 11 and 40 <= row[1] < 40 + cfg.num_envs for row in state.stages)
+    assert [row[0] for row in state.stages] == [11] * curriculum.ATTEMPTS + [21] * \
+        curriculum.ATTEMPTS
+    for row in state.stages:
+        budget = 40 if row[0] == 11 else 20
+        assert budget <= row[1] < budget + cfg.num_envs
     assert state.episodes == sum(row[1] for row in state.stages)
-    ratios = [row[4] for row in state.stages]
-    assert len(set(ratios)) > 1                                    # new weights each time
-    # The run now holds the best attempt's weights: its greedy coarse mission is the best.
-    coarse = MissionModel(curriculum.coarse_scenario(model.scenario, 11))
+    ratios = [row[4] for row in state.stages if row[0] == 21]
+    assert len(set(ratios)) > 1                                    # a new seed each time
+    # The run now holds the best 21 x 21 attempt's weights: its greedy mission is the best.
+    coarse = MissionModel(curriculum.coarse_scenario(model.scenario, 21))
     optimal, _ = optimal_mission(coarse)
     flown = dqn.greedy_mission(coarse, state.q_network, cfg.encoding, cfg.shield)
     assert flown.ratio_to(optimal.collected_data) == pytest.approx(max(ratios))

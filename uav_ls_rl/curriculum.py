@@ -13,11 +13,12 @@ from the weights of the one before; a seeded stage explores less (:data:`SEEDED`
 A coarse stage ends once its greedy mission reaches :data:`STAGE_RATIO` of that grid's
 dynamic-programming optimum (the signal ``--stop-ratio`` uses for the last stage), or when
 its share of the run's time limit (:data:`STAGE_TIME_SHARE`) is spent. It runs as attempts
-of :data:`ATTEMPT_EPISODES` missions, up to :data:`ATTEMPTS`, each from the same starting
-weights (fresh ones on the coarsest grid) with a new seed, and the best attempt seeds the
-next stage. A run that has not found the optimum's route by then has usually settled on
-one with a wasted step or a short rest and rarely leaves it, while a new attempt usually
-gets there first (``docs/training.md``, "Fine grids").
+of :data:`ATTEMPT_EPISODES` missions (:data:`SEEDED_ATTEMPT_EPISODES` on a seeded grid), up
+to :data:`ATTEMPTS`, each from the same starting weights (fresh ones on the coarsest grid)
+with a new seed, and the best attempt seeds the next stage. A run that has not found the
+optimum's route by then has usually settled on one with a wasted step or a short rest and
+rarely leaves it, while a new attempt usually gets there first (``docs/training.md``,
+"Fine grids").
 """
 
 from __future__ import annotations
@@ -33,10 +34,12 @@ COARSEST_GRID = 11
 #: A coarse stage ends when its greedy mission collects this fraction of its optimum ...
 STAGE_RATIO = 0.99
 #: ... or after this share of the run's time limit.
-STAGE_TIME_SHARE = 0.2
+STAGE_TIME_SHARE = 0.3
 #: A stage starts again from its starting weights after this many missions below
-#: STAGE_RATIO ...
+#: STAGE_RATIO: on the coarsest grid, from fresh weights ...
 ATTEMPT_EPISODES = 2500
+#: ... and on a grid seeded by a coarser one (those that get there need a few hundred) ...
+SEEDED_ATTEMPT_EPISODES = 1200
 #: ... at most this many attempts in all.
 ATTEMPTS = 6
 #: What a stage seeded by a coarser one changes: its Q-values are nearly right, so it
@@ -85,7 +88,7 @@ def seeded_config(cfg):
 
 
 def coarse_stages(model: MissionModel, cfg, state, *, time_limit_s=None, episodes=None,
-                  between_steps=None):
+                  progress=None, between_steps=None):
     """Train the coarse stages of ``model``'s curriculum and seed ``state`` with the result.
 
     Returns ``(cfg, time_limit_s, stopped)``: the configuration and time left for the fine
@@ -108,8 +111,9 @@ def coarse_stages(model: MissionModel, cfg, state, *, time_limit_s=None, episode
             continue
         stage_wall = state.wall_s
         best = reason = None
+        attempt_episodes = ATTEMPT_EPISODES if weights is None else SEEDED_ATTEMPT_EPISODES
         for _ in range(ATTEMPTS):
-            budget = ATTEMPT_EPISODES if episodes is None else min(ATTEMPT_EPISODES,
+            budget = attempt_episodes if episodes is None else min(attempt_episodes,
                                                                    episodes - state.episodes)
             limit = None
             if time_limit_s is not None:
@@ -125,7 +129,8 @@ def coarse_stages(model: MissionModel, cfg, state, *, time_limit_s=None, episode
                                episodes=budget, time_limit_s=limit,
                                stop_ratio=STAGE_RATIO, between_steps=(
                                    None if between_steps is None
-                                   else lambda _sub: between_steps(state)))
+                                   else lambda _sub: between_steps(state)),
+                               progress=_stage_progress(progress, grid))
             _count_stage(state, grid, sub)
             if best is None or sub.best_score > best.best_score:
                 best = sub
@@ -144,6 +149,13 @@ def coarse_stages(model: MissionModel, cfg, state, *, time_limit_s=None, episode
     if time_limit_s is not None:
         time_limit_s = max(time_limit_s - (state.wall_s - wall_start), 0.0)
     return seeded_config(cfg), time_limit_s, None
+
+
+def _stage_progress(progress, grid: int):
+    """The run's progress callback, told which coarse stage it reports on."""
+    if progress is None:
+        return None
+    return lambda sub, epsilon, ratio: progress(sub, epsilon, ratio, stage=grid)
 
 
 def _count_stage(state, grid: int, sub) -> None:

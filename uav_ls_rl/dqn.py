@@ -265,7 +265,7 @@ def epsilon_at(cfg: DqnConfig, episode: int) -> float:
 def train(model: MissionModel, cfg: DqnConfig, state: TrainState, *, optimal_data: float,
           episodes: int | None = None, time_limit_s: float | None = None,
           stop_ratio: float | None = None,
-          progress: Callable[[TrainState, float, float], None] | None = None,
+          progress: Callable[..., None] | None = None,
           between_steps: Callable[[TrainState], str | None] | None = None) -> str:
     """Run Algorithm 1 (with ``cfg``'s extensions) until a budget is spent.
 
@@ -275,13 +275,16 @@ def train(model: MissionModel, cfg: DqnConfig, state: TrainState, *, optimal_dat
     ``"ratio"`` or ``"interrupted"`` (Ctrl-C; ``state`` is consistent and can be saved).
     ``between_steps(state)`` runs before each batched step, where ``state`` is consistent
     (periodic checkpoints, stop requests): a reason it returns stops training with it.
+    ``progress(state, epsilon, ratio)`` runs after each greedy check; during a coarse stage
+    of the curriculum it is ``progress(stage_state, epsilon, ratio, stage=grid)``, with the
+    stage's own counters and ratio (to that grid's optimum).
     """
     torch.set_num_threads(cfg.torch_threads)
     if cfg.curriculum:
         from uav_ls_rl import curriculum
         cfg, time_limit_s, stopped = curriculum.coarse_stages(
             model, cfg, state, time_limit_s=time_limit_s, episodes=episodes,
-            between_steps=between_steps)
+            progress=progress, between_steps=between_steps)
         if stopped is not None:
             return stopped
     rng = state.rng

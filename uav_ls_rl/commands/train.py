@@ -192,10 +192,15 @@ def _train(args: argparse.Namespace, out: Path, stops, layers: list[tuple[str, d
     from uav_ls_rl.training_log import TensorBoardLog, write_csv
     board = TensorBoardLog(out, dqn.METRIC_COLUMNS, dqn.GREEDY_COLUMNS, state)
 
-    def progress(st, epsilon, ratio):
-        board.update(st)
-        bar.update(st.episodes - bar.n)
-        bar.set_postfix_str(f"eps={epsilon:.3f} greedy={100 * ratio:.1f}% of opt "
+    def progress(st, epsilon, ratio, stage=None):
+        if stage is None:
+            board.update(st)
+            bar.update(st.episodes - bar.n)
+            where = ""
+        else:   # a coarse stage of the curriculum: its own counters, its own optimum
+            bar.update(state.episodes + st.episodes - bar.n)
+            where = f"stage {stage}x{stage} "
+        bar.set_postfix_str(f"{where}eps={epsilon:.3f} greedy={100 * ratio:.1f}% of opt "
                             f"best={100 * st.best_ratio:.1f}%")
 
     checkpoint_path = out / "checkpoint.pt"
