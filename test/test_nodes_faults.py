@@ -85,8 +85,11 @@ def test_simulator_drops_bad_commands_and_steps_on_good_ones(peer):
     assert (landed.x_m, landed.y_m, landed.landed, landed.ls_available) == (100, 600, True, True)
     landed_wh = MODEL.energy.landed_units * float(MODEL.energy.unit_j) / 3600
     assert math.isclose(observer.states[-2][1].battery_wh - landed.battery_wh, landed_wh)
-    wait_for(lambda: len(observer.received["/uav/pose"]) == len(observer.states) - 1, 5,
+    # A pose per step; the start's pose too when the subscription matched before it was sent
+    # (the state is latched, the pose is not).
+    wait_for(lambda: len(observer.received["/uav/pose"]) >= len(observer.states) - 1, 5,
              "a pose per step")
+    assert len(observer.received["/uav/pose"]) - len(observer.states) in (-1, 0)
     assert [p.pose.position.z for p in observer.received["/uav/pose"][-3:]] == [40.0, 0, 0]
     wait_for(lambda: observer.received["/uav/path"] and len(
         observer.received["/uav/path"][-1].poses) == len(observer.states), 5, "the path")
