@@ -8,7 +8,10 @@ grid-independent ``fourier`` encoding (:mod:`uav_ls_rl.features`) and rewards sc
 the grid (``grid_reward_scale``), a Q-network of the coarse grid is a Q-network of the fine
 one, in the same units. So the ``fine`` preset trains the scenario on the paper's 11 x 11
 grid first (seconds), then on each finer grid up to the asked one, each stage starting
-from the weights of the one before; a seeded stage explores less (:data:`SEEDED`).
+from the weights of the one before; a seeded stage explores less and learns slower
+(:data:`SEEDED`). Each seeded stage first flies its seed: a coarse stage whose seed
+already reaches :data:`STAGE_RATIO` is not trained (a row of 0 missions), and the fine
+stage keeps the seed as its best weights until training beats it.
 
 A coarse stage ends once its greedy mission reaches :data:`STAGE_RATIO` of that grid's
 dynamic-programming optimum (the signal ``--stop-ratio`` uses for the last stage), or when
@@ -43,9 +46,12 @@ SEEDED_ATTEMPT_EPISODES = 1200
 #: ... at most this many attempts in all.
 ATTEMPTS = 6
 #: What a stage seeded by a coarser one changes: its Q-values are nearly right, so it
-#: starts at low epsilon, starts most missions where the real one starts, and checks its
-#: greedy mission often (each check can keep better weights).
-SEEDED = {"eps_start": 0.1, "exploring_starts": 0.25, "eval_every_episodes": 25}
+#: starts at low epsilon, starts most missions where the real one starts, checks its
+#: greedy mission often (each check can keep better weights) and learns ten times slower:
+#: a fresh Adam optimizer moves every weight by about the learning rate per update however
+#: small the gradient, and at 1e-3 that undoes the seed's route within a few dozen missions.
+SEEDED = {"eps_start": 0.1, "exploring_starts": 0.25, "eval_every_episodes": 25,
+          "learning_rate": 1e-4}
 
 
 def coarse_grids(grid: int, coarsest: int = COARSEST_GRID) -> list[int]:
@@ -109,6 +115,12 @@ def coarse_stages(model: MissionModel, cfg, state, *, time_limit_s=None, episode
             optimal, _ = optimal_mission(coarse)
         except UserError:   # snapping made the coarse mission infeasible: skip the grid
             continue
+        if weights is not None:   # the seed may fly this grid well already
+            seed = dqn.greedy_mission(coarse, state.q_network, cfg.encoding, cfg.shield)
+            ratio = seed.ratio_to(optimal.collected_data)
+            if ratio >= STAGE_RATIO:
+                state.stages.append((grid, 0, 0, 0.0, ratio))
+                continue
         stage_wall = state.wall_s
         best = reason = None
         attempt_episodes = ATTEMPT_EPISODES if weights is None else SEEDED_ATTEMPT_EPISODES
@@ -148,7 +160,10 @@ def coarse_stages(model: MissionModel, cfg, state, *, time_limit_s=None, episode
         return dataclasses.replace(cfg, curriculum=False), time_limit_s, None
     if time_limit_s is not None:
         time_limit_s = max(time_limit_s - (state.wall_s - wall_start), 0.0)
-    return seeded_config(cfg), time_limit_s, None
+    seeded = seeded_config(cfg)
+    for group in state.optimizer.param_groups:
+        group["lr"] = seeded.learning_rate
+    return seeded, time_limit_s, None
 
 
 def _stage_progress(progress, grid: int):

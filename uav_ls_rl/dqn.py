@@ -277,7 +277,8 @@ def train(model: MissionModel, cfg: DqnConfig, state: TrainState, *, optimal_dat
     (periodic checkpoints, stop requests): a reason it returns stops training with it.
     ``progress(state, epsilon, ratio)`` runs after each greedy check; during a coarse stage
     of the curriculum it is ``progress(stage_state, epsilon, ratio, stage=grid)``, with the
-    stage's own counters and ratio (to that grid's optimum).
+    stage's own counters and ratio (to that grid's optimum). The fine stage's first greedy
+    check flies the curriculum's seed before any training.
     """
     torch.set_num_threads(cfg.torch_threads)
     if cfg.curriculum:
@@ -287,6 +288,10 @@ def train(model: MissionModel, cfg: DqnConfig, state: TrainState, *, optimal_dat
             progress=progress, between_steps=between_steps)
         if stopped is not None:
             return stopped
+        if not state.greedy or state.greedy[-1][0] != state.episodes:
+            ratio = greedy_check(model, cfg, state, optimal_data, state.wall_s)  # the seed
+            if stop_ratio is not None and ratio >= stop_ratio:
+                return "ratio"
     rng = state.rng
     q_net, target_net, optimizer, buffer = (state.q_network, state.target_network,
                                             state.optimizer, state.buffer)
