@@ -15,7 +15,7 @@ on the paper's 10 dB scenario; then the raw speed of the batched environment.
     python bench/bench_train.py --scale --grids 41 --layouts city spread --seeds 0
 
 The scale table trains the layouts of ``bench/scale_scenarios.py`` on 11, 21, 41 and 81
-points per axis with the preset the trainer picks by size (``fine`` above 21), each run in
+points per axis with the preset the trainer picks by size (``fine`` from 21 up), each run in
 its own process so that its peak resident memory is its own; 300 s per run, 1800 s on
 81 x 81.
 

@@ -125,7 +125,7 @@ def test_grid_reward_scale_keeps_q_values_in_the_coarse_grid_units():
 
 def test_auto_preset_by_grid_size():
     assert dqn.auto_preset(paper_on(100.0)) == "default"
-    assert dqn.auto_preset(paper_on(50.0)) == "default"       # 21 x 21
+    assert dqn.auto_preset(paper_on(50.0)) == "fine"          # 21 x 21
     assert dqn.auto_preset(paper_on(25.0)) == "fine"          # 41 x 41
 
 

@@ -48,8 +48,9 @@ ATTEMPTS = 6
 #: What a stage seeded by a coarser one changes: its Q-values are nearly right, so it
 #: starts at low epsilon, starts most missions where the real one starts, checks its
 #: greedy mission often (each check can keep better weights) and learns ten times slower:
-#: a fresh Adam optimizer moves every weight by about the learning rate per update however
-#: small the gradient, and at 1e-3 that undoes the seed's route within a few dozen missions.
+#: an Adam update moves each weight by a good fraction of the learning rate whatever the
+#: size of its gradient, and at 1e-3 that undoes the seed's route within a few dozen
+#: missions.
 SEEDED = {"eps_start": 0.1, "exploring_starts": 0.25, "eval_every_episodes": 25,
           "learning_rate": 1e-4}
 

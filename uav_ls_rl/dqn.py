@@ -13,8 +13,8 @@ max), 32-step returns cut at exploratory actions, double DQN, exploring starts (
 feasible grid point and battery level, a quarter of them on landing spots), undiscounted
 returns, rewards scaled to O(1) and four gradient updates per batched environment step.
 
-``fine`` is for grids finer than the paper's (chosen automatically above
-:data:`FINE_GRID_POINTS` points per axis): the grid-independent ``fourier`` input of
+``fine`` is for grids finer than the paper's (chosen automatically from
+:data:`FINE_GRID_POINTS` points per axis up): the grid-independent ``fourier`` input of
 :mod:`uav_ls_rl.features`, rewards scaled with the grid and a coarse-to-fine curriculum
 (:mod:`uav_ls_rl.curriculum`).
 
@@ -43,7 +43,7 @@ from uav_ls_rl.policy import QNetwork, QPolicy
 from uav_ls_rl.replay import NStepAccumulator, ReplayBuffer
 
 PRESETS = ("default", "paper", "fine")
-#: Grids with more points per axis than this train with the ``fine`` preset by default.
+#: Grids with at least this many points per axis train with the ``fine`` preset by default.
 FINE_GRID_POINTS = 21
 
 
@@ -117,8 +117,8 @@ def preset(name: str) -> DqnConfig:
 
 
 def auto_preset(model: MissionModel) -> str:
-    """The preset for a scenario when none is named: ``fine`` above FINE_GRID_POINTS."""
-    return "fine" if model.n > FINE_GRID_POINTS else "default"
+    """The preset for a scenario when none is named: ``fine`` from FINE_GRID_POINTS up."""
+    return "fine" if model.n >= FINE_GRID_POINTS else "default"
 
 
 def config_from_dict(values: dict[str, Any]) -> DqnConfig:

@@ -44,7 +44,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--preset", choices=("default", "paper", "fine"), default=None,
                         help="'default': our best configuration; 'paper': the paper's "
                              "Algorithm 1 as written; 'fine': for grids finer than the "
-                             "paper's (default: 'fine' above 21 x 21 grid points, else "
+                             "paper's (default: 'fine' from 21 x 21 grid points up, else "
                              "'default'; or the resumed run's)")
     parser.add_argument("--resume", metavar="DIR",
                         help="continue the run whose checkpoint.pt is in DIR")
