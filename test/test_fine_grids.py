@@ -166,7 +166,17 @@ def test_a_stalled_coarse_stage_starts_again_and_its_best_attempt_seeds_the_next
     cfg = dataclasses.replace(dqn.FINE, num_envs=8, buffer_size=5_000, learning_starts=256,
                               batch_size=32, eval_every_episodes=20)
     state = dqn.new_state(model, cfg, 0)
+    made = []   # (grid, learning rate) of each attempt's fresh state
+    new_state = dqn.new_state
+    monkeypatch.setattr(dqn, "new_state", lambda m, c, seed: made.append(
+        (m.n, c.learning_rate)) or new_state(m, c, seed))
     seeded, _, stopped = curriculum.coarse_stages(model, cfg, state, episodes=10_000)
+    # Fresh weights learn at the run's rate; every stage seeded by a coarser one fine-tunes.
+    fine_tune = curriculum.SEEDED["learning_rate"]
+    assert made == [(11, cfg.learning_rate)] * curriculum.ATTEMPTS + \
+        [(21, fine_tune)] * curriculum.ATTEMPTS
+    assert seeded.learning_rate == fine_tune < cfg.learning_rate   # the fine stage too
+    assert {group["lr"] for group in state.optimizer.param_groups} == {fine_tune}
     assert stopped is None and seeded.eps_start == curriculum.SEEDED["eps_start"]
     assert [row[0] for row in state.stages] == [11] * curriculum.ATTEMPTS + [21] * \
         curriculum.ATTEMPTS
