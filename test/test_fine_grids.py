@@ -176,6 +176,8 @@ def test_a_stalled_coarse_stage_starts_again_and_its_best_attempt_seeds_the_next
     assert made == [(11, cfg.learning_rate)] * curriculum.ATTEMPTS + \
         [(21, fine_tune)] * curriculum.ATTEMPTS
     assert seeded.learning_rate == fine_tune < cfg.learning_rate   # the fine stage too
+    # Beyond 41 x 41 the fine-tuning steps shrink with the cell.
+    assert curriculum.seeded_config(cfg, 81).learning_rate == pytest.approx(fine_tune / 2)
     assert {group["lr"] for group in state.optimizer.param_groups} == {fine_tune}
     assert stopped is None and seeded.eps_start == curriculum.SEEDED["eps_start"]
     assert [row[0] for row in state.stages] == [11] * curriculum.ATTEMPTS + [21] * \

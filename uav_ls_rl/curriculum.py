@@ -53,6 +53,8 @@ ATTEMPTS = 6
 #: missions.
 SEEDED = {"eps_start": 0.1, "exploring_starts": 0.25, "eval_every_episodes": 25,
           "learning_rate": 1e-4}
+#: The finest grid whose seeded stages learn at SEEDED's learning rate (see seeded_config).
+FINE_TUNE_GRID = 41
 
 
 def coarse_grids(grid: int, coarsest: int = COARSEST_GRID) -> list[int]:
@@ -89,9 +91,16 @@ def coarse_scenario(scenario: Scenario, grid: int) -> Scenario:
     return scenario_from_dict(data)
 
 
-def seeded_config(cfg):
-    """The configuration of a stage that starts from a coarser stage's weights."""
-    return dataclasses.replace(cfg, curriculum=False, **SEEDED)
+def seeded_config(cfg, grid: int):
+    """The configuration of a ``grid``-point stage that starts from a coarser one's weights.
+
+    Beyond :data:`FINE_TUNE_GRID` points per axis the learning rate shrinks with the cell:
+    the Q-values of neighbouring moves differ by a step's data, which is 1/k of a coarse
+    step's on a grid k times finer, and the steps must stay below those differences.
+    """
+    changes = dict(SEEDED)
+    changes["learning_rate"] *= min(1.0, (FINE_TUNE_GRID - 1) / (grid - 1))
+    return dataclasses.replace(cfg, curriculum=False, **changes)
 
 
 def coarse_stages(model: MissionModel, cfg, state, *, time_limit_s=None, episodes=None,
@@ -106,11 +115,12 @@ def coarse_stages(model: MissionModel, cfg, state, *, time_limit_s=None, episode
     from uav_ls_rl.planner import optimal_mission
 
     if state.stages:
-        return seeded_config(cfg), time_limit_s, None
+        return seeded_config(cfg, model.n), time_limit_s, None
     weights = None
     wall_start = state.wall_s
-    stage_cfg = dataclasses.replace(cfg, curriculum=False)
     for grid in coarse_grids(model.n):
+        stage_cfg = (dataclasses.replace(cfg, curriculum=False) if weights is None
+                     else seeded_config(cfg, grid))
         try:
             coarse = MissionModel(coarse_scenario(model.scenario, grid))
             optimal, _ = optimal_mission(coarse)
@@ -156,12 +166,11 @@ def coarse_stages(model: MissionModel, cfg, state, *, time_limit_s=None, episode
         state.target_network.load_state_dict(weights)
         if reason not in ("ratio", "time", "episodes"):
             return cfg, time_limit_s, reason
-        stage_cfg = seeded_config(cfg)
     if weights is None:
         return dataclasses.replace(cfg, curriculum=False), time_limit_s, None
     if time_limit_s is not None:
         time_limit_s = max(time_limit_s - (state.wall_s - wall_start), 0.0)
-    seeded = seeded_config(cfg)
+    seeded = seeded_config(cfg, model.n)
     for group in state.optimizer.param_groups:
         group["lr"] = seeded.learning_rate
     return seeded, time_limit_s, None
