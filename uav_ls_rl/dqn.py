@@ -288,7 +288,7 @@ def train(model: MissionModel, cfg: DqnConfig, state: TrainState, *, optimal_dat
             progress=progress, between_steps=between_steps)
         if stopped is not None:
             return stopped
-        if not state.greedy or state.greedy[-1][0] != state.episodes:
+        if not _checked_now(state):
             ratio = greedy_check(model, cfg, state, optimal_data, state.wall_s)  # the seed
             if stop_ratio is not None and ratio >= stop_ratio:
                 return "ratio"
@@ -410,9 +410,14 @@ def train(model: MissionModel, cfg: DqnConfig, state: TrainState, *, optimal_dat
     except KeyboardInterrupt:
         reason = "interrupted"
     state.wall_s = base_wall + time.perf_counter() - start_time
-    if not state.greedy or state.greedy[-1][0] != state.episodes:
+    if not _checked_now(state):
         greedy_check(model, cfg, state, optimal_data, state.wall_s)
     return reason
+
+
+def _checked_now(state: TrainState) -> bool:
+    """Whether the last greedy check was made at the state's current episode count."""
+    return bool(state.greedy) and state.greedy[-1][0] == state.episodes
 
 
 def greedy_check(model: MissionModel, cfg: DqnConfig, state: TrainState,
