@@ -60,3 +60,12 @@ def write_scenario(folder: Path, data, name: str = "scenario.yaml") -> Path:
 def scenario_file(tmp_path):
     """Factory: ``scenario_file(dict_or_text) -> Path``."""
     return lambda data, name="scenario.yaml": write_scenario(tmp_path, data, name)
+
+
+@pytest.fixture(autouse=True)
+def release_domains():
+    """Free the ROS domains a test claimed (``nodes_support.free_domain``) when it ends."""
+    yield
+    support = sys.modules.get("nodes_support")
+    while support is not None and support.CLAIMS:
+        support.CLAIMS.pop().release()

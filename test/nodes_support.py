@@ -9,17 +9,18 @@ import node groups, observers and the DDS environment from one place.
 from __future__ import annotations
 
 import os
-import random
 import subprocess
 import sys
 import time
 from pathlib import Path
 
+from uav_ls_rl.domains import claim_domain
 from uav_ls_rl.nodes.harness import (NodeFailed, NodeGroup, Observing, ros_env,  # noqa: F401
                                      start_mission, wait_until)
 
-#: ROS_DOMAIN_IDs of the node tests (the MAVLink tests use 80..120).
+#: ROS_DOMAIN_IDs of the node tests, and of the MAVLink ones.
 DOMAINS = range(40, 80)
+MAVLINK_DOMAINS = range(80, 121)
 REPO = Path(__file__).resolve().parent.parent
 #: The topics of a mission in the root namespace, with their types, as the docs state them.
 CONTRACT = {
@@ -35,9 +36,18 @@ CONTRACT = {
 }
 
 
-def free_domain() -> int:
-    """A random domain of this suite's range, so parallel runs rarely share one."""
-    return random.choice(DOMAINS)
+#: Domains this test process holds; the ``release_domains`` fixture frees them after each test.
+CLAIMS: list = []
+
+
+def free_domain(domains: range = DOMAINS) -> int:
+    """A domain of this suite's range that no other process on this machine holds.
+
+    The claim lasts until the test ends, so parallel test runs and demos never share one.
+    """
+    claim = claim_domain(domains)
+    CLAIMS.append(claim)
+    return claim.domain_id
 
 
 def make_weights(path: Path, scenario_name: str, seed: int = 0,

@@ -2,7 +2,7 @@
 # SPDX-License-Identifier: Apache-2.0
 """``mavlink_bridge_node`` as a real process: ROS topics in and out, the test vehicle below.
 
-Each test runs the console script on a private ROS domain (80..120, random) limited to
+Each test runs the console script on a private ROS domain (80..120, claimed) limited to
 localhost, talks to it through real rclpy, and flies the test vehicle over loopback TCP.
 """
 
@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import math
 import os
-import random
 import shutil
 import signal
 import subprocess
@@ -30,6 +29,7 @@ from std_srvs.srv import Trigger
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from mav_vehicle import MavVehicle, mav2  # noqa: E402
+from nodes_support import MAVLINK_DOMAINS, free_domain  # noqa: E402
 
 from uav_ls_rl.nodes.messages import state_from_msg  # noqa: E402
 
@@ -56,7 +56,7 @@ def node_command(*params: str) -> list[str]:
 @pytest.fixture
 def ros_env(monkeypatch):
     """A private ROS domain on localhost, for this process and the node's."""
-    domain = random.randint(80, 120)
+    domain = free_domain(MAVLINK_DOMAINS)
     monkeypatch.setenv("ROS_DOMAIN_ID", str(domain))
     monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     monkeypatch.delenv("ROS_LOCALHOST_ONLY", raising=False)

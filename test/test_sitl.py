@@ -12,13 +12,12 @@ from __future__ import annotations
 
 import math
 import os
-import random
 import sys
 
 import pytest
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from nodes_support import wait_for  # noqa: E402
+from nodes_support import free_domain, wait_for  # noqa: E402
 from sitl_support import (LARGE_BATTERY, SPEEDUP, Monitor, Sitl, evaluate_figure,  # noqa: E402
                           fly_mission, launcher, skip_reason)
 
@@ -91,7 +90,7 @@ def test_takeoff_waypoints_landing_and_takeoff_again(sitl):
 def test_whole_mission_ends_at_final_point_landed(sitl, tmp_path):
     figure = evaluate_figure(SCENARIO)
     mission = fly_mission(sitl, SCENARIO, MIN_STEP_S, tmp_path, timeout_s=600,
-                          domain=random.randint(121, 160))
+                          domain=free_domain(range(121, 161)))
     result, model = mission["result"], mission["model"]
     states = mission["states"]
     assert states[-1].done and result.returned, mission["bridge_log"][-2000:]

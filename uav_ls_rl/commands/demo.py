@@ -14,7 +14,6 @@ and the observer come from :mod:`uav_ls_rl.nodes.harness`, imported only in
 from __future__ import annotations
 
 import argparse
-import random
 import re
 import shutil
 import signal
@@ -24,6 +23,7 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
+from uav_ls_rl.domains import claim_domain
 from uav_ls_rl.errors import UserError
 from uav_ls_rl.files import check_writable
 from uav_ls_rl.units import j_to_wh
@@ -51,7 +51,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-shield", action="store_true", help="fly without the shield")
     parser.add_argument("--step-period", type=float, default=0.0, metavar="S",
                         help="uav_sim_node step_period_s: 0 steps at once, > 0 in real time")
-    parser.add_argument("--domain-id", type=int, help="ROS_DOMAIN_ID (default: random "
+    parser.add_argument("--domain-id", type=int, help="ROS_DOMAIN_ID (default: a free one "
                         f"in {DEMO_DOMAINS.start}..{DEMO_DOMAINS.stop - 1})")
     parser.add_argument("--timeout", type=float, default=300.0, metavar="S",
                         help="give up when the mission is not over after this long")
@@ -112,7 +112,8 @@ def run(args: argparse.Namespace) -> int:
     shield = not args.no_shield
     optimum = optimal_mission(model)[0].collected_data
     reference = fly(model, lambda p, s: policy.act(p, s, shield=shield))
-    domain = args.domain_id if args.domain_id is not None else random.choice(DEMO_DOMAINS)
+    claim = None if args.domain_id is not None else claim_domain(DEMO_DOMAINS)
+    domain = args.domain_id if claim is None else claim.domain_id
     params = {"scenario": scenario_path}
     node_params = {
         "uav_sim_node": {**params, "step_period_s": float(args.step_period)},

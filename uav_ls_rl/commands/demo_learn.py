@@ -13,12 +13,12 @@ the node saved.
 
 from __future__ import annotations
 
-import random
 import shutil
 import sys
 import tempfile
 from pathlib import Path
 
+from uav_ls_rl.domains import claim_domain
 from uav_ls_rl.errors import UserError
 
 
@@ -45,7 +45,8 @@ def run_learning(args, nominal_path: Path) -> int:
     world = World(true)
     save = Path(args.save_weights or Path(tempfile.mkdtemp(prefix="uav_ls_rl_learn_"))
                 / "policy.pt").resolve()
-    domain = args.domain_id if args.domain_id is not None else random.choice(DEMO_DOMAINS)
+    claim = None if args.domain_id is not None else claim_domain(DEMO_DOMAINS)
+    domain = args.domain_id if claim is None else claim.domain_id
     node_params = {
         "uav_sim_node": {"scenario": nominal_path},
         "channel_node": {"scenario": world_path, "expected": False, "seed": args.seed},
