@@ -20,8 +20,7 @@ of :data:`ATTEMPT_EPISODES` missions (:data:`SEEDED_ATTEMPT_EPISODES` on a seede
 to :data:`ATTEMPTS`, each from the same starting weights (fresh ones on the coarsest grid)
 with a new seed, and the best attempt seeds the next stage. A run that has not found the
 optimum's route by then has usually settled on one with a wasted step or a short rest and
-rarely leaves it, while a new attempt usually gets there first (``docs/training.md``,
-"Fine grids").
+rarely leaves it, while a new attempt usually gets there first (``docs/experiments.md``).
 """
 
 from __future__ import annotations
