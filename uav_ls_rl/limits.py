@@ -34,6 +34,11 @@ MAX_GRID_POINTS_PER_AXIS = 401
 #: Users (``users_m``), landing spots and obstacles.
 MAX_USERS = 1_000
 MAX_OBSTACLES = 1_000
+#: UAVs in one fleet scenario (``uavs:``).
+MAX_FLEET_UAVS = 16
+#: States of the exact joint optimum of a fleet: battery levels and grid points of every UAV
+#: (9 bytes each); the joint planner is exact, and its table grows as the product.
+MAX_FLEET_PLAN_STATES = 50_000_000
 #: Distinct battery levels a mission can reach (the optimum's table has one row each).
 MAX_BATTERY_LEVELS = 200_000
 #: States of the optimum's table: battery levels x grid points (9 bytes each).

@@ -25,23 +25,15 @@ def _save(fig, path: str | os.PathLike) -> None:
     plt.close(fig)
 
 
-def plot_mission(model: MissionModel, result: MissionResult | None,
-                 path: str | os.PathLike, title: str = "") -> None:
-    """Users, landing spots, obstacles and shadow, start/final, and the mission flown.
-
-    The background is the expected sum rate at each grid point; points from which at least
-    one user is shadowed by an obstacle are hatched; landed rests are marked with their
-    length in steps.
-    """
+def _draw_world(ax, fig, model: MissionModel, rate_label: str) -> float:
+    """Background rate map, shadowed points, obstacles, users and landing spots; the half cell."""
     scenario = model.scenario
     n, cell = model.n, scenario.cell_m
-    fig, ax = plt.subplots(figsize=(7.4, 7.4))
     half = cell / 2
     rate = model.rates.expected_sum_rate.reshape(n, n)
     image = ax.imshow(rate, origin="lower", cmap="viridis", alpha=0.85,
                       extent=(-half, scenario.size_m + half, -half, scenario.size_m + half))
-    fig.colorbar(image, ax=ax, label="expected sum rate at the UAV [bit/s/Hz]")
-
+    fig.colorbar(image, ax=ax, label=rate_label)
     shadow = model.rates.blocked.any(axis=1)
     if shadow.any():
         for x, y in model.points_m[shadow]:
@@ -57,7 +49,6 @@ def plot_mission(model: MissionModel, result: MissionResult | None,
                 ha="center", va="center", fontsize=7, zorder=4)
     if scenario.obstacles:
         ax.plot([], [], marker="s", linestyle="none", color="0.25", label="obstacle")
-
     users = np.asarray(scenario.users_m).reshape(-1, 2)
     ax.scatter(users[:, 0], users[:, 1], marker="^", s=70, color="red", edgecolor="black",
                zorder=5, label="users")
@@ -65,38 +56,33 @@ def plot_mission(model: MissionModel, result: MissionResult | None,
         spots = np.asarray(scenario.landing_spots_m)
         ax.scatter(spots[:, 0], spots[:, 1], marker="s", s=160, facecolor="none",
                    edgecolor="lime", linewidth=2.2, zorder=5, label="landing spots")
-    ax.scatter(*scenario.start_m, marker="o", s=120, color="deepskyblue", edgecolor="black",
-               zorder=6, label="start")
-    ax.scatter(*scenario.final_m, marker="*", s=260, color="gold", edgecolor="black",
-               zorder=6, label="final")
+    return half
 
-    if result is not None and result.trajectory:
-        path_xy = np.asarray(result.trajectory)
-        ax.plot(path_xy[:, 0], path_xy[:, 1], color="white", linewidth=2.0, zorder=4)
-        moves = np.flatnonzero(np.any(path_xy[1:] != path_xy[:-1], axis=1))
-        for i in moves:
-            ax.annotate("", xy=path_xy[i + 1], xytext=path_xy[i], zorder=4,
-                        arrowprops=dict(arrowstyle="->", color="white", lw=1.6))
-        rests = collections.Counter(tuple(result.trajectory[i + 1])
-                                    for i, landed in enumerate(result.landed) if landed)
-        hovers = collections.Counter(tuple(result.trajectory[i + 1])
-                                     for i, a in enumerate(result.actions)
-                                     if a == 0 and not result.landed[i])
-        for (x, y), count in rests.items():
-            ax.scatter(x, y, s=420, facecolor="none", edgecolor="orange", linewidth=3,
-                       zorder=7)
-            ax.annotate(f"landed {count} steps", (x, y), xytext=(12, 12),
-                        textcoords="offset points", color="black", fontsize=9, zorder=8,
-                        bbox=dict(boxstyle="round", fc="orange", alpha=0.9))
-        for (x, y), count in hovers.items():
-            ax.annotate(f"hover {count}", (x, y), xytext=(10, -16), textcoords="offset points",
-                        color="white", fontsize=8, zorder=8)
-        ax.plot([], [], color="white", linewidth=2, label="trajectory")
-        ax.scatter([], [], s=120, facecolor="none", edgecolor="orange", linewidth=2.5,
-                   label="landed")
-        status = "returned" if result.returned else "did NOT return"
-        title = (f"{title}\n{result.collected_data:.1f} bit/Hz, {result.steps} steps, "
-                 f"{result.landed_steps} landed, {status}")
+
+def _draw_path(ax, result: MissionResult, color: str, label: str, rest_color: str) -> None:
+    """Draw a mission's path with arrows, its landed rests (with their length) and hovers."""
+    path_xy = np.asarray(result.trajectory)
+    ax.plot(path_xy[:, 0], path_xy[:, 1], color=color, linewidth=2.0, zorder=4, label=label)
+    moves = np.flatnonzero(np.any(path_xy[1:] != path_xy[:-1], axis=1))
+    for i in moves:
+        ax.annotate("", xy=path_xy[i + 1], xytext=path_xy[i], zorder=4,
+                    arrowprops=dict(arrowstyle="->", color=color, lw=1.6))
+    rests = collections.Counter(tuple(result.trajectory[i + 1])
+                                for i, landed in enumerate(result.landed) if landed)
+    hovers = collections.Counter(tuple(result.trajectory[i + 1])
+                                 for i, a in enumerate(result.actions)
+                                 if a == 0 and not result.landed[i])
+    for (x, y), count in rests.items():
+        ax.scatter(x, y, s=420, facecolor="none", edgecolor=rest_color, linewidth=3, zorder=7)
+        ax.annotate(f"landed {count} steps", (x, y), xytext=(12, 12),
+                    textcoords="offset points", color="black", fontsize=9, zorder=8,
+                    bbox=dict(boxstyle="round", fc=rest_color, alpha=0.9))
+    for (x, y), count in hovers.items():
+        ax.annotate(f"hover {count}", (x, y), xytext=(10, -16), textcoords="offset points",
+                    color="white", fontsize=8, zorder=8)
+
+
+def _finish(ax, fig, scenario, half: float, title: str, path) -> None:
     ax.set_xlim(-half, scenario.size_m + half)
     ax.set_ylim(-half, scenario.size_m + half)
     ax.set_xlabel("x [m] (east)")
@@ -107,6 +93,60 @@ def plot_mission(model: MissionModel, result: MissionResult | None,
               facecolor="0.7", framealpha=0.9)
     fig.tight_layout()
     _save(fig, path)
+
+
+def plot_mission(model: MissionModel, result: MissionResult | None,
+                 path: str | os.PathLike, title: str = "") -> None:
+    """Users, landing spots, obstacles and shadow, start/final, and the mission flown.
+
+    The background is the expected sum rate at each grid point; points from which at least
+    one user is shadowed by an obstacle are hatched; landed rests are marked with their
+    length in steps.
+    """
+    scenario = model.scenario
+    fig, ax = plt.subplots(figsize=(7.4, 7.4))
+    half = _draw_world(ax, fig, model, "expected sum rate at the UAV [bit/s/Hz]")
+    ax.scatter(*scenario.start_m, marker="o", s=120, color="deepskyblue", edgecolor="black",
+               zorder=6, label="start")
+    ax.scatter(*scenario.final_m, marker="*", s=260, color="gold", edgecolor="black",
+               zorder=6, label="final")
+    if result is not None and result.trajectory:
+        _draw_path(ax, result, "white", "trajectory", "orange")
+        ax.scatter([], [], s=120, facecolor="none", edgecolor="orange", linewidth=2.5,
+                   label="landed")
+        status = "returned" if result.returned else "did NOT return"
+        title = (f"{title}\n{result.collected_data:.1f} bit/Hz, {result.steps} steps, "
+                 f"{result.landed_steps} landed, {status}")
+    _finish(ax, fig, scenario, half, title, path)
+
+
+#: One colour per UAV of a fleet, in order.
+FLEET_COLOURS = ("white", "orange", "magenta", "cyan", "yellow", "lightcoral", "lime", "pink")
+
+
+def plot_fleet_mission(models: Sequence[MissionModel], result, path: str | os.PathLike,
+                       title: str = "") -> None:
+    """Draw a fleet mission: every UAV's path, start, final point and rests in its colour.
+
+    ``models`` are the UAVs' own models (:attr:`uav_ls_rl.fleet.FleetModel.models`) and
+    ``result`` a :class:`uav_ls_rl.fleet.FleetMissionResult`; the background is the first
+    UAV's expected sum rate.
+    """
+    fig, ax = plt.subplots(figsize=(7.4, 7.4))
+    half = _draw_world(ax, fig, models[0], "expected sum rate at uavs[0] [bit/s/Hz]")
+    for u, (model, uav) in enumerate(zip(models, result.uavs)):
+        colour = FLEET_COLOURS[u % len(FLEET_COLOURS)]
+        ax.scatter(*model.scenario.start_m, marker="o", s=120, color=colour, edgecolor="black",
+                   zorder=6)
+        ax.scatter(*model.scenario.final_m, marker="*", s=260, color=colour, edgecolor="black",
+                   zorder=6)
+        _draw_path(ax, uav, colour, f"uavs[{u}]: {uav.collected_data:.0f} bit/Hz, "
+                                    f"{uav.landed_steps} landed", colour)
+    ax.scatter([], [], marker="o", color="0.5", edgecolor="black", label="start")
+    ax.scatter([], [], marker="*", s=160, color="0.5", edgecolor="black", label="final")
+    status = "every UAV returned" if result.returned else "NOT every UAV returned"
+    title = (f"{title}\n{result.collected_data:.1f} bit/Hz, {result.steps} steps, {status}")
+    _finish(ax, fig, models[0].scenario, half, title, path)
 
 
 def plot_learning_curve(episodes: Sequence[float], collected: Sequence[float],

@@ -104,16 +104,53 @@ class Scenario:
     @property
     def content_hash(self) -> str:
         """SHA-256 of the normalized values, ``name`` excluded: matches weights to scenarios."""
-        values = self.to_dict()
-        del values["name"]
-        canonical = json.dumps(values, sort_keys=True, separators=(",", ":"))
-        return hashlib.sha256(canonical.encode()).hexdigest()
+        return _content_hash(self.to_dict())
+
+
+@dataclass(frozen=True)
+class FleetScenario:
+    """A validated fleet: one :class:`Scenario` per UAV, each the same world seen by that UAV.
+
+    The members differ only in their UAV block; a fleet of one is exactly its member, with
+    the member's name, file layout and content hash.
+    """
+
+    members: tuple[Scenario, ...]
+
+    @property
+    def size(self) -> int:
+        """Number of UAVs."""
+        return len(self.members)
+
+    @property
+    def name(self) -> str:
+        """The scenario's name."""
+        return self.members[0].name
+
+    def to_dict(self) -> dict[str, Any]:
+        """Return the file layout: ``uav:`` for a fleet of one, else a ``uavs:`` list."""
+        data = self.members[0].to_dict()
+        if self.size > 1:
+            data = {key: value for key, value in data.items() if key != "uav"}
+            data["uavs"] = [member.to_dict()["uav"] for member in self.members]
+        return data
+
+    @property
+    def content_hash(self) -> str:
+        """SHA-256 of the normalized values, ``name`` excluded (a fleet of one: its member's)."""
+        return _content_hash(self.to_dict())
+
+
+def _content_hash(values: dict[str, Any]) -> str:
+    values = {key: value for key, value in values.items() if key != "name"}
+    canonical = json.dumps(values, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(canonical.encode()).hexdigest()
 
 
 _SCHEMA: dict[str, dict[str, bool]] = {
     # section -> {key: required}
-    "": {"name": True, "grid": True, "uav": True, "channel": True, "users_m": True,
-         "landing_spots_m": False, "obstacles": False},
+    "": {"name": True, "grid": True, "uav": False, "uavs": False, "channel": True,
+         "users_m": True, "landing_spots_m": False, "obstacles": False},
     "grid": {"size_m": True, "cell_m": True},
     "uav": {"start_m": True, "final_m": True, "altitude_m": True, "speed_mps": True,
             "battery_wh": True, "flight_power_w": True, "comm_power_w": True},
@@ -197,8 +234,8 @@ def _on_grid(point: Point, key: str, size_m: float, cell_m: float) -> None:
                              f"= {cell_m:g})")
 
 
-def scenario_from_dict(data: Any) -> Scenario:
-    """Validate a parsed scenario file and return the normalized :class:`Scenario`."""
+def fleet_from_dict(data: Any) -> FleetScenario:
+    """Validate a parsed scenario file (``uav:`` or ``uavs:``) and return its fleet."""
     top = _mapping(data, "", "")
     if not isinstance(top["name"], str):
         raise _fail("name", f"must be a string, got {type(top['name']).__name__}")
@@ -217,15 +254,7 @@ def scenario_from_dict(data: Any) -> Scenario:
     if not on_grid(size_m, cell_m):
         raise _fail("grid.cell_m", f"{cell_m:g} does not divide size_m = {size_m:g}")
 
-    uav = _mapping(top["uav"], "uav", "uav")
-    points = {}
-    for key in ("start_m", "final_m"):
-        point = _pair(uav[key], f"uav.{key}")
-        _on_grid(point, f"uav.{key}", size_m, cell_m)
-        points[key] = snap_m(point, cell_m)
-    uav_numbers = {key: _number(uav[key], f"uav.{key}")
-                   for key in ("altitude_m", "speed_mps", "battery_wh", "flight_power_w",
-                               "comm_power_w")}
+    uavs = _uav_blocks(top, size_m, cell_m)
 
     channel = dict(_CHANNEL_DEFAULTS)
     channel.update(_mapping(top["channel"], "channel", "channel"))
@@ -267,15 +296,69 @@ def scenario_from_dict(data: Any) -> Scenario:
         obstacles.append(Obstacle(xs, ys, height))
     obstacles.sort(key=lambda o: (o.x_m, o.y_m, o.height_m))
 
-    scenario = Scenario(
-        name=top["name"], size_m=size_m, cell_m=cell_m,
-        start_m=points["start_m"], final_m=points["final_m"], **uav_numbers,
+    members = tuple(Scenario(
+        name=top["name"], size_m=size_m, cell_m=cell_m, **uav,
         cell_edge_snr_db=snr_db, path_loss_exponent=alpha, fading=fading,
         rayleigh_sigma=sigma, nlos_factor=nlos, users_m=tuple(users),
         landing_spots_m=tuple(spots), obstacles=tuple(obstacles),
-    )
-    limits.check_scenario_work(scenario)
-    return scenario
+    ) for uav in uavs)
+    for member in members:
+        limits.check_scenario_work(member)
+    return FleetScenario(members)
+
+
+def scenario_from_dict(data: Any) -> Scenario:
+    """Validate a parsed scenario file of one UAV and return the normalized :class:`Scenario`.
+
+    A ``uavs:`` list of one is that UAV's scenario; a larger fleet is refused in one line,
+    as the commands that take this function fly one UAV.
+    """
+    fleet = fleet_from_dict(data)
+    if fleet.size > 1:
+        raise _fail("uavs", f"a fleet of {fleet.size} UAVs; this command flies one UAV "
+                            "(fleet scenarios: uav-ls-rl optimal)")
+    return fleet.members[0]
+
+
+def _uav_blocks(top: dict, size_m: float, cell_m: float) -> list[dict[str, Any]]:
+    """The UAV blocks of ``uav:`` (a fleet of one) or ``uavs:``, with the fleet's rules."""
+    if ("uav" in top) == ("uavs" in top):
+        raise _fail("uav", "a scenario has exactly one of uav (one UAV) and uavs (a fleet)")
+    if "uav" in top:
+        keyed = [("uav", top["uav"])]
+    else:
+        raw = top["uavs"]
+        if not isinstance(raw, (list, tuple)) or not raw:
+            raise _fail("uavs", "must be a non-empty list of UAV blocks")
+        if len(raw) > limits.MAX_FLEET_UAVS:
+            raise _fail("uavs", f"{len(raw):,} UAVs, above the limit {limits.MAX_FLEET_UAVS} "
+                                "(see docs/limits.md)")
+        keyed = [(f"uavs[{i}]", block) for i, block in enumerate(raw)]
+    blocks = []
+    for key, raw_block in keyed:
+        block = _mapping(raw_block, key, "uav")
+        uav: dict[str, Any] = {}
+        for name in ("start_m", "final_m"):
+            point = _pair(block[name], f"{key}.{name}")
+            _on_grid(point, f"{key}.{name}", size_m, cell_m)
+            uav[name] = snap_m(point, cell_m)
+        for name in ("altitude_m", "speed_mps", "battery_wh", "flight_power_w",
+                     "comm_power_w"):
+            uav[name] = _number(block[name], f"{key}.{name}", f"uav.{name}")
+        blocks.append(uav)
+    for i, uav in enumerate(blocks[1:], start=1):
+        if uav["speed_mps"] != blocks[0]["speed_mps"]:
+            raise _fail(f"uavs[{i}].speed_mps", f"{uav['speed_mps']:g} differs from uavs[0]'s "
+                        f"{blocks[0]['speed_mps']:g} (the fleet shares one step time)")
+    for name in ("start_m", "final_m"):
+        seen: dict[Point, int] = {}
+        for i, uav in enumerate(blocks):
+            if uav[name] in seen:
+                x, y = uav[name]
+                raise _fail(f"uavs[{i}].{name}", f"({x:g}, {y:g}) is also uavs[{seen[uav[name]]}]"
+                                                 f"'s {name}: each UAV needs its own")
+            seen[uav[name]] = i
+    return blocks
 
 
 def scenario_dirs() -> list[Path]:
@@ -310,18 +393,27 @@ def resolve_scenario_path(spec: str | os.PathLike) -> Path:
 
 
 def load_scenario(spec: str | os.PathLike) -> Scenario:
-    """Load and validate a scenario file, or a shipped scenario by name.
+    """Load and validate a scenario file of one UAV, or a shipped scenario by name.
 
     Raises :class:`UserError` with ``"<file>: <key>: <reason>"`` on any violation.
     """
+    return _load(spec, scenario_from_dict)
+
+
+def load_fleet(spec: str | os.PathLike) -> FleetScenario:
+    """Load and validate a scenario file of one UAV or of a fleet (``uavs:``)."""
+    return _load(spec, fleet_from_dict)
+
+
+def _load(spec, parse):
     path = resolve_scenario_path(spec)
     data = load_user_yaml(path, "scenario file")
     try:
-        return scenario_from_dict(data)
+        return parse(data)
     except UserError as exc:
         raise UserError(f"{path}: {exc}") from None
 
 
-def dump_scenario(scenario: Scenario) -> str:
+def dump_scenario(scenario: Scenario | FleetScenario) -> str:
     """YAML text of a scenario; ``load_scenario`` of it gives the same scenario back."""
     return yaml.safe_dump(scenario.to_dict(), sort_keys=False, default_flow_style=None)

@@ -19,13 +19,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """Solve, print, optionally plot."""
     from uav_ls_rl.files import check_writable
-    from uav_ls_rl.mission import MissionModel
-    from uav_ls_rl.planner import optimal_mission
-    from uav_ls_rl.scenario import load_scenario
+    from uav_ls_rl.scenario import load_fleet
 
     if args.plot:
         check_writable(args.plot, "--plot file")
-    scenario = load_scenario(args.scenario)
+    fleet = load_fleet(args.scenario)
+    if fleet.size > 1:
+        return _run_fleet(args, fleet)
+    from uav_ls_rl.mission import MissionModel
+    from uav_ls_rl.planner import optimal_mission
+
+    scenario = fleet.members[0]
     model = MissionModel(scenario)
     result, _ = optimal_mission(model)
     if args.plot:
@@ -37,6 +41,31 @@ def run(args: argparse.Namespace) -> int:
         print(describe(scenario.name, result))
         if args.plot:
             print(f"plot written to {args.plot}")
+    return 0
+
+
+def _run_fleet(args: argparse.Namespace, fleet) -> int:
+    """The exact joint optimum of a fleet: one line for the fleet, one per UAV."""
+    from uav_ls_rl.fleet import FleetModel
+    from uav_ls_rl.fleet_planner import optimal_fleet_mission
+
+    model = FleetModel(fleet)
+    result, _ = optimal_fleet_mission(model)
+    if args.plot:
+        from uav_ls_rl.plots import plot_fleet_mission
+        plot_fleet_mission(model.models, result, args.plot,
+                           title=f"{fleet.name}: optimal fleet mission")
+    if args.json:
+        print(json.dumps({"scenario": fleet.name, **result.to_json()}))
+        return 0
+    print(f"{fleet.name}: a fleet of {fleet.size} collected {result.collected_data:.3f} bit/Hz "
+          f"in {result.steps} steps, "
+          f"{'every UAV returned' if result.returned else 'NOT EVERY UAV RETURNED'}")
+    for u, uav in enumerate(result.uavs):
+        print("  " + describe(f"uavs[{u}]", uav).replace(" to the final point",
+                                                         " to its final point"))
+    if args.plot:
+        print(f"plot written to {args.plot}")
     return 0
 
 
