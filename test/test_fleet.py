@@ -16,6 +16,7 @@ from uav_ls_rl.cli import main
 from uav_ls_rl.errors import UserError
 from uav_ls_rl.fleet import FleetModel, separated
 from uav_ls_rl.fleet_planner import optimal_fleet_mission
+from uav_ls_rl.fleet_priority import plan_fleet, upper_bound
 from uav_ls_rl.mission import MissionModel
 from uav_ls_rl.planner import optimal_mission
 from uav_ls_rl.scenario import fleet_from_dict, load_scenario, scenario_from_dict
@@ -168,3 +169,25 @@ def test_fleets_beyond_the_exact_planner_are_refused_in_one_line(tmp_path, capsy
     assert main(["evaluate", "--scenario", str(path)]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "this command flies one UAV" in err
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_the_planner_lies_between_the_optimum_and_the_bound(seed):
+    model = FleetModel(fleet_from_dict(random_fleet(random.Random(seed))))
+    exact, _ = optimal_fleet_mission(model)
+    planned = plan_fleet(model)   # fly_fleet refuses any plan that breaks separation
+    assert planned.result.returned
+    assert planned.result.collected_data <= exact.collected_data * (1 + 1e-12)
+    assert planned.upper_bound >= exact.collected_data * (1 - 1e-12)
+    assert planned.upper_bound <= upper_bound(model, iterations=1) * (1 + 1e-12)
+
+
+def test_the_plan_command_reports_the_gap_and_the_optimum(tmp_path, capsys):
+    data = _fleet([_uav([0, 0], [200, 200], 2, comm_power_w=20),
+                   _uav([200, 0], [0, 200], 2, comm_power_w=20)],
+                  users=((100, 100), (120, 80)), spots=((100, 100),))
+    path = write_scenario(tmp_path, data)
+    assert main(["plan", "--scenario", str(path), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["collected_data"] <= out["optimum"] * (1 + 1e-12) <= out["upper_bound"] * (1 + 1e-9)
+    assert out["gap"] == pytest.approx(1 - out["collected_data"] / out["upper_bound"])

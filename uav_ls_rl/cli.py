@@ -1,6 +1,6 @@
 # Copyright 2026 The uav_ls_rl authors
 # SPDX-License-Identifier: Apache-2.0
-"""The ``uav-ls-rl`` command: ``optimal``, ``train``, ``evaluate``, ``plot``, ``demo``.
+"""The ``uav-ls-rl`` command: optimal, plan, train, evaluate, plot, demo and adapt.
 
 Each subcommand lives in ``uav_ls_rl.commands.<name>`` with ``add_arguments(parser)`` and
 ``run(args) -> int``; heavy imports (torch, matplotlib, rclpy) happen inside ``run``.
@@ -18,6 +18,7 @@ from uav_ls_rl.errors import UserError
 
 COMMANDS = {
     "optimal": "the exact dynamic-programming optimum of a scenario",
+    "plan": "a fleet's planned mission, its upper bound and gap (and the optimum where it fits)",
     "train": "train a Q-network policy for a scenario",
     "evaluate": "fly the greedy policy of trained weights and compare with the optimum",
     "plot": "draw a scenario and its optimal (or a policy's) trajectory",

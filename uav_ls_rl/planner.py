@@ -80,8 +80,12 @@ def action_values(plan: OptimalPlan) -> np.ndarray:
     return q
 
 
-def solve(model: MissionModel) -> OptimalPlan:
-    """Backward induction from the emptiest battery level to the full battery."""
+def solve(model: MissionModel, point_gain: np.ndarray | None = None) -> OptimalPlan:
+    """Backward induction from the emptiest battery level to the full battery.
+
+    ``point_gain`` replaces the data of a step ending at each point
+    (:meth:`MissionModel.collected`), for planners that price the users differently.
+    """
     levels = reachable_levels(model)
     exhausted = model.energy.exhausted(levels)
     after_fly = np.searchsorted(levels, levels + model.energy.flight_units)
@@ -90,7 +94,8 @@ def solve(model: MissionModel) -> OptimalPlan:
     value = np.full((len(levels), num_points), -np.inf)
     action = np.zeros((len(levels), num_points), dtype=np.int8)
     nxt = model.next_point
-    gain = np.where(model.off_grid, -np.inf, model.collected(nxt))   # never leave the grid
+    step_gain = model.collected(nxt) if point_gain is None else np.asarray(point_gain)[nxt]
+    gain = np.where(model.off_grid, -np.inf, step_gain)   # never leave the grid
     end_value = np.full(num_points, -np.inf)
     end_value[model.final] = 0.0
     for i in range(len(levels) - 1, -1, -1):

@@ -82,14 +82,14 @@ def _draw_path(ax, result: MissionResult, color: str, label: str, rest_color: st
                     color="white", fontsize=8, zorder=8)
 
 
-def _finish(ax, fig, scenario, half: float, title: str, path) -> None:
+def _finish(ax, fig, scenario, half: float, title: str, path, columns: int = 4) -> None:
     ax.set_xlim(-half, scenario.size_m + half)
     ax.set_ylim(-half, scenario.size_m + half)
     ax.set_xlabel("x [m] (east)")
     ax.set_ylabel("y [m] (north)")
     ax.set_aspect("equal")
     ax.set_title(title, fontsize=10)
-    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=4, fontsize=7,
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=columns, fontsize=7,
               facecolor="0.7", framealpha=0.9)
     fig.tight_layout()
     _save(fig, path)
@@ -146,7 +146,7 @@ def plot_fleet_mission(models: Sequence[MissionModel], result, path: str | os.Pa
     ax.scatter([], [], marker="*", s=160, color="0.5", edgecolor="black", label="final")
     status = "every UAV returned" if result.returned else "NOT every UAV returned"
     title = (f"{title}\n{result.collected_data:.1f} bit/Hz, {result.steps} steps, {status}")
-    _finish(ax, fig, models[0].scenario, half, title, path)
+    _finish(ax, fig, models[0].scenario, half, title, path, columns=3)
 
 
 def plot_learning_curve(episodes: Sequence[float], collected: Sequence[float],
