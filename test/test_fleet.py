@@ -191,3 +191,16 @@ def test_the_plan_command_reports_the_gap_and_the_optimum(tmp_path, capsys):
     out = json.loads(capsys.readouterr().out)
     assert out["collected_data"] <= out["optimum"] * (1 + 1e-12) <= out["upper_bound"] * (1 + 1e-9)
     assert out["gap"] == pytest.approx(1 - out["collected_data"] / out["upper_bound"])
+
+
+def test_plot_draws_a_fleet_and_says_when_it_is_the_planner(tmp_path, capsys):
+    uavs = [_uav([0, 0], [200, 200], 2.5), _uav([200, 0], [0, 200], 2.5),
+            _uav([0, 100], [200, 100], 2.5)]
+    path = write_scenario(tmp_path, _fleet(uavs))
+    assert main(["plot", "--scenario", str(path), "--out", str(tmp_path / "three.png")]) == 0
+    out = capsys.readouterr().out
+    assert "beyond its limit" in out and "below the upper bound" in out
+    assert (tmp_path / "three.png").stat().st_size > 10_000
+    assert main(["plan", "--scenario", str(path), "--json"]) == 0
+    planned = json.loads(capsys.readouterr().out)
+    assert planned["returned"] and planned["optimum"] is None and len(planned["uavs"]) == 3
