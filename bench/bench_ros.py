@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from uav_ls_rl.commands.demo import DEMO_DOMAINS
+from uav_ls_rl.domains import DEMO_DOMAINS
 from uav_ls_rl.nodes.harness import (NodeGroup, Observing, params_file, start_mission,
                                      wait_until)
 from uav_ls_rl.mission import MissionModel

@@ -10,11 +10,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy.special import exp1
 
-from uav_ls_rl.scenario import Scenario
+if TYPE_CHECKING:   # annotations only: the scenario module imports this one's users
+    from uav_ls_rl.scenario import Scenario
+
 
 _DB_TO_LN = math.log(10.0) / 10.0  # 10^(X/10) = exp(_DB_TO_LN * X)
 _QUADRATURE_BLOCK = 4_000_000      # (SNR, node) pairs evaluated at once

@@ -18,6 +18,8 @@ from pathlib import Path
 
 from uav_ls_rl.errors import UserError
 
+#: ROS_DOMAIN_IDs the demo and the benches draw from (the test suite uses 40 and up).
+DEMO_DOMAINS = range(1, 40)
 #: Where the lock files live: one folder per machine user, beside other temporary files.
 LOCK_DIR = Path(tempfile.gettempdir()) / "uav_ls_rl-domains"
 

@@ -18,13 +18,16 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from fractions import Fraction
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from uav_ls_rl.channel import RateMaps
 from uav_ls_rl.grid import point_index
-from uav_ls_rl.scenario import Scenario
 from uav_ls_rl.units import wh_to_j
+
+if TYPE_CHECKING:   # annotations only: the scenario module imports this one's users
+    from uav_ls_rl.scenario import Scenario
 
 #: Grid offsets of the nine actions, in the order of docs/model.md.
 ACTION_OFFSETS = np.array([[0, 0], [1, 0], [1, 1], [0, 1], [-1, 1],

@@ -23,13 +23,10 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-from uav_ls_rl.domains import claim_domain
+from uav_ls_rl.domains import DEMO_DOMAINS, claim_domain
 from uav_ls_rl.errors import UserError
 from uav_ls_rl.files import check_writable
 from uav_ls_rl.units import j_to_wh
-
-#: Default private domains of the demo (tests use 40..79, the MAVLink tests 80..120).
-DEMO_DOMAINS = range(1, 40)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

@@ -18,7 +18,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from uav_ls_rl.domains import claim_domain
+from uav_ls_rl.domains import DEMO_DOMAINS, claim_domain
 from uav_ls_rl.errors import UserError
 
 
@@ -27,7 +27,6 @@ def run_learning(args, nominal_path: Path) -> int:
     import json
 
     from uav_ls_rl.adapt import check_compatible
-    from uav_ls_rl.commands.demo import DEMO_DOMAINS
     from uav_ls_rl.policy import QPolicy
     from uav_ls_rl.scenario import load_scenario, resolve_scenario_path
     from uav_ls_rl.world import World, fly_mission
