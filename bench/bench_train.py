@@ -36,7 +36,7 @@ from pathlib import Path
 
 import numpy as np
 
-from uav_ls_rl import dqn
+from uav_ls_rl import curriculum, dqn
 from uav_ls_rl.env import BatchedMissionEnv
 from uav_ls_rl.mission import MissionModel
 from uav_ls_rl.planner import optimal_mission
@@ -117,8 +117,8 @@ def run_training(name: str, preset: str | None, seed: int, time_limit_s: float,
     preset = preset or dqn.auto_preset(model)
     cfg = dqn.preset(preset)
     state = dqn.new_state(model, cfg, seed)
-    reason = dqn.train(model, cfg, state, optimal_data=optimal.collected_data,
-                       time_limit_s=time_limit_s, stop_ratio=stop_ratio)
+    reason = curriculum.train(model, cfg, state, optimal_data=optimal.collected_data,
+                              time_limit_s=time_limit_s, stop_ratio=stop_ratio)
     best = state.best_result or {}
     return {"scenario": name, "preset": preset, "seed": seed, "stopped": reason,
             "optimal": optimal.collected_data, "best_ratio": state.best_ratio,

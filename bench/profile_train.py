@@ -24,7 +24,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from bench_train import scenario  # noqa: E402
 
-from uav_ls_rl import dqn  # noqa: E402
+from uav_ls_rl import curriculum, dqn  # noqa: E402
 from uav_ls_rl.mission import MissionModel  # noqa: E402
 from uav_ls_rl.planner import optimal_mission  # noqa: E402
 
@@ -56,7 +56,8 @@ def main() -> int:
     state = dqn.new_state(model, cfg, 0)
     profile = cProfile.Profile()
     profile.enable()
-    dqn.train(model, cfg, state, optimal_data=optimal.collected_data, episodes=args.episodes)
+    curriculum.train(model, cfg, state, optimal_data=optimal.collected_data,
+                     episodes=args.episodes)
     profile.disable()
     stats = pstats.Stats(profile).stats
     cumulative = {}

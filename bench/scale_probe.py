@@ -16,7 +16,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from scale_scenarios import scale_scenario  # noqa: E402
 
-from uav_ls_rl import dqn  # noqa: E402
+from uav_ls_rl import curriculum, dqn  # noqa: E402
 from uav_ls_rl.mission import MissionModel  # noqa: E402
 from uav_ls_rl.planner import optimal_mission  # noqa: E402
 
@@ -50,9 +50,9 @@ def main() -> int:
         where = f"stage {stage:3d}" if stage else "         "
         print(f"  {where} ep {st.episodes:6d} steps {st.env_steps:9d} t {st.wall_s:6.1f} "
               f"eps {eps:.3f} greedy {100 * ratio:6.2f}%", flush=True)
-    reason = dqn.train(model, cfg, state, optimal_data=optimal.collected_data,
-                       time_limit_s=args.time_limit, stop_ratio=args.stop_ratio,
-                       progress=progress)
+    reason = curriculum.train(model, cfg, state, optimal_data=optimal.collected_data,
+                              time_limit_s=args.time_limit, stop_ratio=args.stop_ratio,
+                              progress=progress)
     out = {"layout": args.layout, "grid": args.grid, "seed": args.seed, "set": args.set,
            "stopped": reason, "best_ratio": state.best_ratio,
            "t99": state.first_ratio_99_s, "ep99": state.first_ratio_99_episode,

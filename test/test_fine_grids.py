@@ -135,10 +135,10 @@ def test_fine_preset_trains_a_fine_grid_through_its_curriculum(small_fine):
                               batch_size=64)
     state = dqn.new_state(model, cfg, 0)
     reports = []
-    reason = dqn.train(model, cfg, state, optimal_data=optimal.collected_data,
-                       episodes=5_000, stop_ratio=0.99,
-                       progress=lambda st, eps, ratio, stage=None: reports.append(
-                           (stage, st is state, st.episodes)))
+    reason = curriculum.train(model, cfg, state, optimal_data=optimal.collected_data,
+                              episodes=5_000, stop_ratio=0.99,
+                              progress=lambda st, eps, ratio, stage=None: reports.append(
+                                  (stage, st is state, st.episodes)))
     assert reason == "ratio", f"best greedy ratio only {state.best_ratio:.3f}"
     # Progress is reported in every stage: first the coarse one's own state, then the run's.
     stages = [stage for stage, _, _ in reports]
@@ -213,3 +213,10 @@ def test_train_command_picks_the_fine_preset_for_a_fine_grid(tmp_path):
     assert policy.act(model.start, 0) in range(9)
     saved = torch.load(out / "checkpoint.pt", weights_only=True)
     assert [row[0] for row in saved["stages"]] == [12]    # 23 x 23: one coarse stage
+
+
+def test_one_grid_loop_refuses_a_curriculum_config(small_fine):
+    model, _ = small_fine
+    cfg = dqn.preset("fine")
+    with pytest.raises(ValueError, match="curriculum.train"):
+        dqn.train(model, cfg, dqn.new_state(model, cfg, 0), optimal_data=1.0, episodes=1)

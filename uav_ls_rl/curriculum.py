@@ -27,8 +27,10 @@ from __future__ import annotations
 
 import dataclasses
 
+from uav_ls_rl import dqn
 from uav_ls_rl.errors import UserError
 from uav_ls_rl.mission import MissionModel
+from uav_ls_rl.planner import optimal_mission
 from uav_ls_rl.scenario import Scenario, scenario_from_dict
 
 #: The coarsest grid of a curriculum (points per axis): the paper's grid.
@@ -54,6 +56,32 @@ SEEDED = {"eps_start": 0.1, "exploring_starts": 0.25, "eval_every_episodes": 25,
           "learning_rate": 1e-4}
 #: The finest grid whose seeded stages learn at SEEDED's learning rate (see seeded_config).
 FINE_TUNE_GRID = 41
+
+
+def train(model: MissionModel, cfg, state, *, optimal_data: float, episodes=None,
+          time_limit_s=None, stop_ratio=None, progress=None, between_steps=None) -> str:
+    """Train ``cfg`` on ``model``: the curriculum's coarse stages first, then the grid itself.
+
+    The driver of a training run; :func:`uav_ls_rl.dqn.train` is one grid's loop, with
+    the budgets and callbacks it documents. With ``cfg.curriculum`` the coarse stages
+    (:func:`coarse_stages`) run first, then the asked grid's first greedy check flies their
+    seed before any training, and the loop fine-tunes it. During a coarse stage
+    ``progress`` is called as ``progress(stage_state, epsilon, ratio, stage=grid)``, with
+    the stage's own counters and its ratio to that grid's optimum.
+    """
+    if cfg.curriculum:
+        cfg, time_limit_s, stopped = coarse_stages(
+            model, cfg, state, time_limit_s=time_limit_s, episodes=episodes,
+            progress=progress, between_steps=between_steps)
+        if stopped is not None:
+            return stopped
+        if not dqn.checked_now(state):
+            ratio = dqn.greedy_check(model, cfg, state, optimal_data, state.wall_s)  # the seed
+            if stop_ratio is not None and ratio >= stop_ratio:
+                return "ratio"
+    return dqn.train(model, cfg, state, optimal_data=optimal_data, episodes=episodes,
+                     time_limit_s=time_limit_s, stop_ratio=stop_ratio, progress=progress,
+                     between_steps=between_steps)
 
 
 def coarse_grids(grid: int, coarsest: int = COARSEST_GRID) -> list[int]:
@@ -110,9 +138,6 @@ def coarse_stages(model: MissionModel, cfg, state, *, time_limit_s=None, episode
     stage, and a reason to stop (``stopped``, from ``between_steps``) or None. A state that
     has its stages already (a resumed run) only gets the seeded configuration back.
     """
-    from uav_ls_rl import dqn
-    from uav_ls_rl.planner import optimal_mission
-
     if state.stages:
         return seeded_config(cfg, model.n), time_limit_s, None
     weights = None

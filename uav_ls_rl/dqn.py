@@ -275,23 +275,15 @@ def train(model: MissionModel, cfg: DqnConfig, state: TrainState, *, optimal_dat
     ``"ratio"`` or ``"interrupted"`` (Ctrl-C; ``state`` is consistent and can be saved).
     ``between_steps(state)`` runs before each batched step, where ``state`` is consistent
     (periodic checkpoints, stop requests): a reason it returns stops training with it.
-    ``progress(state, epsilon, ratio)`` runs after each greedy check; during a coarse stage
-    of the curriculum it is ``progress(stage_state, epsilon, ratio, stage=grid)``, with the
-    stage's own counters and ratio (to that grid's optimum). The fine stage's first greedy
-    check flies the curriculum's seed before any training.
+    ``progress(state, epsilon, ratio)`` runs after each greedy check.
+
+    This is one grid's loop; a configuration with ``curriculum`` trains through
+    :func:`uav_ls_rl.curriculum.train`, which runs the coarser grids first and then this.
     """
-    torch.set_num_threads(cfg.torch_threads)
     if cfg.curriculum:
-        from uav_ls_rl import curriculum
-        cfg, time_limit_s, stopped = curriculum.coarse_stages(
-            model, cfg, state, time_limit_s=time_limit_s, episodes=episodes,
-            progress=progress, between_steps=between_steps)
-        if stopped is not None:
-            return stopped
-        if not _checked_now(state):
-            ratio = greedy_check(model, cfg, state, optimal_data, state.wall_s)  # the seed
-            if stop_ratio is not None and ratio >= stop_ratio:
-                return "ratio"
+        raise ValueError("a curriculum configuration trains through curriculum.train, "
+                         "which runs its coarse stages before this grid")
+    torch.set_num_threads(cfg.torch_threads)
     rng = state.rng
     q_net, target_net, optimizer, buffer = (state.q_network, state.target_network,
                                             state.optimizer, state.buffer)
@@ -410,12 +402,12 @@ def train(model: MissionModel, cfg: DqnConfig, state: TrainState, *, optimal_dat
     except KeyboardInterrupt:
         reason = "interrupted"
     state.wall_s = base_wall + time.perf_counter() - start_time
-    if not _checked_now(state):
+    if not checked_now(state):
         greedy_check(model, cfg, state, optimal_data, state.wall_s)
     return reason
 
 
-def _checked_now(state: TrainState) -> bool:
+def checked_now(state: TrainState) -> bool:
     """Whether the last greedy check was made at the state's current episode count."""
     return bool(state.greedy) and state.greedy[-1][0] == state.episodes
 

@@ -153,7 +153,7 @@ def _train(args: argparse.Namespace, out: Path, stops, layers: list[tuple[str, d
 
     from tqdm import tqdm
 
-    from uav_ls_rl import dqn
+    from uav_ls_rl import curriculum, dqn
     from uav_ls_rl.limits import check_onehot
     from uav_ls_rl.mission import MissionModel
     from uav_ls_rl.planner import optimal_mission
@@ -215,7 +215,7 @@ def _train(args: argparse.Namespace, out: Path, stops, layers: list[tuple[str, d
             last_checkpoint = time.monotonic()
         return None
 
-    reason = "interrupted" if stops.reason else dqn.train(
+    reason = "interrupted" if stops.reason else curriculum.train(
         model, cfg, state, optimal_data=optimal.collected_data, episodes=args.episodes,
         time_limit_s=time_limit, stop_ratio=args.stop_ratio, progress=progress,
         between_steps=between_steps)
