@@ -62,6 +62,16 @@ def scenario_file(tmp_path):
     return lambda data, name="scenario.yaml": write_scenario(tmp_path, data, name)
 
 
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory):
+    """The TINY scenario as a file and as a Scenario: ``(path, scenario)``."""
+    from uav_ls_rl.scenario import scenario_from_dict
+    folder = tmp_path_factory.mktemp("tiny")
+    path = folder / "tiny.yaml"
+    path.write_text(yaml.safe_dump(TINY))
+    return path, scenario_from_dict(TINY)
+
+
 @pytest.fixture(autouse=True)
 def release_domains():
     """Free the ROS domains a test claimed (``nodes_support.free_domain``) when it ends."""

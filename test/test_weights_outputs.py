@@ -8,22 +8,11 @@ import json
 
 import pytest
 import torch
-import yaml
-from conftest import TINY
 
 from uav_ls_rl.cli import main
 from uav_ls_rl.errors import UserError
 from uav_ls_rl.mission import MissionModel
 from uav_ls_rl.policy import QNetwork, QPolicy, save_policy
-from uav_ls_rl.scenario import scenario_from_dict
-
-
-@pytest.fixture(scope="module")
-def tiny(tmp_path_factory):
-    folder = tmp_path_factory.mktemp("tiny")
-    path = folder / "tiny.yaml"
-    path.write_text(yaml.safe_dump(TINY))
-    return path, scenario_from_dict(TINY)
 
 
 def _weights(folder, scenario, change=None, num_actions=9, hidden=(100, 100), meta=None,

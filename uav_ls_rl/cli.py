@@ -26,9 +26,24 @@ COMMANDS = {
 }
 
 
+#: Longest argparse error message shown (a value it quotes may be of any length).
+MAX_ERROR_CHARS = 300
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line on stderr, exit code 2 (no usage)."""
+
+    def error(self, message: str):
+        """Print ``PROG: error: MESSAGE`` in one line, cut to MAX_ERROR_CHARS, and exit 2."""
+        text = " ".join(message.split())
+        if len(text) > MAX_ERROR_CHARS:
+            text = text[:MAX_ERROR_CHARS - 60] + " ... " + text[-55:]
+        self.exit(2, f"{self.prog}: error: {text} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    """Build the argument parser with every subcommand."""
-    parser = argparse.ArgumentParser(prog="uav-ls-rl", description=__doc__.splitlines()[0])
+    """Build the argument parser with every subcommand (their parsers are one-line too)."""
+    parser = OneLineParser(prog="uav-ls-rl", description=__doc__.splitlines()[0])
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name, help_text in COMMANDS.items():

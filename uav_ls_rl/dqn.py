@@ -39,7 +39,8 @@ from torch import nn
 from uav_ls_rl import __version__, features
 from uav_ls_rl.env import BatchedMissionEnv, RewardConfig, observation_size
 from uav_ls_rl.mission import NUM_ACTIONS, MissionModel, MissionResult, fly
-from uav_ls_rl.policy import QNetwork, QPolicy
+from uav_ls_rl.errors import RunFailed
+from uav_ls_rl.policy import QNetwork, QPolicy, check_finite_network
 from uav_ls_rl.replay import NStepAccumulator, ReplayBuffer
 
 PRESETS = ("default", "paper", "fine")
@@ -425,8 +426,10 @@ def greedy_check(model: MissionModel, cfg: DqnConfig, state: TrainState,
     """Fly the current greedy policy with expected rates; record it, keep the best weights.
 
     Returns its collected data as a fraction of the optimum (0 for a mission that does not
-    return: a failed mission).
+    return: a failed mission). A network that is no longer finite is never flown: it
+    raises :class:`TrainingDiverged`.
     """
+    check_finite(model, cfg, state, target=False)
     result = greedy_mission(model, state.q_network, cfg.encoding, cfg.shield)
     ratio = result.ratio_to(optimal_data)
     state.greedy.append((state.episodes, state.env_steps, round(wall_s, 3),
@@ -442,6 +445,29 @@ def greedy_check(model: MissionModel, cfg: DqnConfig, state: TrainState,
         state.first_ratio_99_s = wall_s
         state.first_ratio_99_episode = state.episodes
     return ratio
+
+
+class TrainingDiverged(RunFailed):
+    """The weights or Q-values of a run are no longer finite: nothing more may be saved."""
+
+
+def check_finite(model: MissionModel, cfg: DqnConfig, state: TrainState,
+                 target: bool = True) -> None:
+    """Raise :class:`TrainingDiverged` unless the network (and ``target``) is finite.
+
+    The loader's own check (:func:`uav_ls_rl.policy.check_finite_network`): finite weights
+    and finite Q-values on the scenario's states. Made before every greedy check and,
+    with the target network, before every save.
+    """
+    networks = [("network", state.q_network)]
+    if target:
+        networks.append(("target network", state.target_network))
+    for label, network in networks:
+        try:
+            check_finite_network(network, model, cfg.encoding)
+        except ValueError as exc:
+            raise TrainingDiverged(f"training diverged after {state.episodes} missions "
+                                   f"({label}: {exc})") from None
 
 
 def _rng_state(rng: np.random.Generator) -> dict[str, Any]:

@@ -7,3 +7,9 @@ class UserError(Exception):
     """Bad user input (a scenario, weights or command-line value); the message is one line."""
 
     exit_code = 2
+
+
+class RunFailed(UserError):
+    """A run that cannot deliver what it promises (training diverged); one line, exit 1."""
+
+    exit_code = 1

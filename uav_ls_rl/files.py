@@ -103,13 +103,18 @@ def load_user_yaml(path: str | os.PathLike, what: str) -> Any:
     ``MAX_YAML_NODES`` nodes once aliases are expanded (a "billion laughs") are refused
     from the event stream, before any node is built.
     """
-    import yaml
-
     label = shown_path(path)
     try:
         text = read_user_file(path, what).decode("utf-8")
     except UnicodeDecodeError:
         raise UserError(f"{label}: {what} is not UTF-8 text") from None
+    return parse_user_yaml(text, label)
+
+
+def parse_user_yaml(text: str, label: str) -> Any:
+    """``yaml.safe_load`` of user text (a file, a ``--set`` value) within the YAML limits."""
+    import yaml
+
     try:
         _check_yaml_events(yaml.parse(text, Loader=yaml.SafeLoader), label)
         return yaml.safe_load(text)
@@ -117,6 +122,8 @@ def load_user_yaml(path: str | os.PathLike, what: str) -> Any:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1}" if mark is not None else ""
         raise UserError(f"{label}: not valid YAML{where}") from None
+    except ValueError:   # an integer of more digits than Python converts
+        raise UserError(f"{label}: holds a number too long to read") from None
 
 
 def _check_yaml_events(events, label: str) -> None:
@@ -161,9 +168,10 @@ def _check_yaml_events(events, label: str) -> None:
 def check_writable(path: str | os.PathLike, what: str, folder: bool = False) -> None:
     """Refuse, before any work, an output ``path`` that cannot be written.
 
-    The path must not be a folder (or, with ``folder``, must be one if it exists); its
-    nearest existing ancestor must be a folder in which a file can be created (tried
-    for real, so that permissions, read-only mounts and quotas all count).
+    The path must not be a folder, a FIFO or a device (or, with ``folder``, must be a
+    folder if it exists); its nearest existing ancestor must be a folder in which a file
+    can be created (tried for real, so that permissions, read-only mounts and quotas all
+    count).
     """
     label = shown_path(path)
     target = Path(path)
@@ -173,6 +181,9 @@ def check_writable(path: str | os.PathLike, what: str, folder: bool = False) -> 
                 raise UserError(f"{label}: {what} exists and is not a folder")
             if not folder and target.is_dir():
                 raise UserError(f"{label}: {what} is a folder, not a file")
+            if not folder and not target.is_file():
+                raise UserError(f"{label}: {what} exists and is not a regular file (a FIFO "
+                                f"or a device)")
         probe = target if folder and target.is_dir() else target.parent
         while not probe.exists():
             probe = probe.parent

@@ -19,9 +19,11 @@ MAX_FILE_BYTES = 4 * 1024 * 1024
 #: Largest weights or checkpoint file read (bytes); checked before unpickling.
 MAX_WEIGHTS_BYTES = 64 * 1024 * 1024
 MAX_CHECKPOINT_BYTES = 1024 * 1024 * 1024
-#: Q-network shape a weights file may ask for.
+#: Q-network shape a weights file may ask for (``policy.check_network_shape``); its
+#: parameters must also fit a weights file (MAX_WEIGHTS_BYTES, less WEIGHTS_METADATA_BYTES).
 MAX_HIDDEN_LAYERS = 8
 MAX_HIDDEN_WIDTH = 4096
+WEIGHTS_METADATA_BYTES = 1024 * 1024
 #: Deepest nesting of lists and mappings in a YAML file.
 MAX_YAML_DEPTH = 32
 #: Most YAML nodes a file may describe, every alias counted as the whole node it repeats.
@@ -155,3 +157,80 @@ PHYSICAL_RANGES: dict[str, tuple[float, float, bool]] = {
 }
 #: Longest scenario ``name`` (characters).
 MAX_NAME_CHARS = 200
+
+#: Range ``[low, high]`` of every integer hyperparameter of ``dqn.DqnConfig``.
+TRAINING_INT_RANGES: dict[str, tuple[int, int]] = {
+    "num_envs": (1, 4_096),
+    "n_step": (1, 1_000),
+    "batch_size": (1, 65_536),
+    "buffer_size": (1, 10_000_000),
+    "learning_starts": (1, 10_000_000),
+    "gradient_steps": (1, 1_000),
+    "target_update_steps": (1, 10_000_000),
+    "eval_every_episodes": (1, 10_000_000),
+    "torch_threads": (1, 256),
+}
+#: Most missions of one ``demo --learn``.
+MAX_DEMO_MISSIONS = 1_000
+#: Memory a training run may need by its own estimate (``check_training_memory``).
+MAX_TRAINING_BYTES = 4 * 1024 ** 3
+#: Of a checkpoint's 1 GiB, what the per-mission tables (metrics, greedy checks) may use.
+CHECKPOINT_TABLES_BYTES = 256 * 1024 ** 2
+#: Bytes of one stored transition (``replay.ReplayBuffer``: five int64 and two float32).
+REPLAY_TRANSITION_BYTES = 5 * 8 + 2 * 4
+
+
+def _size(count: float) -> str:
+    """Bytes for people: ``1.5 GiB``."""
+    for unit, scale in (("GiB", 1024 ** 3), ("MiB", 1024 ** 2), ("KiB", 1024)):
+        if count >= scale:
+            return f"{count / scale:.1f} {unit}"
+    return f"{count:.0f} B"
+
+
+def training_memory(cfg, obs_size: int, parameters: int, users: int) -> dict[str, int]:
+    """The memory a training run needs, in bytes, by the key that drives each part.
+
+    An estimate from the configuration alone, made before anything is allocated:
+    ``buffer_size`` the replay buffer; ``batch_size`` one gradient step's minibatch (the
+    observations of both ends, the activations of the three forward passes and their
+    gradients); ``num_envs`` the acting pass, the missions' state and their sampled rates;
+    ``n_step`` the n-step ring of every mission; ``hidden`` the network's parameters in
+    every copy a run keeps (network, target, gradient, two Adam moments, best weights and
+    those of a checkpoint being written). With the curriculum a coarse stage's attempt and
+    its best one hold a buffer each beside the run's.
+    """
+    width = sum(cfg.hidden) + 16
+    buffers = 3 if cfg.curriculum else 1
+    return {
+        "buffer_size": buffers * cfg.buffer_size * REPLAY_TRANSITION_BYTES,
+        "batch_size": cfg.batch_size * 4 * (4 * obs_size + 6 * width + 64),
+        "num_envs": cfg.num_envs * (4 * (2 * obs_size + 2 * width) + 8 * (users + 64)),
+        "n_step": cfg.num_envs * cfg.n_step * 32,
+        "hidden": parameters * 4 * 8,
+    }
+
+
+def check_training_memory(cfg, obs_size: int, parameters: int, users: int) -> None:
+    """Refuse a run whose memory estimate or checkpoint exceeds its limit, naming the key.
+
+    The checkpoint holds the replay buffer and five copies of the parameters (network,
+    target, two Adam moments, best weights); it must stay loadable by ``--resume``
+    (MAX_CHECKPOINT_BYTES, with CHECKPOINT_TABLES_BYTES kept for the per-mission tables).
+    """
+    parts = training_memory(cfg, obs_size, parameters, users)
+    total = sum(parts.values())
+    if total > MAX_TRAINING_BYTES:
+        key = max(parts, key=parts.get)
+        shown = ", ".join(f"{name} {_size(parts[name])}" for name in parts)
+        raise UserError(f"{key}: implies about {_size(total)} of training memory, above the "
+                        f"limit {_size(MAX_TRAINING_BYTES)} ({shown}; see docs/limits.md)")
+    checkpoint = {"buffer_size": cfg.buffer_size * REPLAY_TRANSITION_BYTES,
+                  "hidden": parameters * 4 * 5}
+    room = MAX_CHECKPOINT_BYTES - CHECKPOINT_TABLES_BYTES
+    if sum(checkpoint.values()) > room:
+        key = max(checkpoint, key=checkpoint.get)
+        raise UserError(f"{key}: implies a checkpoint of about "
+                        f"{_size(sum(checkpoint.values()))} (replay buffer and five copies "
+                        f"of the network), above the limit {_size(room)} that --resume "
+                        f"reads (see docs/limits.md)")

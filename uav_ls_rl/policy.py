@@ -24,7 +24,8 @@ from torch import nn
 from uav_ls_rl.env import OBSERVATION_ENCODINGS, encode_observation, observation_size
 from uav_ls_rl.errors import UserError
 from uav_ls_rl.files import atomic_path, load_torch_file, shown_path
-from uav_ls_rl.limits import MAX_HIDDEN_LAYERS, MAX_HIDDEN_WIDTH, MAX_WEIGHTS_BYTES
+from uav_ls_rl.limits import (MAX_HIDDEN_LAYERS, MAX_HIDDEN_WIDTH, MAX_WEIGHTS_BYTES,
+                              WEIGHTS_METADATA_BYTES)
 from uav_ls_rl.mission import NUM_ACTIONS, MissionModel
 from uav_ls_rl.scenario import Scenario
 
@@ -70,6 +71,54 @@ class QNetwork(nn.Module):
             return out
         advantage = self.advantage(out)
         return self.value(out) + advantage - advantage.mean(dim=1, keepdim=True)
+
+
+def parameter_count(obs_size: int, hidden: tuple[int, ...], num_actions: int = NUM_ACTIONS,
+                    dueling: bool = False) -> int:
+    """Weights and biases of the :class:`QNetwork` of this shape (counted, not built)."""
+    count, width = 0, obs_size
+    for size in hidden:
+        count += (width + 1) * size
+        width = size
+    return count + (width + 1) * (num_actions + (1 if dueling else 0))
+
+
+def check_network_shape(obs_size: int, hidden: tuple[int, ...],
+                        num_actions: int = NUM_ACTIONS, dueling: bool = False) -> None:
+    """The one rule for what a Q-network may be; ``ValueError`` saying why it may not.
+
+    At most MAX_HIDDEN_LAYERS hidden layers of 1..MAX_HIDDEN_WIDTH units, and parameters
+    that fit a weights file that :meth:`QPolicy.load` reads (MAX_WEIGHTS_BYTES). The loader
+    refuses any other network and the trainer refuses to start one.
+    """
+    if (len(hidden) > MAX_HIDDEN_LAYERS
+            or not all(type(h) is int and 1 <= h <= MAX_HIDDEN_WIDTH for h in hidden)):
+        raise ValueError(f"hidden layers must be at most {MAX_HIDDEN_LAYERS} of 1.."
+                         f"{MAX_HIDDEN_WIDTH} units")
+    weights_bytes = 4 * parameter_count(obs_size, hidden, num_actions, dueling)
+    room = MAX_WEIGHTS_BYTES - WEIGHTS_METADATA_BYTES
+    if weights_bytes > room:
+        raise ValueError(f"hidden layers {list(hidden)} on {obs_size:,} inputs need "
+                         f"{weights_bytes:,} bytes of weights, above the {room:,} a "
+                         f"weights file may hold")
+
+
+def check_finite_network(network: QNetwork, model: MissionModel, encoding: str) -> None:
+    """``ValueError`` unless every weight, and the Q-values on the model's states, are finite.
+
+    The states are 256 grid points spread over the grid at four battery levels: enough to
+    catch weights so large that a forward pass overflows.
+    """
+    for name, tensor in network.state_dict().items():
+        if not torch.isfinite(tensor).all():
+            raise ValueError(f"{name} holds NaN or infinite values")
+    points = np.unique(np.linspace(0, model.num_points - 1, 256).astype(np.int64))
+    spent = np.minimum(np.arange(len(points)) % 4 * (max(model.energy.last_spent, 0) // 3),
+                       max(model.energy.last_spent, 0))
+    with torch.inference_mode():
+        q = network(torch.from_numpy(encode_observation(model, points, spent, encoding)))
+    if not torch.isfinite(q).all():
+        raise ValueError("the network gives NaN or infinite Q-values")
 
 
 def _plain(value: Any, key: str = "metadata") -> Any:
@@ -155,12 +204,17 @@ def find_shipped_weights(scenario: Scenario) -> Path:
     return path
 
 
+#: Metadata keys that must be real booleans (``shield: "no"`` is not false, it is refused).
+BOOLEAN_METADATA = ("shield", "dueling")
+
+
 def _checked_network(model: MissionModel, meta: dict[str, Any], state: dict) -> QNetwork:
     """The network a weights file describes, or ``ValueError`` saying why it cannot fly.
 
     The one load-time check of weights: the layout fits the scenario (observation size,
-    nine actions, bounded hidden layers), every tensor has its layer's shape and only
-    finite values, and the Q-values it gives on the scenario's states are finite.
+    nine actions, a shape :func:`check_network_shape` admits, real booleans), every tensor
+    has its layer's shape and only finite values, and the Q-values it gives on the
+    scenario's states are finite (:func:`check_finite_network`).
     """
     encoding = meta["encoding"]
     if encoding not in OBSERVATION_ENCODINGS:
@@ -171,27 +225,20 @@ def _checked_network(model: MissionModel, meta: dict[str, Any], state: dict) -> 
     if int(meta["num_actions"]) != NUM_ACTIONS:
         raise ValueError(f"num_actions is {int(meta['num_actions'])}, the model has "
                          f"{NUM_ACTIONS} actions")
-    hidden = tuple(int(h) for h in meta["hidden"])
-    if len(hidden) > MAX_HIDDEN_LAYERS or not all(1 <= h <= MAX_HIDDEN_WIDTH for h in hidden):
-        raise ValueError(f"hidden layers must be at most {MAX_HIDDEN_LAYERS} of 1.."
-                         f"{MAX_HIDDEN_WIDTH} units")
+    if not isinstance(meta["hidden"], list) or not all(type(h) is int for h in meta["hidden"]):
+        raise ValueError("hidden must be a list of integers")
+    for key in BOOLEAN_METADATA:
+        if key in meta and not isinstance(meta[key], bool):
+            raise ValueError(f"{key} must be true or false, not "
+                             f"{str(meta[key])[:20]!r}")
+    hidden = tuple(meta["hidden"])
+    dueling = meta.get("dueling", False)
+    check_network_shape(obs_size, hidden, NUM_ACTIONS, dueling)
     if not all(isinstance(v, torch.Tensor) and v.is_floating_point() for v in state.values()):
         raise ValueError("state_dict holds a value that is not a float tensor")
-    dueling = meta.get("dueling", False)
-    if not isinstance(dueling, bool):
-        raise ValueError("dueling must be true or false")
     network = QNetwork(obs_size, hidden, NUM_ACTIONS, dueling)
     network.load_state_dict(state)   # RuntimeError on a missing key or a wrong shape
-    for name, tensor in state.items():
-        if not torch.isfinite(tensor).all():
-            raise ValueError(f"{name} holds NaN or infinite values")
-    points = np.unique(np.linspace(0, model.num_points - 1, 256).astype(np.int64))
-    spent = np.minimum(np.arange(len(points)) % 4 * (max(model.energy.last_spent, 0) // 3),
-                       max(model.energy.last_spent, 0))
-    with torch.inference_mode():
-        q = network(torch.from_numpy(encode_observation(model, points, spent, encoding)))
-    if not torch.isfinite(q).all():
-        raise ValueError("the network gives NaN or infinite Q-values")
+    check_finite_network(network, model, encoding)
     return network.eval()
 
 

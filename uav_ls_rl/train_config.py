@@ -5,22 +5,25 @@
 Every field of :class:`uav_ls_rl.dqn.DqnConfig` can be set, by ``--set FIELD=VALUE`` or by
 a YAML mapping ``FIELD: VALUE`` (``--config FILE.yaml``). The set of fields, their types
 and their defaults come from the dataclass itself, so a field added there is settable
-here with no further change. Values are checked for type and range; an unknown field or a
-bad value is a one-line :class:`UserError`.
+here with no further change. Values are checked for type and range (every integer within
+``limits.TRAINING_INT_RANGES``); an unknown field or a bad value is a one-line
+:class:`UserError`. :func:`check_training` then checks the whole configuration against
+the scenario (the network's shape, the memory estimate) before anything is allocated.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import math
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from uav_ls_rl.dqn import DqnConfig, PRESETS, preset
 from uav_ls_rl.env import OBSERVATION_ENCODINGS
 from uav_ls_rl.errors import UserError
+from uav_ls_rl.files import load_user_yaml, parse_user_yaml, shown_path
+from uav_ls_rl.limits import TRAINING_INT_RANGES, quoted
 
 #: Fields that are fractions in [0, 1].
 _FRACTIONS = {"exploring_starts", "spot_starts", "eps_start", "eps_end"}
@@ -39,22 +42,24 @@ def _check(name: str, value: Any, default: Any, source: str) -> Any:
     def fail(reason: str) -> UserError:
         return UserError(f"{source}: {name}: {reason}")
 
+    shown = quoted(value)
+
     if isinstance(default, bool):
         if not isinstance(value, bool):
-            raise fail(f"must be true or false, got {value!r}")
+            raise fail(f"must be true or false, got {shown}")
         return value
     if isinstance(default, str):
         if not isinstance(value, str):
-            raise fail(f"must be a string, got {value!r}")
+            raise fail(f"must be a string, got {shown}")
         if name == "encoding" and value not in OBSERVATION_ENCODINGS:
-            raise fail(f"must be one of {', '.join(OBSERVATION_ENCODINGS)}, got {value!r}")
+            raise fail(f"must be one of {', '.join(OBSERVATION_ENCODINGS)}, got {shown}")
         if name == "preset" and value not in PRESETS:
-            raise fail(f"must be one of {', '.join(PRESETS)}, got {value!r}")
+            raise fail(f"must be one of {', '.join(PRESETS)}, got {shown}")
         return value
     if isinstance(default, tuple):
         if (not isinstance(value, (list, tuple)) or not value
                 or not all(type(v) is int and v > 0 for v in value)):
-            raise fail(f"must be a non-empty list of positive integers, got {value!r}")
+            raise fail(f"must be a non-empty list of positive integers, got {shown}")
         return tuple(value)
     if isinstance(value, str) and isinstance(default, float):
         try:                  # YAML 1.1 reads 1e-3 (no dot) as a string
@@ -62,20 +67,24 @@ def _check(name: str, value: Any, default: Any, source: str) -> Any:
         except ValueError:
             pass
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise fail(f"must be a number, got {value!r}")
+        raise fail(f"must be a number, got {shown}")
     if isinstance(default, int):
         if not isinstance(value, int):
-            raise fail(f"must be an integer, got {value!r}")
+            raise fail(f"must be an integer, got {shown}")
+        low, high = TRAINING_INT_RANGES[name]
+        if not low <= value <= high:
+            raise fail(f"must be in {low:,}..{high:,}, got {shown}")
+        return value
     elif not math.isfinite(value):
-        raise fail(f"must be finite, got {value!r}")
+        raise fail(f"must be finite, got {shown}")
     if name in _FRACTIONS and not 0 <= value <= 1:
-        raise fail(f"must be in [0, 1], got {value!r}")
+        raise fail(f"must be in [0, 1], got {shown}")
     if name == "gamma" and not 0 < value <= 1:
-        raise fail(f"must be in (0, 1], got {value!r}")
+        raise fail(f"must be in (0, 1], got {shown}")
     if name in _MAY_BE_ZERO and value < 0:
-        raise fail(f"must not be negative, got {value!r}")
+        raise fail(f"must not be negative, got {shown}")
     if name not in _MAY_BE_ZERO and not value > 0:
-        raise fail(f"must be positive, got {value!r}")
+        raise fail(f"must be positive, got {shown}")
     return type(default)(value)
 
 
@@ -85,32 +94,22 @@ def parse_assignments(assignments: list[str]) -> dict[str, Any]:
     for text in assignments:
         name, sep, raw = text.partition("=")
         if not sep or not name.strip():
-            raise UserError(f"--set {text!r}: expected FIELD=VALUE")
-        try:
-            values[name.strip()] = yaml.safe_load(raw) if raw.strip() else ""
-        except yaml.YAMLError:
-            raise UserError(f"--set {text!r}: the value is not valid YAML") from None
+            raise UserError(f"--set {quoted(text)}: expected FIELD=VALUE")
+        values[name.strip()] = (parse_user_yaml(raw, f"--set {quoted(name.strip())}")
+                                if raw.strip() else "")
     return values
 
 
 def read_config_file(path: str | Path) -> dict[str, Any]:
-    """The mapping of a ``--config`` YAML file (a one-line UserError if it is not one)."""
-    path = Path(path)
-    try:
-        data = yaml.safe_load(path.read_text())
-    except FileNotFoundError:
-        raise UserError(f"{path}: no such config file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise UserError(f"{path}: cannot read the config file ({exc.__class__.__name__})") \
-            from None
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f" (line {mark.line + 1})" if mark is not None else ""
-        raise UserError(f"{path}: not valid YAML{where}") from None
+    """The mapping of a ``--config`` YAML file (a one-line UserError if it is not one).
+
+    Read by :func:`uav_ls_rl.files.load_user_yaml`, within the limits of every user file.
+    """
+    data = load_user_yaml(path, "config file")
     if data is None:
         return {}
     if not isinstance(data, dict) or not all(isinstance(k, str) for k in data):
-        raise UserError(f"{path}: must be a mapping of DqnConfig fields to values")
+        raise UserError(f"{shown_path(path)}: must be a mapping of DqnConfig fields to values")
     return data
 
 
@@ -125,8 +124,10 @@ def build_config(preset_name: str | None, layers: list[tuple[str, dict[str, Any]
     for source, values in layers:
         unknown = sorted(set(values) - set(known))
         if unknown:
-            raise UserError(f"{source}: unknown field {unknown[0]!r} (DqnConfig fields: "
-                            f"{', '.join(known)})")
+            close = difflib.get_close_matches(str(unknown[0]), known, n=1)
+            hint = f", did you mean {close[0]!r}?" if close else ""
+            raise UserError(f"{source}: unknown field {quoted(unknown[0])}{hint} (the "
+                            f"DqnConfig fields, as --print-config shows them)")
         if "preset" in values:
             name = _check("preset", values["preset"], "default", source)
             if chosen is not None and name != chosen:
@@ -137,9 +138,38 @@ def build_config(preset_name: str | None, layers: list[tuple[str, dict[str, Any]
     changes = {name: _check(name, value, getattr(base, name), source)
                for source, values in layers for name, value in values.items()
                if name != "preset"}
-    return dataclasses.replace(base, **changes)
+    cfg = dataclasses.replace(base, **changes)
+    if cfg.learning_starts > cfg.buffer_size:
+        raise UserError(f"learning_starts: {cfg.learning_starts:,} is above buffer_size "
+                        f"{cfg.buffer_size:,}: the buffer would never hold enough to learn")
+    return cfg
+
+
+def check_training(cfg: DqnConfig, model) -> None:
+    """Refuse, before anything is allocated or written, a run that could not end well.
+
+    The network must be one the loader reads back (:func:`policy.check_network_shape`,
+    the one rule for both), a one-hot input must fit its table, and replay, batch,
+    missions, n-step and network together must fit the memory estimate of
+    :func:`limits.check_training_memory`. Each refusal is one line naming the key.
+    """
+    from uav_ls_rl.env import observation_size
+    from uav_ls_rl.limits import check_onehot, check_training_memory
+    from uav_ls_rl.policy import check_network_shape, parameter_count
+
+    if cfg.encoding == "onehot":
+        check_onehot(model)
+    obs_size = observation_size(model, cfg.encoding)
+    try:
+        check_network_shape(obs_size, cfg.hidden, dueling=cfg.dueling)
+    except ValueError as exc:
+        raise UserError(f"hidden: {exc}: no loader would read the weights") from None
+    check_training_memory(cfg, obs_size, parameter_count(obs_size, cfg.hidden,
+                                                         dueling=cfg.dueling),
+                          len(model.scenario.users_m))
 
 
 def config_yaml(cfg: DqnConfig) -> str:
     """A configuration as the YAML that ``--config`` reads back."""
+    import yaml
     return yaml.safe_dump(cfg.to_dict(), sort_keys=False, default_flow_style=None)

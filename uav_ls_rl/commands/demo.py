@@ -26,6 +26,7 @@ from pathlib import Path
 from uav_ls_rl.domains import claim_domain
 from uav_ls_rl.errors import UserError
 from uav_ls_rl.files import check_writable
+from uav_ls_rl.limits import quoted as limits_quoted
 from uav_ls_rl.units import j_to_wh
 
 #: Default private domains of the demo (tests use 40..79, the MAVLink tests 80..120).
@@ -69,11 +70,30 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="with --learn: print the per-mission figures as JSON")
 
 
+#: Largest ``--seed``: channel_node's ``seed`` and policy_node's ``learn_seed`` (the seed
+#: plus one) are at most 2**31 - 1.
+MAX_SEED = 2 ** 31 - 2
+#: Longest ``--timeout`` (s).
+MAX_TIMEOUT_S = 86_400.0
+
+
 def _check(args: argparse.Namespace) -> None:
+    """Refuse every bad value of the command line before any node starts."""
+    from uav_ls_rl.limits import MAX_DEMO_MISSIONS
     if args.domain_id is not None and not 0 <= args.domain_id <= 101:
         raise UserError(f"--domain-id {args.domain_id}: must be in 0..101")
     if not 0 <= args.step_period <= 60:
         raise UserError(f"--step-period {args.step_period:g}: must be in 0..60 s")
+    if not 0 <= args.seed <= MAX_SEED:
+        raise UserError(f"--seed must be in 0..{MAX_SEED:,}, got {limits_quoted(args.seed)}")
+    if not 0 < args.timeout <= MAX_TIMEOUT_S:
+        raise UserError(f"--timeout {args.timeout:g}: must be in (0, {MAX_TIMEOUT_S:g}] s")
+    if not args.learn and (args.world or args.missions != 1 or args.save_weights
+                           or args.json):
+        raise UserError("--world, --missions, --save-weights and --json need --learn")
+    if not 1 <= args.missions <= MAX_DEMO_MISSIONS:
+        raise UserError(f"--missions must be in 1..{MAX_DEMO_MISSIONS:,}, got "
+                        f"{limits_quoted(args.missions)}")
     if args.record is not None and not args.record.endswith(".mcap"):
         raise UserError(f"--record {args.record}: the file name must end in .mcap")
     if args.namespace.strip("/"):
@@ -87,6 +107,8 @@ def _check(args: argparse.Namespace) -> None:
     check_writable(args.out, "--out plot")
     if args.record is not None:
         check_writable(args.record, "--record file")
+    if args.save_weights is not None:
+        check_writable(args.save_weights, "--save-weights file")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -101,8 +123,6 @@ def run(args: argparse.Namespace) -> int:
     if args.learn:
         from uav_ls_rl.commands.demo_learn import run_learning
         return run_learning(args, scenario_path)
-    if args.world or args.missions != 1 or args.save_weights or args.json:
-        raise UserError("--world, --missions, --save-weights and --json need --learn")
     scenario = load_scenario(scenario_path)
     weights = args.weights
     if weights is not None and Path(weights).is_dir():   # a train output folder, as evaluate
@@ -140,16 +160,17 @@ def run(args: argparse.Namespace) -> int:
         else:
             print(f"demo: node logs kept in {log_dir}", file=sys.stderr)
 
-    from uav_ls_rl.commands.optimal import describe
+    from uav_ls_rl.commands.optimal import describe, share_of_optimum
     from uav_ls_rl.plots import plot_mission
     rel = abs(result.collected_data - reference.collected_data) / max(
         abs(reference.collected_data), 1e-12)
     print(describe(scenario.name, result))
     print(f"  collected data  {result.collected_data:.3f} bit/Hz, tallied from sum_rate "
           f"({'sampled fading' if args.sampled else 'expected rates'})")
-    print(f"  expected data   {expected:.3f} bit/Hz of this trajectory = "
-          f"{100 * replace(result, collected_data=expected).ratio_to(optimum):.1f} % of the "
-          f"optimum {optimum:.3f} bit/Hz{'' if result.returned else ' (a failed mission)'}")
+    share = share_of_optimum(replace(result, collected_data=expected).ratio_to(optimum),
+                             optimum, 1)
+    print(f"  expected data   {expected:.3f} bit/Hz of this trajectory = {share}"
+          f"{'' if result.returned else ' (a failed mission)'}")
     if not args.sampled:
         print(f"  evaluate        {reference.collected_data:.3f} bit/Hz in process "
               f"(relative difference {rel:.1e})")

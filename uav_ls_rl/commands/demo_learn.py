@@ -19,7 +19,6 @@ import tempfile
 from pathlib import Path
 
 from uav_ls_rl.domains import claim_domain
-from uav_ls_rl.errors import UserError
 
 
 def run_learning(args, nominal_path: Path) -> int:
@@ -32,8 +31,6 @@ def run_learning(args, nominal_path: Path) -> int:
     from uav_ls_rl.scenario import load_scenario, resolve_scenario_path
     from uav_ls_rl.world import World, fly_mission
 
-    if args.missions < 1:
-        raise UserError(f"--missions must be at least 1, got {args.missions}")
     nominal = load_scenario(nominal_path)
     world_path = resolve_scenario_path(args.world or nominal_path).resolve()
     true = load_scenario(world_path)
@@ -74,10 +71,11 @@ def run_learning(args, nominal_path: Path) -> int:
     if args.json:
         print(json.dumps(out))
     else:
+        from uav_ls_rl.commands.optimal import share_of_optimum
         for k, f in enumerate(flown):
             print(f"mission {k + 1}: {f.result.collected_data:.1f} bit/Hz expected, "
-                  f"{100 * f.ratio:.1f}% of the optimum, "
+                  f"{share_of_optimum(f.ratio, world.optimal_data, 1)}, "
                   f"{'returned' if f.result.returned else 'DID NOT RETURN'}")
-        print(f"final greedy mission with the saved weights: {100 * final.ratio:.1f}% of the "
-              f"optimum {world.optimal_data:.1f} bit/Hz ({save})")
+        print(f"final greedy mission with the saved weights: "
+              f"{share_of_optimum(final.ratio, world.optimal_data, 1)} ({save})")
     return 0 if all(f.result.returned for f in flown) else 1

@@ -59,7 +59,7 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(f"--seed must be in 0..2**63-1, got {args.seed}")
     if args.plot:
         check_writable(args.plot, "--plot file")
-    from uav_ls_rl.commands.optimal import describe
+    from uav_ls_rl.commands.optimal import describe, share_of_optimum
     from uav_ls_rl.mission import fly
     from uav_ls_rl.planner import optimal_mission
     from uav_ls_rl.policy import QPolicy
@@ -77,7 +77,8 @@ def run(args: argparse.Namespace) -> int:
     result = fly(policy.model, lambda p, s: policy.act(p, s, shield=shield))
     ratio = result.ratio_to(optimal.collected_data)
     out = {"scenario": scenario.name, "weights": str(policy.path), "shield": bool(shield),
-           **result.to_json(), "optimal": optimal.collected_data, "ratio": ratio}
+           **result.to_json(), "optimal": optimal.collected_data,
+           "ratio": ratio if optimal.collected_data > 0 else None}
     if args.episodes is not None:
         collected, returned = sampled_missions(policy, args.episodes, args.seed, shield)
         out["sampled"] = {"episodes": args.episodes, "mean": float(collected.mean()),
@@ -86,13 +87,14 @@ def run(args: argparse.Namespace) -> int:
     if args.plot:
         from uav_ls_rl.plots import plot_mission
         plot_mission(policy.model, result, args.plot,
-                     title=f"{scenario.name}: greedy policy, {100 * ratio:.1f}% of the optimum")
+                     title=f"{scenario.name}: greedy policy, "
+                           f"{share_of_optimum(ratio, optimal.collected_data, 1)}")
     if args.json:
         print(json.dumps(out))
         return 0
     print(describe(scenario.name, result))
     failed = "" if result.returned else "a failed mission (did not return): "
-    print(f"{failed}{100 * ratio:.2f}% of the optimum {optimal.collected_data:.3f} bit/Hz "
+    print(f"{failed}{share_of_optimum(ratio, optimal.collected_data)} "
           f"(weights {policy.path}, shield {'on' if shield else 'off'})")
     if args.episodes is not None:
         s = out["sampled"]

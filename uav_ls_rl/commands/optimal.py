@@ -48,3 +48,13 @@ def describe(name: str, result) -> str:
     return (f"{name}: collected {result.collected_data:.3f} bit/Hz in {result.steps} steps, "
             f"landed {result.landed_steps} steps at {where}, "
             f"{'returned' if result.returned else 'DID NOT RETURN'} to the final point")
+
+
+def share_of_optimum(ratio: float, optimal_data: float, digits: int = 2) -> str:
+    """``12.34% of the optimum 56.789 bit/Hz``, the one phrasing of a mission's share.
+
+    An optimum of 0 (no user to serve) has no share to report: it is said as such.
+    """
+    if not optimal_data > 0:
+        return "no share to report: the optimum collects 0 bit/Hz (no user to serve)"
+    return f"{100 * ratio:.{digits}f}% of the optimum {optimal_data:.3f} bit/Hz"

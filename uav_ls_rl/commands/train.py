@@ -25,6 +25,9 @@ from uav_ls_rl.errors import UserError
 DEFAULT_TIME_LIMIT_S = 300.0
 #: Seconds between periodic checkpoints: a killed run loses at most this much training.
 DEFAULT_CHECKPOINT_EVERY_S = 120.0
+#: The files a run writes into its folder (besides TensorBoard events), in writing order.
+OUTPUTS = ("checkpoint.pt", "policy.pt", "metrics.csv", "greedy.csv", "learning_curve.png",
+           "trajectory.png")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -85,7 +88,7 @@ def load_checkpoint(folder: Path, scenario) -> dict:
     from uav_ls_rl.limits import MAX_CHECKPOINT_BYTES
 
     path = folder / "checkpoint.pt"
-    if not path.is_file():
+    if not path.exists():
         raise UserError(f"{path}: no checkpoint to resume from")
     saved = load_torch_file(path, "training checkpoint", MAX_CHECKPOINT_BYTES)
     if not isinstance(saved, dict) or saved.get("format") != "uav_ls_rl.checkpoint":
@@ -109,9 +112,34 @@ def config_layers(args: argparse.Namespace) -> list[tuple[str, dict]]:
     return layers
 
 
+def start_config(args: argparse.Namespace, model):
+    """The configuration of a new run from the command line, checked for ``model``.
+
+    Preset, ``--config`` and ``--set`` (:func:`config_layers`), then every range, the
+    network rule and the memory estimate (:func:`train_config.check_training`): all before
+    anything is allocated or written.
+    """
+    from uav_ls_rl.train_config import build_config, check_training
+
+    layers = config_layers(args)
+    cfg = build_config(chosen_preset(args, layers, model), layers)
+    check_training(cfg, model)
+    return cfg
+
+
 def resume_state(model, saved: dict, path: Path):
-    """``dqn.state_from_checkpoint``, a checkpoint that lacks or garbles a key a UserError."""
+    """``dqn.state_from_checkpoint``, a checkpoint that lacks or garbles a key a UserError.
+
+    Its configuration is checked as a new run's is, before anything is allocated.
+    """
     from uav_ls_rl import dqn
+    from uav_ls_rl.train_config import build_config, check_training, field_names
+
+    values = saved.get("config")
+    if not isinstance(values, dict):
+        raise UserError(f"{path}: corrupt checkpoint (no configuration)")
+    known = {k: v for k, v in values.items() if k in field_names()}
+    check_training(build_config(None, [(f"{path}", known)]), model)
     try:
         return dqn.state_from_checkpoint(model, saved)
     except (KeyError, TypeError, ValueError, RuntimeError, AttributeError, IndexError) as exc:
@@ -129,59 +157,60 @@ def chosen_preset(args: argparse.Namespace, layers: list[tuple[str, dict]], mode
 
 
 def run(args: argparse.Namespace) -> int:
-    """Check the output folder, lock it, train, then write checkpoint, weights and figures."""
+    """Check options, configuration and every output, lock the folder, train, write."""
     from uav_ls_rl.files import check_writable, folder_lock
     from uav_ls_rl.interrupts import StopRequests
-    from uav_ls_rl.train_config import build_config, config_yaml
+    from uav_ls_rl.mission import MissionModel
+    from uav_ls_rl.scenario import load_scenario
+    from uav_ls_rl.train_config import config_yaml
 
-    layers = config_layers(args)
+    if not args.print_config:
+        _check_args(args)
+    scenario = load_scenario(args.scenario)
+    model = MissionModel(scenario)
+    if args.resume is not None and (args.assignments or args.config is not None):
+        raise UserError("--config and --set cannot change a resumed run (it keeps the "
+                        "configuration in its checkpoint)")
+    cfg = start_config(args, model) if args.resume is None or args.print_config else None
     if args.print_config:
-        from uav_ls_rl.mission import MissionModel
-        from uav_ls_rl.scenario import load_scenario
-        model = MissionModel(load_scenario(args.scenario))
-        print(config_yaml(build_config(chosen_preset(args, layers, model), layers)), end="")
+        print(config_yaml(cfg), end="")
         return 0
-    _check_args(args)
     out = Path(args.out if args.out is not None else args.resume)
     check_writable(out, "--out folder", folder=True)
+    for name in OUTPUTS:
+        check_writable(out / name, f"--out file {name}")
     with folder_lock(out, "the --out folder"), StopRequests("uav-ls-rl train") as stops:
-        return _train(args, out, stops, layers)
+        return _train(args, out, stops, model, cfg)
 
 
-def _train(args: argparse.Namespace, out: Path, stops, layers: list[tuple[str, dict]]) -> int:
+def _train(args: argparse.Namespace, out: Path, stops, model, cfg) -> int:
     import time
 
     from tqdm import tqdm
 
     from uav_ls_rl import dqn
-    from uav_ls_rl.limits import check_onehot
-    from uav_ls_rl.mission import MissionModel
+    from uav_ls_rl.commands.optimal import share_of_optimum
+    from uav_ls_rl.errors import RunFailed
     from uav_ls_rl.planner import optimal_mission
     from uav_ls_rl.plots import plot_learning_curve, plot_mission
     from uav_ls_rl.policy import QNetwork, save_policy
-    from uav_ls_rl.scenario import load_scenario
-    from uav_ls_rl.train_config import build_config
 
-    scenario = load_scenario(args.scenario)
-    model = MissionModel(scenario)
-    optimal, _ = optimal_mission(model)
-
+    scenario = model.scenario
+    checkpoint_path = out / "checkpoint.pt"
+    kept = None   # missions of the newest checkpoint on disk, all of whose weights are finite
     if args.resume is not None:
         saved = load_checkpoint(Path(args.resume), scenario)
         cfg, state = resume_state(model, saved, Path(args.resume) / "checkpoint.pt")
-        if layers:
-            raise UserError("--config and --set cannot change a resumed run (it keeps the "
-                            "configuration in its checkpoint)")
         if args.preset is not None and args.preset != cfg.preset:
             raise UserError(f"--preset {args.preset} does not match the resumed run's "
                             f"preset '{cfg.preset}'")
         seed = int(saved.get("seed", args.seed))
+        if Path(args.resume).resolve() == out.resolve():
+            kept = state.episodes
     else:
-        cfg = build_config(chosen_preset(args, layers, model), layers)
-        if cfg.encoding == "onehot":
-            check_onehot(model)
         state = dqn.new_state(model, cfg, args.seed)
         seed = args.seed
+    optimal, _ = optimal_mission(model)
     time_limit = args.time_limit
     if time_limit is None and args.episodes is None:
         time_limit = DEFAULT_TIME_LIMIT_S
@@ -203,22 +232,37 @@ def _train(args: argparse.Namespace, out: Path, stops, layers: list[tuple[str, d
         bar.set_postfix_str(f"{where}eps={epsilon:.3f} greedy={100 * ratio:.1f}% of opt "
                             f"best={100 * st.best_ratio:.1f}%")
 
-    checkpoint_path = out / "checkpoint.pt"
     last_checkpoint = time.monotonic()
+
+    def save_checkpoint(st):
+        """The checkpoint, only of finite weights: a diverged run keeps the last good one."""
+        nonlocal kept
+        dqn.check_finite(model, cfg, st)
+        dqn.save_checkpoint(checkpoint_path, st, cfg, scenario.content_hash, seed)
+        kept = st.episodes
 
     def between_steps(st):
         nonlocal last_checkpoint
         if stops.reason is not None:
             return stops.reason
         if time.monotonic() - last_checkpoint >= args.checkpoint_every:
-            dqn.save_checkpoint(checkpoint_path, st, cfg, scenario.content_hash, seed)
+            save_checkpoint(st)
             last_checkpoint = time.monotonic()
         return None
 
-    reason = "interrupted" if stops.reason else dqn.train(
-        model, cfg, state, optimal_data=optimal.collected_data, episodes=args.episodes,
-        time_limit_s=time_limit, stop_ratio=args.stop_ratio, progress=progress,
-        between_steps=between_steps)
+    try:
+        reason = "interrupted" if stops.reason else dqn.train(
+            model, cfg, state, optimal_data=optimal.collected_data, episodes=args.episodes,
+            time_limit_s=time_limit, stop_ratio=args.stop_ratio, progress=progress,
+            between_steps=between_steps)
+        dqn.check_finite(model, cfg, state)
+    except dqn.TrainingDiverged as exc:
+        bar.close()
+        board.close(state)
+        where = (f"{checkpoint_path} ({kept} missions) is the last finite checkpoint"
+                 if kept is not None else "no checkpoint had been written")
+        raise RunFailed(f"{exc}; nothing more was written and {where}; try a lower "
+                        f"learning_rate") from None
     bar.update(state.episodes - bar.n)
     bar.close()
     board.close(state)
@@ -229,7 +273,7 @@ def _train(args: argparse.Namespace, out: Path, stops, layers: list[tuple[str, d
     result = dqn.greedy_mission(model, network, cfg.encoding, cfg.shield)
     ratio = result.ratio_to(optimal.collected_data)
     # The checkpoint first: whatever stops the writing, it is never older than the rest.
-    dqn.save_checkpoint(checkpoint_path, state, cfg, scenario.content_hash, seed)
+    save_checkpoint(state)
     metadata = {
         "scenario_hash": scenario.content_hash, "scenario_name": scenario.name,
         "scenario": scenario.to_dict(), "encoding": cfg.encoding, "shield": cfg.shield,
@@ -256,19 +300,20 @@ def _train(args: argparse.Namespace, out: Path, stops, layers: list[tuple[str, d
                         greedy_episodes=[g[0] for g in state.greedy],
                         greedy_collected=[g[3] for g in state.greedy])
     plot_mission(model, result, out / "trajectory.png",
-                 title=f"{scenario.name}: greedy policy, {100 * ratio:.1f}% of the optimum")
+                 title=f"{scenario.name}: greedy policy, "
+                       f"{share_of_optimum(ratio, optimal.collected_data, 1)}")
 
     status = "returned" if result.returned else "DID NOT RETURN"
     print(f"{scenario.name}: {state.episodes} episodes, {state.env_steps} env steps in "
           f"{state.wall_s:.1f} s (stopped: {reason}); greedy mission collects "
-          f"{result.collected_data:.1f} bit/Hz = {100 * ratio:.2f}% of the optimum "
-          f"{optimal.collected_data:.1f}, landed {result.landed_steps} steps, {status}")
+          f"{result.collected_data:.1f} bit/Hz, "
+          f"{share_of_optimum(ratio, optimal.collected_data)}, landed "
+          f"{result.landed_steps} steps, {status}")
     first = state.first_ratio_99_s
     if first is not None:
         print(f"greedy first reached 99% of the optimum after {first:.1f} s, "
               f"{state.first_ratio_99_episode} episodes")
-    print(f"wrote {out}/policy.pt, metrics.csv, greedy.csv, learning_curve.png, "
-          f"trajectory.png, checkpoint.pt, TensorBoard events")
+    print(f"wrote {out}/{', '.join(OUTPUTS)}, TensorBoard events")
     if reason == "interrupted" or stops.exit_code is not None:
         print(f"interrupted: continue with 'uav-ls-rl train --scenario {args.scenario} "
               f"--resume {out}'")
