@@ -227,12 +227,12 @@ def folder_lock(folder: str | os.PathLike, what: str) -> Iterator[None]:
 
     The kernel releases the lock when its process dies, so a lock left by a killed run is
     taken over by the next one; the file holds the holder's PID for the message and is
-    removed on release (with the folder, if the lock made it and it stayed empty).
+    removed on release (with the folders the lock made, those that stayed empty).
     """
     import fcntl
 
     lock_path = Path(folder) / ".lock"
-    created = not Path(folder).exists()
+    created = [p for p in (Path(folder), *Path(folder).parents) if not p.exists()]
     while True:
         try:
             Path(folder).mkdir(parents=True, exist_ok=True)
@@ -263,6 +263,6 @@ def folder_lock(folder: str | os.PathLike, what: str) -> Iterator[None]:
         with contextlib.suppress(OSError):
             lock_path.unlink()
         os.close(fd)
-        if created:   # a folder made only for the lock goes again when nothing was written
+        for made in created:   # folders made only for the lock go when nothing was written
             with contextlib.suppress(OSError):
-                Path(folder).rmdir()
+                made.rmdir()

@@ -91,6 +91,13 @@ def _check(args: argparse.Namespace) -> None:
     if not args.learn and (args.world or args.missions != 1 or args.save_weights
                            or args.json):
         raise UserError("--world, --missions, --save-weights and --json need --learn")
+    one_mission = {"--record": args.record is not None,
+                   "--namespace": bool(args.namespace.strip("/")),
+                   "--sampled": args.sampled, "--no-shield": args.no_shield,
+                   "--step-period": args.step_period != 0}
+    ignored = [option for option, given in one_mission.items() if given]
+    if args.learn and ignored:
+        raise UserError(f"{ignored[0]} applies to the one-mission demo, not to --learn")
     if not 1 <= args.missions <= MAX_DEMO_MISSIONS:
         raise UserError(f"--missions must be in 1..{MAX_DEMO_MISSIONS:,}, got "
                         f"{limits_quoted(args.missions)}")
