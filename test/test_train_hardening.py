@@ -11,7 +11,7 @@ import time
 
 import pytest
 import torch
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
 from uav_ls_rl import dqn, limits
@@ -98,6 +98,17 @@ def test_the_memory_estimate_names_the_key_before_anything_is_written(tiny, tmp_
     assert not out.exists(), "no folder, no TensorBoard file"
 
 
+@pytest.mark.parametrize("name,value", [("reward_divisor", "1e-300"),
+                                        ("off_grid_penalty", "1e308"),
+                                        ("failed_return_penalty", "1e31"),
+                                        ("landing_bonus", "3e38")])
+def test_rewards_that_would_overflow_are_refused_at_start(tiny, tmp_path, capsys, name, value):
+    path, _ = tiny
+    _fails(capsys, _train(path, tmp_path / "never", "--set", f"{name}={value}"),
+           f"{name}: gives a reward of")
+    assert not (tmp_path / "never").exists()
+
+
 def test_a_checkpoint_that_resume_could_not_read_is_refused(tiny):
     _, scenario = tiny
     model = MissionModel(scenario)
@@ -178,8 +189,27 @@ def test_a_run_that_diverges_before_any_checkpoint_writes_no_weights(tiny, tmp_p
     path, _ = tiny
     out = tmp_path / "diverged"
     err = _fails(capsys, _train(path, out, *_DIVERGE), "training diverged after", code=1)
-    assert "no checkpoint had been written" in err and "%" not in err
+    assert "the loss is nan" in err and "no checkpoint had been written" in err
+    assert "%" not in err
     assert [p.name for p in out.iterdir() if not p.name.startswith("events.")] == []
+
+
+@pytest.mark.parametrize("which", ["q_network", "target_network"])
+def test_weights_that_are_not_finite_are_never_flown_or_saved(tiny, which):
+    _, scenario = tiny
+    model = MissionModel(scenario)
+    state = dqn.new_state(model, dqn.DEFAULT, 0)
+    with torch.no_grad():
+        getattr(state, which).layers[0].weight[0, 0] = float("nan")
+    with pytest.raises(dqn.TrainingDiverged, match="layers.0.weight holds NaN"):
+        dqn.check_finite(model, dqn.DEFAULT, state)
+    if which == "q_network":   # the greedy check flies the network only
+        with pytest.raises(dqn.TrainingDiverged):
+            dqn.greedy_check(model, dqn.DEFAULT, state, 100.0, 0.0)
+        assert state.greedy == [] and state.best_state is None
+    else:
+        dqn.greedy_check(model, dqn.DEFAULT, state, 100.0, 0.0)
+        assert len(state.greedy) == 1
 
 
 # --- every output inside --out is checked before the work ----------------------------------
@@ -210,19 +240,57 @@ _VALUES = st.one_of(
     st.floats(allow_nan=True, allow_infinity=True).map(repr),
     st.lists(st.integers(-5, 6000), max_size=10).map(str),
     st.text(max_size=20))
-_ASSIGNMENTS = st.lists(st.tuples(_KEYS, _VALUES), min_size=1, max_size=4)
+
+
+def _typed_value(name):
+    """Values of the field's own type, in and around its range."""
+    default = getattr(dqn.DEFAULT, name)
+    if isinstance(default, bool):
+        return st.sampled_from(["true", "false", "no", "1"])
+    if isinstance(default, int):
+        low, high = limits.TRAINING_INT_RANGES[name]
+        return st.one_of(st.integers(low - 1, min(high, 5000)),
+                         st.integers(low, high + 1)).map(str)
+    if isinstance(default, float):
+        return st.floats(-0.1, 1e4).map(repr)
+    if isinstance(default, tuple):
+        return st.lists(st.integers(0, 4200), min_size=1, max_size=9).map(str)
+    return st.sampled_from(["onehot", "paper", "fourier", "default", "fine", "x"])
+
+
+_TYPED = st.sampled_from(field_names()).flatmap(
+    lambda name: st.tuples(st.just(name), _typed_value(name)))
+_ASSIGNMENTS = st.lists(st.one_of(_TYPED, _TYPED, st.tuples(_KEYS, _VALUES)), min_size=1,
+                        max_size=3)
 MAX_RUN_START_CPU_S = 2.0
 MAX_RSS_GROWTH_KB = 2 * 1024 * 1024
+
+
+def _start(model, cfg):
+    """What a run allocates when it starts."""
+    state = dqn.new_state(model, cfg, 0)
+    BatchedMissionEnv(model, cfg.num_envs, rates="sampled", encoding=cfg.encoding,
+                      rewards=dqn.reward_config(model, cfg), seed=0)
+    NStepAccumulator(cfg.num_envs, cfg.n_step, cfg.gamma)
+    return state
+
+
+@pytest.fixture(scope="module")
+def warm(tiny):
+    """One run start first: the first use of torch's optimizer and the rate tables is slow."""
+    model = MissionModel(tiny[1])
+    _start(model, dqn.DEFAULT)
+    return model
 
 
 @settings(max_examples=60, deadline=None,
           suppress_health_check=[HealthCheck.function_scoped_fixture,
                                  HealthCheck.too_slow])
 @given(assignments=_ASSIGNMENTS)
-def test_random_assignments_start_a_run_or_are_refused_in_one_line(tiny, tmp_path,
+def test_random_assignments_start_a_run_or_are_refused_in_one_line(tiny, warm, tmp_path,
                                                                    assignments):
-    path, scenario = tiny
-    model = MissionModel(scenario)
+    path, _ = tiny
+    model = warm
     before_kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     argv = ["train", "--scenario", str(path), "--out", str(tmp_path / "run")]
     for key, value in assignments:
@@ -234,11 +302,10 @@ def test_random_assignments_start_a_run_or_are_refused_in_one_line(tiny, tmp_pat
     except UserError as exc:
         message = str(exc)
         assert message and "\n" not in message and len(message) < 400, message
-    else:   # what a run allocates when it starts
-        state = dqn.new_state(model, cfg, 0)
-        BatchedMissionEnv(model, cfg.num_envs, rates="sampled", encoding=cfg.encoding,
-                          rewards=dqn.reward_config(model, cfg), seed=0)
-        NStepAccumulator(cfg.num_envs, cfg.n_step, cfg.gamma)
+        event("refused")
+    else:
+        event("started")
+        state = _start(model, cfg)
         assert state.buffer.capacity == cfg.buffer_size
         del state
     assert time.process_time() - start < MAX_RUN_START_CPU_S, assignments

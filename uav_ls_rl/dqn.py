@@ -383,6 +383,10 @@ def train(model: MissionModel, cfg: DqnConfig, state: TrainState, *, optimal_dat
                     optimizer.step()
                     state.gradient_steps += 1
                     last_loss = float(loss.detach())
+                    if not math.isfinite(last_loss):
+                        raise TrainingDiverged(
+                            f"training diverged after {state.episodes} missions (the loss "
+                            f"is {last_loss}: the Q-values overflow)")
                     if state.gradient_steps % cfg.target_update_steps == 0:
                         target_net.load_state_dict(q_net.state_dict())
 

@@ -170,6 +170,9 @@ TRAINING_INT_RANGES: dict[str, tuple[int, int]] = {
     "eval_every_episodes": (1, 10_000_000),
     "torch_threads": (1, 256),
 }
+#: Largest reward of one step, in the trainer's units: n-step returns and Q-values of the
+#: longest mission stay far inside float32 (3.4e38).
+MAX_STEP_REWARD = 1e30
 #: Most missions of one ``demo --learn``.
 MAX_DEMO_MISSIONS = 1_000
 #: Memory a training run may need by its own estimate (``check_training_memory``).

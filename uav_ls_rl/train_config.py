@@ -19,6 +19,8 @@ import math
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from uav_ls_rl.dqn import DqnConfig, PRESETS, preset
 from uav_ls_rl.env import OBSERVATION_ENCODINGS
 from uav_ls_rl.errors import UserError
@@ -167,6 +169,24 @@ def check_training(cfg: DqnConfig, model) -> None:
     check_training_memory(cfg, obs_size, parameter_count(obs_size, cfg.hidden,
                                                          dueling=cfg.dueling),
                           len(model.scenario.users_m))
+    _check_rewards(cfg, model)
+
+
+def _check_rewards(cfg: DqnConfig, model) -> None:
+    """Refuse rewards so large that returns or Q-values would overflow float32."""
+    from uav_ls_rl.dqn import reward_scale
+    from uav_ls_rl.limits import MAX_STEP_REWARD
+
+    best_step = float(model.collected(np.arange(model.num_points)).max())
+    rewards = {"reward_divisor": reward_scale(model, cfg) * best_step,
+               "off_grid_penalty": cfg.off_grid_penalty,
+               "failed_return_penalty": cfg.failed_return_penalty,
+               "landing_bonus": cfg.landing_bonus}
+    for key, reward in rewards.items():
+        if not reward <= MAX_STEP_REWARD:
+            raise UserError(f"{key}: gives a reward of {reward:.3g} per step, above the "
+                            f"limit {MAX_STEP_REWARD:g} (returns and Q-values would "
+                            f"overflow)")
 
 
 def config_yaml(cfg: DqnConfig) -> str:

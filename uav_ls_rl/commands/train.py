@@ -262,7 +262,7 @@ def _train(args: argparse.Namespace, out: Path, stops, model, cfg) -> int:
         where = (f"{checkpoint_path} ({kept} missions) is the last finite checkpoint"
                  if kept is not None else "no checkpoint had been written")
         raise RunFailed(f"{exc}; nothing more was written and {where}; try a lower "
-                        f"learning_rate") from None
+                        f"learning_rate or a larger reward_divisor") from None
     bar.update(state.episodes - bar.n)
     bar.close()
     board.close(state)
