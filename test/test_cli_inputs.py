@@ -151,6 +151,7 @@ def test_every_user_file_goes_through_the_one_reader(files, tmp_path, capsys, co
         start = time.monotonic()
         _one_line_exit_2(capsys, _argv(bases, command, option, value), ["not a regular file"])
         assert time.monotonic() - start < HANG_S
+    assert not (folder / "outputs").exists(), "a refused run leaves no folder behind"
 
 
 @pytest.mark.parametrize("command,option",
