@@ -63,7 +63,8 @@ def main() -> int:
     log = tempfile.NamedTemporaryFile("w+", suffix=".log", delete=False)
     proc = subprocess.Popen(
         [script, "--ros-args", "-p", f"fcu_url:={vehicle.url}", "-p",
-         "scenario:=paper_fig3_snr10", "-p", "arm_retry_s:=0.2", "-p", "min_step_s:=0.0"],
+         "scenario:=paper_fig3_snr10", "-p", "arm_retry_s:=0.2", "-p", "min_step_s:=0.0",
+         "-p", "preflight:=off"],
         stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
     context = Context()
     rclpy.init(context=context, domain_id=domain)

@@ -38,6 +38,7 @@ mavlink_bridge_node:
     origin_north_m: 0.0
     origin_east_m: 0.0
     acceptance_radius_m: 2.0
+    heartbeat_rate_hz: 1.0
     heartbeat_timeout_s: 3.0
     setpoint_rate_hz: 10.0
     land_on_exit: true
@@ -49,3 +50,6 @@ mavlink_bridge_node:
     frame_id: "map"
     arm_retry_s: 3.0
     arm_timeout_s: 120.0
+    preflight: "enforce"   # config/ardupilot_mission.parm satisfies the contract
+    fence_margin_m: 50.0
+    policy_timeout_s: 30.0

@@ -25,6 +25,26 @@ SITL_ENV = "UAV_LS_RL_SITL"
 SPEEDUP = 10
 #: A battery the mission cannot exhaust: the scenario's model then governs the mission.
 LARGE_BATTERY = {"SIM_BATT_CAP_AH": 1000.0, "BATT_CAPACITY": 1000000.0}
+MISSION_PARM = Path(__file__).resolve().parent.parent / "config" / "ardupilot_mission.parm"
+#: SITL's clock runs SPEEDUP times faster: the companion-loss timeout, 2 s of wall clock,
+#: and a bridge heartbeat at 10 Hz of wall clock (1 Hz of SITL's time).
+SCALED = {"FS_GCS_TIMEOUT": 20.0}
+HEARTBEAT_RATE_HZ = 10.0
+
+
+def parm_file(path: Path = MISSION_PARM) -> dict[str, float]:
+    """The parameters of a ``.parm`` file (``NAME VALUE`` lines, ``#`` comments)."""
+    values = {}
+    for line in path.read_text().splitlines():
+        fields = line.split("#", 1)[0].split()
+        if fields:
+            values[fields[0]] = float(fields[1])
+    return values
+
+
+def mission_params(**changes: float) -> dict[str, float]:
+    """``config/ardupilot_mission.parm``, a large battery and the scaled timeout."""
+    return {**parm_file(), **LARGE_BATTERY, **SCALED, **changes}
 
 
 def launcher() -> Path | None:
@@ -167,6 +187,25 @@ class Monitor:
                                      f"ned {self.ned})")
             time.sleep(0.05)
 
+    def set_param(self, name: str, value: float, timeout: float = 10.0) -> None:
+        """PARAM_SET, confirmed by the autopilot's PARAM_VALUE echo."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            self.conn.mav.param_set_send(self.conn.target_system, self.conn.target_component,
+                                         name.encode(), float(value),
+                                         self.mavlink.MAV_PARAM_TYPE_REAL32)
+            end = time.monotonic() + 1.0
+            while time.monotonic() < end:
+                msg = self.conn.recv_match(type="PARAM_VALUE", blocking=True, timeout=0.2)
+                if msg is not None and msg.param_id == name \
+                        and abs(msg.param_value - value) < 1e-3:
+                    return
+        raise AssertionError(f"SITL did not confirm {name} = {value}")
+
+    def landed_near(self, points, radius_m: float) -> tuple[float, float] | None:
+        """The point of ``points`` (grid metres) the vehicle is landed and disarmed at."""
+        return next((p for p in points if self.landed_at(*p, radius_m=radius_m)), None)
+
     def landed_at(self, x: float, y: float, radius_m: float = 3.0) -> bool:
         """Disarmed on the ground within ``radius_m`` of grid ``(x, y)`` (origin at home)."""
         if self.ned is None or self.armed:
@@ -177,6 +216,32 @@ class Monitor:
     def close(self) -> None:
         """Close the connection."""
         self.conn.close()
+
+
+def start_controller(sitl: Sitl, log=None, **changes):
+    """A :class:`FlightController` on ``sitl`` with wall-clock timeouts for the speedup.
+
+    It records its completed steps in ``controller.steps``.
+    """
+    from uav_ls_rl.mavlink import BridgeConfig, FlightController
+    values = dict(fcu_url=sitl.url, altitude_m=40.0, min_step_s=0.05, arm_retry_s=0.5,
+                  takeoff_timeout_s=60.0, land_timeout_s=60.0,
+                  heartbeat_rate_hz=HEARTBEAT_RATE_HZ)
+    values.update(changes)
+    controller = FlightController(BridgeConfig(**values), log=log)
+    controller.steps = []
+    controller.on_step = controller.steps.append
+    controller.start()
+    return controller
+
+
+def wait_landed_near(monitor: Monitor, points, radius_m: float, timeout: float,
+                     what: str) -> tuple[tuple[float, float], float]:
+    """Wait for a landing near one of ``points``; return it and the wall seconds taken."""
+    start = time.monotonic()
+    monitor.wait(lambda m: m.landed_near(points, radius_m) is not None, timeout,
+                 f"{what}: landed and disarmed within {radius_m:g} m of one of {points}")
+    return monitor.landed_near(points, radius_m), time.monotonic() - start
 
 
 def evaluate_figure(scenario: str) -> dict:

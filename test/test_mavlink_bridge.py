@@ -39,7 +39,8 @@ def fast_config(url: str, **changes) -> BridgeConfig:
     """A config with short timeouts so each flight takes seconds, not minutes."""
     values = dict(fcu_url=url, altitude_m=ALT, heartbeat_timeout_s=0.5, arm_retry_s=0.2,
                   ack_timeout_s=0.3, min_step_s=0.05, connect_timeout_s=3.0,
-                  reconnect_max_s=0.4, takeoff_timeout_s=10.0, land_timeout_s=10.0)
+                  reconnect_max_s=0.4, takeoff_timeout_s=10.0, land_timeout_s=10.0,
+                  preflight="off")   # the test vehicle has no parameters or fence to check
     values.update(changes)
     return BridgeConfig(**values)
 

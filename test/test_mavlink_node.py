@@ -73,6 +73,7 @@ class Probe:
         self.lock = threading.Lock()
         self.poses: list[PoseStamped] = []
         self.diagnostics: list[DiagnosticStatus] = []
+        self.preflight: list[DiagnosticStatus] = []
         self.states = []
         self.waypoint_pub = self.node.create_publisher(PoseStamped, "/uav/waypoint", RELIABLE)
         self.node.create_subscription(PoseStamped, "/uav/pose", self._keep(self.poses),
@@ -91,7 +92,8 @@ class Probe:
         with self.lock:
             for status in msg.status:
                 kind = status.name.rsplit(": ", 1)[-1]
-                (self.mission if kind == "mission" else self.diagnostics).append(status)
+                store = {"mission": self.mission, "preflight": self.preflight}
+                store.get(kind, self.diagnostics).append(status)
 
     def _keep(self, store: list):
         def keep(msg):
@@ -154,6 +156,9 @@ def launch(ros_env, tmp_path):
     procs = []
 
     def start(*params: str, name: str = "bridge"):
+        if not any(p.startswith("preflight:=") for p in params):
+            # The test vehicle has no parameters, fence or rally points to check.
+            params = (*params, "preflight:=off")
         out = open(tmp_path / f"{name}.log", "w")
         proc = subprocess.Popen(node_command(*params), env=ros_env, stdout=out,
                                 stderr=subprocess.STDOUT, start_new_session=True)

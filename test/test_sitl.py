@@ -1,6 +1,8 @@
 # Copyright 2026 The uav_ls_rl authors
 # SPDX-License-Identifier: Apache-2.0
-"""The bridge against the real autopilot: ArduCopter SITL at speedup 10.
+"""The bridge against the real autopilot: ArduCopter SITL at speedup 10, preflight on.
+
+SITL carries the mission's parameters (``config/ardupilot_mission.parm``).
 
 Runs when ``UAV_LS_RL_SITL`` names a ``run-sitl`` launcher (``.ci/run`` sets it when
 ``../shared/sitl/run-sitl`` exists) and is skipped, saying why, otherwise. One SITL with a
@@ -18,8 +20,8 @@ import pytest
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from nodes_support import free_domain, wait_for  # noqa: E402
-from sitl_support import (LARGE_BATTERY, SPEEDUP, Monitor, Sitl, evaluate_figure,  # noqa: E402
-                          fly_mission, launcher, skip_reason)
+from sitl_support import (HEARTBEAT_RATE_HZ, SPEEDUP, Monitor, Sitl,  # noqa: E402
+                          evaluate_figure, fly_mission, launcher, mission_params, skip_reason)
 
 from diagnostic_msgs.msg import DiagnosticStatus  # noqa: E402
 from test_mavlink_node import launch, probe, ros_env  # noqa: E402,F401 (fixtures)
@@ -36,8 +38,8 @@ SCENARIO = "paper_fig3_snr10"
 
 @pytest.fixture(scope="module")
 def sitl():
-    """One SITL (large battery) for the module; a monitor on its second port."""
-    vehicle = Sitl(LARGE_BATTERY)
+    """One SITL (the mission's parameters, a large battery) for the module."""
+    vehicle = Sitl(mission_params())
     try:
         yield vehicle
     finally:
@@ -47,7 +49,8 @@ def sitl():
 def sitl_config(url: str, **changes) -> BridgeConfig:
     """Timeouts in wall seconds: SITL's durations divided by the speedup, with margin."""
     values = dict(fcu_url=url, altitude_m=ALT, min_step_s=0.05, arm_retry_s=0.5,
-                  takeoff_timeout_s=60.0, land_timeout_s=60.0)
+                  takeoff_timeout_s=60.0, land_timeout_s=60.0,
+                  heartbeat_rate_hz=HEARTBEAT_RATE_HZ)
     values.update(changes)
     return BridgeConfig(**values)
 
@@ -90,7 +93,8 @@ def test_takeoff_waypoints_landing_and_takeoff_again(sitl):
 def test_whole_mission_ends_at_final_point_landed(sitl, tmp_path):
     figure = evaluate_figure(SCENARIO)
     mission = fly_mission(sitl, SCENARIO, MIN_STEP_S, tmp_path, timeout_s=600,
-                          domain=free_domain(range(121, 161)))
+                          domain=free_domain(range(121, 161)),
+                          bridge_params={"heartbeat_rate_hz": HEARTBEAT_RATE_HZ})
     result, model = mission["result"], mission["model"]
     states = mission["states"]
     assert states[-1].done and result.returned, mission["bridge_log"][-2000:]
@@ -107,12 +111,14 @@ def test_whole_mission_ends_at_final_point_landed(sitl, tmp_path):
     finally:
         monitor.close()
     assert "mission done after" in mission["bridge_log"]
+    assert "preflight passed" in mission["bridge_log"]
 
 
 def test_reboot_mid_mission_waits_for_resume(sitl, launch, probe):  # noqa: F811
     # The bridge node as a process, as in a mission: it publishes the states.
     launch(f"fcu_url:={sitl.url}", f"scenario:={SCENARIO}", "publish_state:=true",
-           "min_step_s:=0.05", "heartbeat_timeout_s:=1.0", "arm_retry_s:=0.5")
+           "min_step_s:=0.05", "heartbeat_timeout_s:=1.0", "arm_retry_s:=0.5",
+           "preflight:=enforce", f"heartbeat_rate_hz:={HEARTBEAT_RATE_HZ}")
     probe.wait(lambda: probe.states, 120, "the first uav/state, after the take-off")
     probe.wait(lambda: probe.waypoint_pub.get_subscription_count() > 0, 10, "matching")
     probe.send(100.0, 0.0, ALT)

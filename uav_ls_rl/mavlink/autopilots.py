@@ -22,6 +22,8 @@ class Autopilot:
     takeoff_by_setpoint = False
     guided_name = "GUIDED"
     land_name = "LAND"
+    #: Return to the nearest rally point (or home) and land.
+    rtl_name = "RTL"
 
     def custom_mode(self, name: str) -> int:
         """HEARTBEAT ``custom_mode`` of a named mode."""

@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 from uav_ls_rl.errors import UserError
 from uav_ls_rl.mavlink.autopilots import AUTOPILOTS
 from uav_ls_rl.mavlink.mapping import GridMapping
+from uav_ls_rl.mavlink.preflight import PREFLIGHT_MODES
 from uav_ls_rl.mavlink.url import FcuUrl, parse_fcu_url
 from uav_ls_rl.mavlink.wire import mavlink
 
@@ -49,6 +50,9 @@ class BridgeConfig:
                                   -100000.0, 100000.0)
     acceptance_radius_m: float = _param(2.0, "a waypoint is reached within this 3-D "
                                         "distance (m)", 0.1, 50.0)
+    heartbeat_rate_hz: float = _param(1.0, "the bridge's own HEARTBEAT rate (Hz); the "
+                                      "autopilot's companion-loss failsafe watches it", 0.5,
+                                      50.0)
     heartbeat_timeout_s: float = _param(3.0, "the link is lost after this long without the "
                                         "vehicle's HEARTBEAT (s)", 0.2, 60.0)
     setpoint_rate_hz: float = _param(10.0, "position targets are re-sent at this rate (Hz)",
@@ -71,6 +75,14 @@ class BridgeConfig:
                                 60.0)
     arm_timeout_s: float = _param(120.0, "give up arming (and report) after this long (s)",
                                   1.0, 3600.0)
+    preflight: str = _param("enforce", "before the first arming, check the autopilot's "
+                            "failsafe parameters and upload fence and rally points: "
+                            "enforce (stay disarmed on a violation), warn, or off")
+    fence_margin_m: float = _param(50.0, "the inclusion fence lies this far outside the "
+                                   "scenario's area (m)", 0.0, 10000.0)
+    policy_timeout_s: float = _param(30.0, "flying and no waypoint for this long: return "
+                                     "to the nearest rally point (RTL) and land (s)", 0.5,
+                                     3600.0)
     ack_timeout_s: float = 1.0
     command_retries: int = 4
     connect_timeout_s: float = 10.0
@@ -89,7 +101,8 @@ class BridgeConfig:
     def validate(self) -> FcuUrl:
         """Check the values a user sets; return the parsed URL (``UserError`` if bad)."""
         url = parse_fcu_url(self.fcu_url)
-        for name, choices in (("autopilot", AUTOPILOTS), ("battery_source", BATTERY_SOURCES)):
+        for name, choices in (("autopilot", AUTOPILOTS), ("battery_source", BATTERY_SOURCES),
+                              ("preflight", PREFLIGHT_MODES)):
             if getattr(self, name) not in choices:
                 raise UserError(f"{name} {getattr(self, name)!r}: expected one of {choices}")
         for spec in parameters():

@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 import os
 import threading
+from collections import deque
 from dataclasses import dataclass
 from typing import Callable
 
@@ -24,10 +25,13 @@ from uav_ls_rl.errors import UserError
 from uav_ls_rl.mavlink.autopilots import Autopilot
 from uav_ls_rl.mavlink.commands import CommandFailed, CommandsMixin
 from uav_ls_rl.mavlink.config import BridgeConfig
+from uav_ls_rl.mavlink.geometry import MissionGeometry
 from uav_ls_rl.mavlink.link import LinkLost, LinkMixin, Stopping, now
+from uav_ls_rl.mavlink.missions import MissionsMixin
 from uav_ls_rl.mavlink.phases import Phase
 from uav_ls_rl.mavlink.reporting import ReportingMixin
 from uav_ls_rl.mavlink.telemetry import IntakeMixin, Telemetry
+from uav_ls_rl.mavlink.vehicle_setup import PreflightMixin
 from uav_ls_rl.mavlink.wire import mavlink
 
 
@@ -43,7 +47,13 @@ class Goal:
     received: float
 
 
-class FlightController(ReportingMixin, LinkMixin, IntakeMixin, CommandsMixin):
+#: What the autopilot's STATUSTEXT says when a failsafe of its own fires (lower case).
+FAILSAFE_WORDS = (("battery", "battery"), ("gcs", "GCS"), ("fence", "fence"),
+                  ("radio", "radio"), ("ekf", "EKF"))
+
+
+class FlightController(ReportingMixin, LinkMixin, IntakeMixin, CommandsMixin,
+                       PreflightMixin, MissionsMixin):
     """The flight, as a plain object with a worker thread; thread-safe public methods.
 
     Callbacks (called from the worker thread; keep them short): ``on_position(x, y, z)`` in
@@ -53,10 +63,19 @@ class FlightController(ReportingMixin, LinkMixin, IntakeMixin, CommandsMixin):
     for ``min_step_s``, or once after the first take-off); ``Telemetry.step`` says which.
     """
 
-    def __init__(self, config: BridgeConfig, log: Callable[[str, str], None] | None = None):
-        """Validate the config (``UserError`` if bad); ``log(level, text)`` gets the log."""
+    def __init__(self, config: BridgeConfig, log: Callable[[str, str], None] | None = None,
+                 geometry: MissionGeometry | None = None):
+        """Validate the config (``UserError`` if bad); ``log(level, text)`` gets the log.
+
+        ``geometry`` (default: the scenario of ``config.scenario``) is what the preflight
+        uploads and checks against.
+        """
         self.config = config
         self.url = config.validate()
+        if geometry is None:
+            from uav_ls_rl.scenario import load_scenario
+            geometry = MissionGeometry.from_scenario(load_scenario(config.scenario))
+        self.geometry = geometry
         self._log_fn = log
         self.on_position: Callable[[float, float, float], None] | None = None
         self.on_battery: Callable[[Telemetry], None] | None = None
@@ -109,6 +128,18 @@ class FlightController(ReportingMixin, LinkMixin, IntakeMixin, CommandsMixin):
         self._hold: tuple[float, float, float] | None = None
         self._last_status_key = None
         self._start_time = now()
+        self._params: dict[str, float] = {}
+        self._origin: tuple[int, int] | None = None
+        self._mission_inbox: deque = deque(maxlen=256)
+        self._preflight_passed = False
+        self._preflight_state = "not run"
+        self._preflight_problems: tuple[str, ...] = ()
+        #: Fence and rally points as read back from the autopilot (grid metres).
+        self.read_back: dict[str, list[tuple[float, float]]] = {}
+        self._failsafe = ""
+        self._failsafe_until = -math.inf   # a STATUSTEXT until then may name the failsafe
+        self._failsafe_landing_told = False
+        self._last_step_time = -math.inf
         self.setpoints_sent = 0
         #: Seconds from a new target to its first SET_POSITION_TARGET_LOCAL_NED.
         self.setpoint_latency_s: list[float] = []
@@ -225,12 +256,77 @@ class FlightController(ReportingMixin, LinkMixin, IntakeMixin, CommandsMixin):
             return
         mode = self._mode_name(self._custom_mode, self._base_mode)
         if self._controlling and not self._in_guided():
-            self._suspend(f"mode changed to {mode} by the pilot or a failsafe")
+            cause = self._failsafe_cause()
+            with self._lock:
+                self._failsafe = cause
+                self._failsafe_until = now() + 3.0
+            self._suspend(f"{cause} failsafe: the autopilot switched to {mode}" if cause
+                          else f"mode changed to {mode} by the pilot or a failsafe")
         elif self._controlling and was_armed and not self._armed \
                 and self._phase in (Phase.HOLDING, Phase.FLYING):
             self._suspend("found disarmed in flight")
         elif self._landed_mode is not None and self._custom_mode != self._landed_mode:
             self._suspend(f"mode changed to {mode} while landed")
+
+    def _failsafe_cause(self) -> str:
+        """The failsafe named by the autopilot's STATUSTEXT of the last few seconds."""
+        t = now()
+        for text, seen in list(self._statustext_seen.items()):
+            if t - seen <= 3.0:
+                for word, name in FAILSAFE_WORDS:
+                    if word in text.lower():
+                        return name
+        return ""
+
+    def _statustext_after_mode_change(self, text: str) -> None:
+        """A STATUSTEXT just after a mode change of the autopilot's may name the failsafe."""
+        if self._failsafe or now() > self._failsafe_until:
+            return
+        cause = self._failsafe_cause()
+        if cause:
+            mode = self.telemetry().mode
+            with self._lock:
+                self._failsafe = cause
+                self._suspended = f"{cause} failsafe: the autopilot switched to {mode}"
+            self._log("warn", f"the autopilot's {cause} failsafe took the vehicle "
+                      f"({text}); the bridge stays suspended and does not re-arm")
+            self._emit_status()
+
+    def _policy_quiet(self) -> bool:
+        """Flying, the step reported, and no waypoint since for ``policy_timeout_s``."""
+        goal = self._goal
+        key = goal.seq if goal is not None else 0
+        if (self._suspended or self._mission_over or not self._controlling
+                or self._step_done != key):
+            return False
+        return now() - self._last_step_time > self.config.policy_timeout_s
+
+    def _return_to_rally(self) -> None:
+        """The policy went quiet: RTL, which goes to the nearest rally point and lands."""
+        quiet = now() - self._last_step_time
+        with self._lock:
+            self._failsafe = "policy quiet"
+        self._suspend(f"policy quiet: no waypoint for {quiet:.1f} s (policy_timeout_s "
+                      f"{self.config.policy_timeout_s:g}); RTL to the nearest rally point")
+        ap = self._autopilot
+        try:
+            self._command(mavlink.MAV_CMD_DO_SET_MODE, *ap.set_mode_params(ap.rtl_name))
+            self._log("warn", f"{ap.rtl_name} commanded: the autopilot returns to the nearest "
+                      "rally point and lands")
+        except CommandFailed as exc:
+            self._error(f"policy quiet, and {ap.rtl_name} failed: {exc}; the vehicle holds")
+
+    def _tell_failsafe_landing(self) -> None:
+        """Once after a failsafe: where the vehicle came down, against the rally points."""
+        if not self._failsafe or self._failsafe_landing_told or self._armed \
+                or self._position is None:
+            return
+        self._failsafe_landing_told = True
+        x, y, _ = self.config.mapping.from_ned(*self._position)
+        nearest = min(self.geometry.rally_points_m, key=lambda p: math.dist(p, (x, y)))
+        self._log("warn", f"after the {self._failsafe} failsafe the vehicle landed and "
+                  f"disarmed at grid ({x:.1f}, {y:.1f}), {math.dist(nearest, (x, y)):.1f} m "
+                  f"from the rally point ({nearest[0]:g}, {nearest[1]:g})")
 
     # ------------------------------------------------------------------ flight steps
 
@@ -279,6 +375,8 @@ class FlightController(ReportingMixin, LinkMixin, IntakeMixin, CommandsMixin):
                         self._stream = hold if ap.takeoff_by_setpoint else None
                     if ap.takeoff_by_setpoint:   # PX4 refuses OFFBOARD without a stream
                         self._pump(0.5)
+                if not self._preflight():
+                    return   # suspended: the vehicle stays disarmed
                 self._ensure_guided()
                 if not self._armed:
                     self._set_phase(Phase.ARMING)
@@ -339,6 +437,7 @@ class FlightController(ReportingMixin, LinkMixin, IntakeMixin, CommandsMixin):
     def _fly_once(self) -> None:
         if self._suspended:
             self._set_phase(Phase.SUSPENDED)
+            self._tell_failsafe_landing()
             self._pump(0.1)
             return
         goal = self._goal
@@ -362,6 +461,9 @@ class FlightController(ReportingMixin, LinkMixin, IntakeMixin, CommandsMixin):
         while not self._suspended:
             current = self._goal
             if (current.seq if current is not None else 0) != seq:
+                return
+            if self._policy_quiet():
+                self._return_to_rally()
                 return
             self._io_once(0.02)
 

@@ -3,8 +3,9 @@
 """The autopilot link: one pymavlink connection, our heartbeat, and the I/O pump.
 
 Only the bridge's worker thread touches the connection. Every wait of the flight code runs
-:meth:`LinkMixin._io_once`, which reads and dispatches messages, sends our 1 Hz heartbeat,
-streams the current setpoint, and raises :class:`LinkLost` when the vehicle falls silent.
+:meth:`LinkMixin._io_once`, which reads and dispatches messages, sends our heartbeat
+(``heartbeat_rate_hz``), streams the current setpoint, and raises :class:`LinkLost` when
+the vehicle falls silent.
 """
 
 from __future__ import annotations
@@ -153,7 +154,7 @@ class LinkMixin:
         if self._eof:
             raise LinkLost("connection closed by the autopilot")
         t = now()
-        if t - self._sent_hb >= 1.0:
+        if t - self._sent_hb >= 1.0 / self.config.heartbeat_rate_hz:
             self._send_heartbeat()
         if self._autopilot is not None and t - self._last_hb > self.config.heartbeat_timeout_s:
             raise LinkLost(f"no HEARTBEAT for {self.config.heartbeat_timeout_s:g} s")

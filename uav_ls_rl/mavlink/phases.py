@@ -17,6 +17,7 @@ class Phase(Enum):
     STARTING = "starting"
     CONNECTING = "connecting"
     WAITING_HEARTBEAT = "waiting for heartbeat"
+    PREFLIGHT = "preflight"
     LINK_LOST = "link lost"
     SETTING_MODE = "setting mode"
     ARMING = "arming"
@@ -34,13 +35,14 @@ _P = Phase
 #: Phases every phase may go to: the link can drop, shutdown can come at any time, and the
 #: pilot or a failsafe can take the vehicle at any time.
 _ANYWHERE = {_P.LINK_LOST, _P.STOPPED, _P.SUSPENDED, _P.CONNECTING}
-_GETTING_READY = {_P.SETTING_MODE, _P.ARMING, _P.TAKING_OFF}
+_GETTING_READY = {_P.PREFLIGHT, _P.SETTING_MODE, _P.ARMING, _P.TAKING_OFF}
 TRANSITIONS: dict[Phase, set[Phase]] = {
     _P.STARTING: {_P.WAITING_HEARTBEAT},
     _P.CONNECTING: {_P.WAITING_HEARTBEAT},
     _P.LINK_LOST: {_P.WAITING_HEARTBEAT},
     _P.WAITING_HEARTBEAT: _GETTING_READY | {_P.HOLDING, _P.FLYING, _P.LANDED, _P.LANDING,
                                             _P.DONE},
+    _P.PREFLIGHT: _GETTING_READY,
     _P.SETTING_MODE: _GETTING_READY,
     _P.ARMING: _GETTING_READY,
     _P.TAKING_OFF: _GETTING_READY | {_P.HOLDING, _P.FLYING},

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import logging
 
+from uav_ls_rl.mavlink.link import now
 from uav_ls_rl.mavlink.phases import Phase, check_transition
 
 
@@ -63,6 +64,8 @@ class ReportingMixin:
 
     def _report_step(self, kind: str) -> None:
         self._clear_error()
+        with self._lock:
+            self._last_step_time = now()
         with self._lock:
             snap = self._snapshot_locked(step=kind)
         self._call(self.on_step, snap)

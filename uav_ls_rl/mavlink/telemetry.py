@@ -19,6 +19,10 @@ TELEMETRY_RATES_HZ = {
     mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 2.0,
 }
 
+#: Messages of the mission protocol the intake queues for the mission protocol's code.
+MISSION_MESSAGES = ("MISSION_REQUEST", "MISSION_REQUEST_INT", "MISSION_ACK",
+                    "MISSION_COUNT", "MISSION_ITEM_INT")
+
 
 @dataclass(frozen=True)
 class Telemetry:
@@ -43,6 +47,12 @@ class Telemetry:
     #: For ``on_step``: ``initial`` (after the first take-off), ``flying`` or ``landed``.
     step: str = ""
     heartbeats: int = 0
+    #: ``not run``, ``passed``, ``warned``, ``failed`` or ``off``; the violations, one a line.
+    preflight: str = "not run"
+    preflight_problems: tuple[str, ...] = ()
+    #: The failsafe the autopilot took the vehicle for (``battery``, ``GCS``, ``fence``,
+    #: ``policy quiet``), empty when none.
+    failsafe: str = ""
 
 
 class IntakeMixin:
@@ -74,7 +84,8 @@ class IntakeMixin:
             error_active=self._error_active, position_ned=self._position,
             battery_fraction=self._battery_fraction, voltage_v=self._voltage,
             current_a=self._current, statustext=self._statustext, target_ned=self._stream,
-            step=step, heartbeats=self._hb_count)
+            step=step, heartbeats=self._hb_count, preflight=self._preflight_state,
+            preflight_problems=self._preflight_problems, failsafe=self._failsafe)
 
     def _handle(self, msg) -> None:
         kind = msg.get_type()
@@ -121,6 +132,14 @@ class IntakeMixin:
                 self._landed_state = msg.landed_state
         elif kind == "STATUSTEXT":
             self._on_statustext(msg)
+        elif kind == "PARAM_VALUE":
+            with self._lock:
+                self._params[str(msg.param_id).rstrip("\x00")] = float(msg.param_value)
+        elif kind == "GPS_GLOBAL_ORIGIN":
+            with self._lock:
+                self._origin = (int(msg.latitude), int(msg.longitude))
+        elif kind in MISSION_MESSAGES:
+            self._mission_inbox.append(msg)
 
     def _on_statustext(self, msg) -> None:
         text = str(msg.text).rstrip("\x00").strip()
@@ -132,6 +151,7 @@ class IntakeMixin:
             self._log("warn" if msg.severity <= mavlink.MAV_SEVERITY_WARNING else "info",
                       f"autopilot: {text}")
         self._statustext_seen[text] = t
+        self._statustext_after_mode_change(text)
 
     def _on_heartbeat(self, msg, src) -> None:
         if (msg.autopilot == mavlink.MAV_AUTOPILOT_INVALID

@@ -15,6 +15,7 @@ import sys
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped
+from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.node import Node
 from sensor_msgs.msg import BatteryState
@@ -22,8 +23,8 @@ from std_msgs.msg import Float64MultiArray, UInt8
 from std_srvs.srv import Trigger
 
 from uav_ls_rl.errors import UserError
-from uav_ls_rl.mavlink import (BridgeConfig, FlightController, MissionEnergy, Telemetry,
-                               check_waypoint, parameters)
+from uav_ls_rl.mavlink import (BridgeConfig, FlightController, MissionEnergy,
+                               MissionGeometry, Telemetry, check_waypoint, parameters)
 from uav_ls_rl.mission import MissionModel
 from uav_ls_rl.nodes.common import LATCHED, RELIABLE, declare, run
 from uav_ls_rl.nodes.messages import state_to_msg
@@ -66,7 +67,8 @@ class MavlinkBridgeNode(Node):
             self.create_subscription(UInt8, "uav/cmd", self._on_cmd, RELIABLE)
         self.create_service(Trigger, "~/resume", self._on_resume)
 
-        self.controller = FlightController(config, log=self._log)
+        self.controller = FlightController(config, log=self._log,
+                                           geometry=MissionGeometry.from_scenario(scenario))
         self.controller.on_position = self._on_position
         self.controller.on_battery = self._on_battery
         self.controller.on_status = self._on_status
@@ -85,6 +87,8 @@ class MavlinkBridgeNode(Node):
             try:
                 return declare(self, spec.name, default, *args)
             except InvalidParameterTypeException:
+                if isinstance(default, str):
+                    return self._word_param(spec, default)
                 if not isinstance(default, float):
                     raise
                 return float(declare(self, spec.name, int(default), *args))
@@ -94,6 +98,16 @@ class MavlinkBridgeNode(Node):
         except InvalidParameterValueException:
             raise UserError(f"parameter {spec.name}: must be within "
                             f"[{spec.low}, {spec.high}]") from None
+
+    def _word_param(self, spec, default: str) -> str:
+        """A word parameter that YAML read as a boolean (``preflight:=off``): the word."""
+        value = self.declare_parameter(spec.name, default, ParameterDescriptor(
+            description=spec.description, dynamic_typing=True)).value
+        if isinstance(value, bool):
+            return "on" if value else "off"
+        if not isinstance(value, str):
+            raise UserError(f"parameter {spec.name}: must be a str")
+        return value
 
     def _log(self, level: str, text: str) -> None:
         if not self.context.ok():   # shutting down after Ctrl-C: rosout is gone
@@ -186,8 +200,28 @@ class MavlinkBridgeNode(Node):
                           KeyValue(key="battery_source", value=self.energy.source)]
         msg = DiagnosticArray()
         msg.header.stamp = self.get_clock().now().to_msg()
-        msg.status = [link, mission]
+        msg.status = [link, mission, self._preflight_status(t)]
         self._publish(self.diag_pub, msg)
+
+    def _preflight_status(self, t: Telemetry) -> DiagnosticStatus:
+        """``preflight``: ERROR when it keeps the vehicle disarmed, WARN warned or off."""
+        status = DiagnosticStatus(name=f"{self.name}: preflight", hardware_id=self.name)
+        problems = t.preflight_problems
+        if t.preflight == "failed":
+            status.level = DiagnosticStatus.ERROR
+            status.message = f"failed, vehicle kept disarmed: {'; '.join(problems)}"
+        elif t.preflight in ("warned", "off"):
+            status.level = DiagnosticStatus.WARN
+            status.message = (f"violations (preflight warn): {'; '.join(problems)}"
+                              if problems else "off: autopilot failsafes not checked")
+        else:
+            status.level, status.message = DiagnosticStatus.OK, t.preflight
+        status.values = [KeyValue(key="preflight", value=self.config.preflight),
+                         KeyValue(key="state", value=t.preflight),
+                         KeyValue(key="failsafe", value=t.failsafe)]
+        status.values += [KeyValue(key=f"violation {i + 1}", value=line)
+                          for i, line in enumerate(problems)]
+        return status
 
     def _set_mission_status(self, level: int, text: str) -> None:
         self.mission_status = (level, text)

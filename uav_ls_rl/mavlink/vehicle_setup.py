@@ -1,0 +1,158 @@
+# Copyright 2026 The uav_ls_rl authors
+# SPDX-License-Identifier: Apache-2.0
+"""The preflight before the first arming: parameters read and judged, geometry uploaded.
+
+:meth:`PreflightMixin._preflight` reads the contract's parameters (:mod:`.preflight`),
+uploads the fence and the rally points (:mod:`.geometry`, :mod:`.missions`), reads them
+back and compares. ``preflight:=enforce`` keeps the vehicle disarmed on any violation,
+``warn`` reports and flies, ``off`` skips it all.
+"""
+
+from __future__ import annotations
+
+import math
+
+from uav_ls_rl.mavlink.commands import CommandFailed
+from uav_ls_rl.mavlink.geometry import grid_to_latlon, latlon_to_grid
+from uav_ls_rl.mavlink.missions import Item, type_name
+from uav_ls_rl.mavlink.phases import Phase
+from uav_ls_rl.mavlink.preflight import ALIASES, Context, contract_params, fence_reach_m, \
+    violations
+from uav_ls_rl.mavlink.wire import mavlink
+
+#: Read-back positions must match the upload this closely (m).
+READ_BACK_TOLERANCE_M = 1.0
+
+
+class PreflightMixin:
+    """Preflight of :class:`~uav_ls_rl.mavlink.FlightController`."""
+
+    def _read_params(self, names: list[str]) -> dict[str, float]:
+        """Read parameters by name; the ones the autopilot does not answer are absent."""
+        timeout = max(self.config.ack_timeout_s, 0.5)
+
+        def fetch(wanted: list[str]) -> None:
+            pending = [n for n in wanted if n not in self._params]
+            for _ in range(max(self.config.command_retries, 1)):
+                if not pending:
+                    return
+                for name in pending:
+                    self._send("param_request_read_send", self._target_sys,
+                               self._target_comp, name.encode(), -1)
+                self._wait(lambda: all(n in self._params for n in pending), timeout)
+                pending = [n for n in pending if n not in self._params]
+
+        with self._lock:
+            self._params.clear()
+        fetch(names)
+        fetch([ALIASES[n] for n in names if n not in self._params and n in ALIASES])
+        values = {}
+        for name in names:
+            known = name if name in self._params else ALIASES.get(name)
+            if known in self._params:
+                values[name] = self._params[known]
+        return values
+
+    def _global_origin(self) -> tuple[int, int]:
+        """Latitude, longitude (1e-7 deg) of the local NED origin (``GPS_GLOBAL_ORIGIN``)."""
+        if self._origin is None:
+            try:
+                self._command(mavlink.MAV_CMD_REQUEST_MESSAGE,
+                              float(mavlink.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN), retries=1)
+            except CommandFailed:
+                pass   # no origin yet: the EKF has no position; the wait below says so
+            if not self._wait(lambda: self._origin is not None, 1.0):
+                raise CommandFailed("no GPS_GLOBAL_ORIGIN yet (no position estimate)")
+        return self._origin
+
+    def _fence_corners_m(self) -> list[tuple[float, float]]:
+        return self.geometry.fence_m(self.config.fence_margin_m)
+
+    def _preflight_context(self) -> Context:
+        mapping = self.config.mapping
+        corners = [mapping.to_ned(x, y, 0.0)[:2] for x, y in self._fence_corners_m()]
+        return Context(self.config.source_system, self.config.heartbeat_rate_hz,
+                       self.geometry.speed_mps, self.config.altitude_m,
+                       fence_reach_m(corners))
+
+    def _geometry_items(self, origin) -> dict[int, list[Item]]:
+        mapping = self.config.mapping
+        corners = self._fence_corners_m()
+        fence = [Item(mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION,
+                      mavlink.MAV_FRAME_GLOBAL, float(len(corners)),
+                      *grid_to_latlon(mapping, origin, p), 0.0) for p in corners]
+        rally = [Item(mavlink.MAV_CMD_NAV_RALLY_POINT, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT,
+                      0.0, *grid_to_latlon(mapping, origin, p), self.config.altitude_m)
+                 for p in self.geometry.rally_points_m]
+        return {mavlink.MAV_MISSION_TYPE_FENCE: fence, mavlink.MAV_MISSION_TYPE_RALLY: rally}
+
+    def _put_geometry(self) -> list[str]:
+        """Upload fence and rally points, read them back; the problems, one line each."""
+        origin = self._global_origin()
+        mapping = self.config.mapping
+        problems = []
+        self.read_back: dict[str, list[tuple[float, float]]] = {}
+        for mission_type, items in self._geometry_items(origin).items():
+            name = type_name(mission_type)
+            try:
+                self._upload_items(mission_type, items)
+                got = self._download_items(mission_type)
+            except CommandFailed as exc:
+                problems.append(str(exc))
+                continue
+            points = [latlon_to_grid(mapping, origin, i.lat, i.lon) for i in got]
+            self.read_back[name] = points
+            wanted = [latlon_to_grid(mapping, origin, i.lat, i.lon) for i in items]
+            if len(got) != len(items) or any(
+                    a.command != b.command or math.dist(p, q) > READ_BACK_TOLERANCE_M
+                    for a, b, p, q in zip(got, items, points, wanted)):
+                shown = [(round(x, 1), round(y, 1)) for x, y in points]
+                problems.append(f"{name} read back does not match the upload: {len(got)} "
+                                f"items {shown} for {len(items)} uploaded")
+        if not problems:
+            self._log("info", f"preflight: fence ({len(self._fence_corners_m())} corners, "
+                      f"margin {self.config.fence_margin_m:g} m) and "
+                      f"{len(self.geometry.rally_points_m)} rally points uploaded and read "
+                      "back")
+        return problems
+
+    def _preflight(self) -> bool:
+        """Run the preflight once; ``False`` when it keeps the vehicle disarmed.
+
+        Raises :class:`CommandFailed` while the autopilot is not ready (no origin yet):
+        the take-off retries it as it retries arming.
+        """
+        mode = self.config.preflight
+        if mode == "off" or self._preflight_passed:
+            if mode == "off" and self._preflight_state != "off":
+                self._set_preflight("off", [])
+                self._log("warn", "preflight off: the autopilot's failsafes, fence and rally "
+                          "points are not checked")
+            return True
+        ap = self._autopilot
+        self._set_phase(Phase.PREFLIGHT)
+        values = self._read_params(contract_params(ap.name))
+        problems = violations(ap.name, values, self._preflight_context())
+        if not problems or mode == "warn":
+            problems += self._put_geometry()
+        level = "error" if mode == "enforce" else "warn"
+        for line in problems:
+            self._log(level, f"preflight: {line}")
+        if problems and mode == "enforce":
+            self._set_preflight("failed", problems)
+            self._suspend(f"preflight failed ({len(problems)} violations: "
+                          f"{problems[0].split(':')[0]}...); fix the autopilot's parameters "
+                          "(config/ardupilot_mission.parm), then ~/resume")
+            return False
+        self._set_preflight("warned" if problems else "passed", problems)
+        if not problems:
+            self._log("info", f"preflight passed: {len(values)} parameters as the mission "
+                      "needs them")
+        self._preflight_passed = True
+        return True
+
+    def _set_preflight(self, state: str, problems: list[str]) -> None:
+        with self._lock:
+            self._preflight_state = state
+            self._preflight_problems = tuple(problems)
+        self._emit_status()
