@@ -25,11 +25,13 @@ ARGUMENTS = {
     "origin_east_m": ("0.0", "float", "local NED east of grid (0, 0) (m)"),
     "battery_source": ("min", "str", "mission energy: model, autopilot or min"),
     "min_step_s": ("", "float", "shortest step (s); empty: the scenario's step time"),
+    "preflight": ("enforce", "str", "autopilot failsafe check before arming: enforce, warn "
+                  "or off"),
 }
 #: The executables started, with the launch arguments each receives as parameters.
 NODES = {
     "mavlink_bridge_node": ("fcu_url", "scenario", "altitude_m", "origin_north_m",
-                            "origin_east_m", "battery_source", "min_step_s"),
+                            "origin_east_m", "battery_source", "min_step_s", "preflight"),
     "channel_node": ("scenario",),
     "policy_node": ("scenario", "weights"),
 }

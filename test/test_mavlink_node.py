@@ -24,6 +24,7 @@ from geometry_msgs.msg import PoseStamped
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import BatteryState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
@@ -79,6 +80,9 @@ class Probe:
         self.node.create_subscription(PoseStamped, "/uav/pose", self._keep(self.poses),
                                       RELIABLE)
         self.mission: list[DiagnosticStatus] = []
+        self.batteries: list[BatteryState] = []
+        self.node.create_subscription(BatteryState, "/uav/battery", self._keep(self.batteries),
+                                      RELIABLE)
         self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics,
                                       RELIABLE)
         self.node.create_subscription(Float64MultiArray, "/uav/state", lambda m: self._keep(

@@ -124,6 +124,10 @@ def test_reboot_mid_mission_waits_for_resume(sitl, launch, probe):  # noqa: F811
     probe.send(100.0, 0.0, ALT)
     probe.wait(lambda: (probe.states[-1].x_m, probe.states[-1].y_m) == (100.0, 0.0), 30,
                "the state at (100, 0)")
+    # uav/battery from the autopilot in flight: SITL's 3S battery, discharging.
+    battery = probe.batteries[-1]
+    assert 11.0 < battery.voltage < 13.0 and 0.0 < battery.percentage <= 1.0, battery
+    assert battery.current < 0.0 and battery.present, battery
     sitl.reboot()
     probe.wait(lambda: probe.diagnostics[-1].level == DiagnosticStatus.WARN
                and "after a link loss" in probe.diagnostics[-1].message, 60,

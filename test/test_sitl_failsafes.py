@@ -5,9 +5,10 @@
 One SITL with ``config/ardupilot_mission.parm`` (companion-loss timeout scaled to the
 speedup) serves the module in order, each test starting where the last one landed: the
 preflight refusing to arm with the companion-loss failsafe off, then passing after the fix
-and ``~/resume`` with fence and rally points read back; the policy going quiet (RTL to the
-nearest rally point); the bridge killed with SIGKILL mid-flight (the autopilot's GCS
-failsafe lands at a rally point); and last a low battery (the battery failsafe latches).
+and ``~/resume`` with fence and rally points read back; ``policy_node`` killed in flight
+(the bridge sends the vehicle to the nearest rally point); the bridge killed with SIGKILL
+mid-flight (the autopilot's GCS failsafe lands at a rally point); and last a low battery
+(the battery failsafe latches).
 """
 
 from __future__ import annotations
@@ -21,13 +22,15 @@ import time
 import pytest
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from nodes_support import wait_for  # noqa: E402
+from nodes_support import free_domain, wait_for  # noqa: E402
 from sitl_support import (HEARTBEAT_RATE_HZ, SPEEDUP, Monitor, Sitl, launcher,  # noqa: E402
                           mission_params, skip_reason, start_controller, wait_landed_near)
 
 from test_mavlink_node import launch, probe, ros_env  # noqa: E402,F401 (fixtures)
 
 from uav_ls_rl.mavlink import FlightController, MissionGeometry  # noqa: E402
+from uav_ls_rl.mission import MissionModel  # noqa: E402
+from uav_ls_rl.nodes.harness import NodeGroup, Observing  # noqa: E402
 from uav_ls_rl.scenario import load_scenario  # noqa: E402
 
 pytestmark = pytest.mark.skipif(launcher() is None, reason=skip_reason())
@@ -40,6 +43,8 @@ RALLY = GEOMETRY.rally_points_m          # (100, 600) and the final point (1000,
 RADIUS_M = 5.0
 #: Wall seconds for a return and landing: SITL flies 12.5 m/s of its time, 10 times faster.
 RETURN_S = 90.0
+#: Wall seconds without a waypoint, in flight, before the bridge calls the policy quiet.
+POLICY_TIMEOUT_S = 2.0
 
 
 @pytest.fixture(scope="module")
@@ -125,25 +130,37 @@ def test_preflight_refuses_without_companion_failsafe_then_uploads_fence_and_ral
             monitor.close()
 
 
-def test_policy_quiet_returns_to_the_nearest_rally_point(sitl):
-    log = Logged()
-    controller = controller_for(sitl, log, policy_timeout_s=1.0)
-    monitor = None
-    try:
-        wait_for(lambda: controller.steps, 60, "the take-off")
+def test_policy_killed_the_bridge_returns_to_the_nearest_rally_point(sitl, tmp_path):
+    model = MissionModel(load_scenario(SCENARIO))
+    domain = free_domain(range(121, 161))
+    with Observing(domain, model) as (observer, _), NodeGroup(domain, tmp_path) as group:
+        # The policy first: the bridge counts a quiet policy from its first take-off on.
+        policy = group.start("policy_node", {"scenario": SCENARIO, "state_timeout_s": 60.0,
+                                             "min_subscribers": 2})
+        group.start("channel_node", {"scenario": SCENARIO, "expected": True})
+        wait_for(lambda: "waiting for /uav/state" in policy.output(), 90, "the policy")
+        bridge = group.start("mavlink_bridge_node", {
+            "fcu_url": sitl.url, "scenario": SCENARIO, "publish_state": True,
+            "min_step_s": 0.3, "heartbeat_rate_hz": HEARTBEAT_RATE_HZ,
+            "policy_timeout_s": POLICY_TIMEOUT_S})
+        # Kill the policy in flight, on its way to the landing spot.
+        wait_for(lambda: len(observer.states) >= 3 and not observer.states[-1][1].landed,
+                 120, "three states in flight")
+        os.killpg(policy.process.pid, signal.SIGKILL)
+        killed = time.monotonic()
         monitor = Monitor(sitl.monitor_url)
-        wait_for(lambda: controller.telemetry().failsafe == "policy quiet", 10,
-                 "the bridge to call the policy quiet")
-        assert controller.telemetry().suspended.startswith("policy quiet")
-        point, seconds = landed_at_rally(monitor, "RTL after the policy went quiet")
-        assert point == (100.0, 600.0)   # the nearest rally point from (0, 0)
-        wait_for(lambda: log.has("warn", "after the policy quiet failsafe the vehicle "
-                                 "landed and disarmed"), 10, "the landing reported")
-        print(f"policy quiet -> touchdown: {seconds:.1f} s wall")
-    finally:
-        controller.shutdown(land=False, timeout_s=10)
-        if monitor is not None:
+        try:
+            point, _ = landed_at_rally(monitor, "RTL after the policy went quiet")
+        finally:
             monitor.close()
+        seconds = time.monotonic() - killed
+        assert point == (100.0, 600.0)   # the nearest rally point: the landing spot
+        wait_for(lambda: "mission stopped after" in bridge.output(), 10, "the mission record")
+        log = bridge.output()
+        assert "policy quiet: no waypoint for" in log and "RTL commanded" in log, log[-2000:]
+        assert "after the policy quiet failsafe the vehicle landed and disarmed at grid " \
+               "(100." in log
+        print(f"policy_node SIGKILL -> touchdown: {seconds:.1f} s wall")
 
 
 def test_bridge_killed_mid_flight_the_autopilot_lands_at_a_rally_point(
@@ -185,6 +202,7 @@ def test_low_battery_lands_at_a_rally_point_and_the_bridge_stays_suspended(sitl)
         telemetry = controller.telemetry()
         assert telemetry.failsafe == "battery", (telemetry, log.lines[-10:])
         assert telemetry.suspended.startswith("battery failsafe")
+        wait_for(lambda: controller.telemetry().failsafe_landing, 10, "the landing place")
         wait_for(lambda: log.has("warn", "after the battery failsafe the vehicle landed"), 10,
                  "the landing reported")
         stays_disarmed(monitor, 30)

@@ -138,7 +138,7 @@ class FlightController(ReportingMixin, LinkMixin, IntakeMixin, CommandsMixin,
         self.read_back: dict[str, list[tuple[float, float]]] = {}
         self._failsafe = ""
         self._failsafe_until = -math.inf   # a STATUSTEXT until then may name the failsafe
-        self._failsafe_landing_told = False
+        self._failsafe_landing = ""
         self._last_step_time = -math.inf
         self.setpoints_sent = 0
         #: Seconds from a new target to its first SET_POSITION_TARGET_LOCAL_NED.
@@ -318,15 +318,18 @@ class FlightController(ReportingMixin, LinkMixin, IntakeMixin, CommandsMixin,
 
     def _tell_failsafe_landing(self) -> None:
         """Once after a failsafe: where the vehicle came down, against the rally points."""
-        if not self._failsafe or self._failsafe_landing_told or self._armed \
+        if not self._failsafe or self._failsafe_landing or self._armed \
                 or self._position is None:
             return
-        self._failsafe_landing_told = True
         x, y, _ = self.config.mapping.from_ned(*self._position)
         nearest = min(self.geometry.rally_points_m, key=lambda p: math.dist(p, (x, y)))
-        self._log("warn", f"after the {self._failsafe} failsafe the vehicle landed and "
-                  f"disarmed at grid ({x:.1f}, {y:.1f}), {math.dist(nearest, (x, y)):.1f} m "
-                  f"from the rally point ({nearest[0]:g}, {nearest[1]:g})")
+        text = (f"after the {self._failsafe} failsafe the vehicle landed and disarmed at grid "
+                f"({x:.1f}, {y:.1f}), {math.dist(nearest, (x, y)):.1f} m from the rally point "
+                f"({nearest[0]:g}, {nearest[1]:g})")
+        with self._lock:
+            self._failsafe_landing = text
+        self._log("warn", text)
+        self._emit_status()
 
     # ------------------------------------------------------------------ flight steps
 

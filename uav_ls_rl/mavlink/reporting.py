@@ -23,7 +23,8 @@ class ReportingMixin:
     def _emit_status(self) -> None:
         snap = self.telemetry()
         key = (snap.link_up, snap.mode, snap.armed, snap.phase, snap.suspended,
-               snap.last_error, snap.error_active)
+               snap.last_error, snap.error_active, snap.preflight, snap.failsafe,
+               snap.failsafe_landing)
         if key != self._last_status_key:
             self._last_status_key = key
             self._call(self.on_status, snap)

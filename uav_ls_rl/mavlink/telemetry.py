@@ -53,6 +53,8 @@ class Telemetry:
     #: The failsafe the autopilot took the vehicle for (``battery``, ``GCS``, ``fence``,
     #: ``policy quiet``), empty when none.
     failsafe: str = ""
+    #: Once down after a failsafe: where it landed, against the nearest rally point.
+    failsafe_landing: str = ""
 
 
 class IntakeMixin:
@@ -85,7 +87,8 @@ class IntakeMixin:
             battery_fraction=self._battery_fraction, voltage_v=self._voltage,
             current_a=self._current, statustext=self._statustext, target_ned=self._stream,
             step=step, heartbeats=self._hb_count, preflight=self._preflight_state,
-            preflight_problems=self._preflight_problems, failsafe=self._failsafe)
+            preflight_problems=self._preflight_problems, failsafe=self._failsafe,
+            failsafe_landing=self._failsafe_landing)
 
     def _handle(self, msg) -> None:
         kind = msg.get_type()

@@ -177,6 +177,11 @@ class MavlinkBridgeNode(Node):
         self._publish(self.battery_pub, msg)
 
     def _on_status(self, t: Telemetry) -> None:
+        if t.failsafe_landing and not self.mission_status[1].startswith("mission stopped"):
+            # The mission record: where a failsafe put the vehicle down.
+            self.mission_status = (DiagnosticStatus.ERROR, f"mission stopped after "
+                                   f"{self.energy.steps} steps: {t.failsafe_landing}")
+            self._log("error", self.mission_status[1])
         link = DiagnosticStatus(name=f"{self.name}: autopilot link", hardware_id=self.name)
         if not t.link_up:
             link.level, link.message = DiagnosticStatus.ERROR, f"link down ({t.phase})"
