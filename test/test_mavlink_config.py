@@ -76,8 +76,13 @@ def shipped_ardupilot_values() -> dict[str, float]:
     return {**defaults, **parm_file(REPO / "config" / "ardupilot_mission.parm")}
 
 
-def test_shipped_parm_file_satisfies_the_contract():
+def test_shipped_parameter_files_satisfy_the_contract():
     assert violations("ardupilot", shipped_ardupilot_values(), mission_context()) == []
+    rows = [line.split("\t") for line in
+            (REPO / "config" / "px4_mission.params").read_text().splitlines()
+            if line and not line.startswith("#")]
+    px4 = {name: float(value) for _, _, name, value, _ in rows}
+    assert violations("px4", px4, mission_context()) == []
 
 
 @pytest.mark.parametrize("name, value", [

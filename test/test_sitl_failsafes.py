@@ -7,12 +7,13 @@ speedup) serves the module in order, each test starting where the last one lande
 preflight refusing to arm with the companion-loss failsafe off, then passing after the fix
 and ``~/resume`` with fence and rally points read back; ``policy_node`` killed in flight
 (the bridge sends the vehicle to the nearest rally point); the bridge killed with SIGKILL
-mid-flight (the autopilot's GCS failsafe lands at a rally point); and last a low battery
-(the battery failsafe latches).
+mid-flight (the autopilot's GCS failsafe lands at a rally point); a fence breach; and last
+a low battery (the battery failsafe latches).
 """
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import signal
@@ -186,29 +187,53 @@ def test_bridge_killed_mid_flight_the_autopilot_lands_at_a_rally_point(
         monitor.close()
 
 
-def test_low_battery_lands_at_a_rally_point_and_the_bridge_stays_suspended(sitl):
+@contextlib.contextmanager
+def flying_to(sitl: Sitl, x: float, y: float):
+    """A new bridge takes off where the vehicle is and flies to grid (x, y)."""
     log = Logged()
     controller = controller_for(sitl, log)
     monitor = None
     try:
-        wait_for(lambda: controller.steps, 60, "the take-off at the final point")
+        wait_for(lambda: controller.steps, 60, "the take-off")
         monitor = Monitor(sitl.monitor_url)
-        assert controller.set_goal(200.0, 600.0, ALT)
-        wait_for(lambda: len(controller.steps) == 2, 60, "the step to (200, 600)")
+        assert controller.set_goal(x, y, ALT)
+        wait_for(lambda: len(controller.steps) == 2, 60, f"the step to ({x:g}, {y:g})")
+        yield controller, monitor, log
+    finally:
+        controller.shutdown(land=False, timeout_s=10)
+        if monitor is not None:
+            monitor.close()
+
+
+def landed_by_failsafe(controller: FlightController, monitor: Monitor, log: Logged,
+                       cause: str) -> tuple[tuple[float, float], float]:
+    """The autopilot's ``cause`` failsafe lands at a rally point; the bridge names it."""
+    wait_for(lambda: controller.telemetry().suspended, 30, "the suspension")
+    point, seconds = landed_at_rally(monitor, f"the {cause} failsafe")
+    telemetry = controller.telemetry()
+    assert telemetry.failsafe == cause, (telemetry, log.lines[-10:])
+    assert telemetry.suspended.startswith(f"{cause} failsafe")
+    print(f"{cause} failsafe -> touchdown: {seconds:.1f} s wall")
+    return point, seconds
+
+
+def test_fence_breach_returns_to_a_rally_point_and_the_bridge_names_it(sitl):
+    with flying_to(sitl, 900.0, 1000.0) as (controller, monitor, log):
+        monitor.set_param("FENCE_ALT_MAX", ALT - 10)    # the vehicle is now above the fence
+        try:
+            point, _ = landed_by_failsafe(controller, monitor, log, "fence")
+        finally:
+            monitor.set_param("FENCE_ALT_MAX", 100.0)   # as the mission's parameters
+        assert point == tuple(GEOMETRY.final_m)
+
+
+def test_low_battery_lands_at_a_rally_point_and_the_bridge_stays_suspended(sitl):
+    with flying_to(sitl, 200.0, 600.0) as (controller, monitor, log):
         monitor.set_param("SIM_BATT_VOLTAGE", 10.0)    # below BATT_LOW_VOLT 10.5
-        wait_for(lambda: controller.telemetry().suspended, 30, "the suspension")
-        point, seconds = landed_at_rally(monitor, "the battery failsafe")
+        point, _ = landed_by_failsafe(controller, monitor, log, "battery")
         assert point == (100.0, 600.0)
-        telemetry = controller.telemetry()
-        assert telemetry.failsafe == "battery", (telemetry, log.lines[-10:])
-        assert telemetry.suspended.startswith("battery failsafe")
         wait_for(lambda: controller.telemetry().failsafe_landing, 10, "the landing place")
         wait_for(lambda: log.has("warn", "after the battery failsafe the vehicle landed"), 10,
                  "the landing reported")
         stays_disarmed(monitor, 30)
         assert controller.telemetry().suspended and len(controller.steps) == 2
-        print(f"low battery -> touchdown: {seconds:.1f} s wall")
-    finally:
-        controller.shutdown(land=False, timeout_s=10)
-        if monitor is not None:
-            monitor.close()
