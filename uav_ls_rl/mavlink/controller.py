@@ -47,9 +47,12 @@ class Goal:
     received: float
 
 
-#: What the autopilot's STATUSTEXT says when a failsafe of its own fires (lower case).
-FAILSAFE_WORDS = (("battery", "battery"), ("gcs", "GCS"), ("fence", "fence"),
-                  ("radio", "radio"), ("ekf", "EKF"))
+#: What the autopilot's STATUSTEXT says when a failsafe of its own fires (lower case;
+#: ArduCopter: "Battery Failsafe", "Battery 1 is low ...", "Max Alt fence breached",
+#: "GCS Failsafe"); a text that says "cleared" names none.
+FAILSAFE_TEXTS = (("battery", ("battery failsafe", "is low", "battery critical")),
+                  ("GCS", ("gcs failsafe",)), ("fence", ("fence breach",)),
+                  ("radio", ("radio failsafe",)), ("EKF", ("ekf failsafe", "ekf variance")))
 
 
 class FlightController(ReportingMixin, LinkMixin, IntakeMixin, CommandsMixin,
@@ -272,9 +275,10 @@ class FlightController(ReportingMixin, LinkMixin, IntakeMixin, CommandsMixin,
         """The failsafe named by the autopilot's STATUSTEXT of the last few seconds."""
         t = now()
         for text, seen in list(self._statustext_seen.items()):
-            if t - seen <= 3.0:
-                for word, name in FAILSAFE_WORDS:
-                    if word in text.lower():
+            lower = text.lower()
+            if t - seen <= 3.0 and "cleared" not in lower:
+                for name, phrases in FAILSAFE_TEXTS:
+                    if any(phrase in lower for phrase in phrases):
                         return name
         return ""
 
