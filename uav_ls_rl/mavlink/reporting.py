@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import logging
 
+from uav_ls_rl.mavlink.link import now
 from uav_ls_rl.mavlink.phases import Phase, check_transition
 
 
@@ -22,7 +23,8 @@ class ReportingMixin:
     def _emit_status(self) -> None:
         snap = self.telemetry()
         key = (snap.link_up, snap.mode, snap.armed, snap.phase, snap.suspended,
-               snap.last_error, snap.error_active)
+               snap.last_error, snap.error_active, snap.preflight, snap.failsafe,
+               snap.failsafe_landing)
         if key != self._last_status_key:
             self._last_status_key = key
             self._call(self.on_status, snap)
@@ -63,6 +65,8 @@ class ReportingMixin:
 
     def _report_step(self, kind: str) -> None:
         self._clear_error()
+        with self._lock:
+            self._last_step_time = now()
         with self._lock:
             snap = self._snapshot_locked(step=kind)
         self._call(self.on_step, snap)
