@@ -11,7 +11,7 @@ venv: $(STAMP)
 
 $(STAMP): setup.py setup.cfg constraints-ci.txt
 	python3 -m venv $(VENV)
-	$(PY) -m pip install $(PIP_FLAGS) -c constraints-ci.txt -e '.[ros,test]'
+	$(PY) -m pip install $(PIP_FLAGS) -c constraints-ci.txt -e '.[ros,test,sweep]'
 	touch $(STAMP)
 
 demo: $(STAMP)
@@ -22,7 +22,7 @@ test: $(STAMP)
 
 # Benchmarks (not tests): minutes for the first three, tens of minutes for training.
 bench: $(STAMP)
-	$(PY) -m pip install $(PIP_FLAGS) -c constraints-ci.txt -e '.[ros,test,bench]'
+	$(PY) -m pip install $(PIP_FLAGS) -c constraints-ci.txt -e '.[ros,test,sweep,bench]'
 	$(PY) bench/bench_core.py
 	$(PY) bench/bench_ros.py --missions 5
 	$(PY) bench/bench_mavlink.py

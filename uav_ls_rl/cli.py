@@ -23,6 +23,7 @@ COMMANDS = {
     "plot": "draw a scenario and its optimal (or a policy's) trajectory",
     "demo": "fly one mission with the ROS 2 nodes as separate processes",
     "adapt": "fly missions in a true world, adapting the policy from measured sum rates",
+    "sweep": "run a Monte Carlo study over scenario families on Ray, scored against the optimum",
 }
 
 

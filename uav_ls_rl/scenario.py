@@ -24,7 +24,7 @@ from uav_ls_rl.errors import UserError
 from uav_ls_rl.files import load_user_yaml, shown_path
 from uav_ls_rl.grid import grid_steps, on_grid, snap_m
 from uav_ls_rl.limits import quoted
-from uav_ls_rl.share import share_paths
+from uav_ls_rl.share import share_paths, shipped_yaml_files
 
 FADING_MODELS = ("rayleigh_db", "rayleigh", "none")
 Point = tuple[float, float]
@@ -285,11 +285,7 @@ def scenario_dirs() -> list[Path]:
 
 def shipped_scenarios() -> dict[str, Path]:
     """Shipped scenario files by name (the file stem)."""
-    found: dict[str, Path] = {}
-    for folder in reversed(scenario_dirs()):
-        if folder.is_dir():
-            found.update({p.stem: p for p in sorted(folder.glob("*.yaml"))})
-    return found
+    return shipped_yaml_files("config/scenarios")
 
 
 def resolve_scenario_path(spec: str | os.PathLike) -> Path:

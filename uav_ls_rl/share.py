@@ -38,6 +38,15 @@ def share_paths(relative: str, package: str = PACKAGE) -> list[Path]:
     return [folder / relative for folder in share_dirs(package)]
 
 
+def shipped_yaml_files(relative: str) -> dict[str, Path]:
+    """The ``*.yaml`` files of ``relative`` by name (the stem); the first share folder wins."""
+    found: dict[str, Path] = {}
+    for folder in reversed(share_paths(relative)):
+        if folder.is_dir():
+            found.update({p.stem: p for p in sorted(folder.glob("*.yaml"))})
+    return found
+
+
 def find_share_file(relative: str, package: str = PACKAGE) -> Path:
     """The first existing file ``relative`` of the share folders; a UserError if none."""
     for path in share_paths(relative, package):

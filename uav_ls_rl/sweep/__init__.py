@@ -1,0 +1,9 @@
+# Copyright 2026 The uav_ls_rl authors
+# SPDX-License-Identifier: Apache-2.0
+"""Monte Carlo studies over scenario families on Ray, scored against the exact optimum.
+
+:mod:`.spec` reads the sweep file, :mod:`.runs` runs one task (plain Python),
+:mod:`.engine` plans and runs the tasks on Ray, :mod:`.table` writes the results
+(CSV and Parquet), :mod:`.plots` draws them. Only :mod:`.engine` imports Ray, and only
+when a sweep runs: without Ray the rest of the package works.
+"""

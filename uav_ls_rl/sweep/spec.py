@@ -1,0 +1,232 @@
+# Copyright 2026 The uav_ls_rl authors
+# SPDX-License-Identifier: Apache-2.0
+"""The sweep file: families x indices x methods x seeds, checked before any run starts.
+
+    families: [{name: paper_random, count: 100}, {file: my_family.yaml, count: 10}]
+    methods: [optimal, {train: {time_limit_s: 300}}, {evaluate: {weights: W}}]
+    seeds: [0, 1, 2]
+
+Each run has an id (a hash of family, index, scenario hash, method and seed): a rerun of
+the sweep skips the ids already in the table, and a changed option makes new ids.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from uav_ls_rl.errors import UserError
+from uav_ls_rl.families import MAX_INDEX, Family, load_family
+from uav_ls_rl.files import load_user_yaml
+
+#: Every method a sweep names; those in :data:`SUPPORTED` run.
+METHODS = ("optimal", "train", "evaluate", "adapt", "sb3")
+SUPPORTED = ("optimal", "train", "evaluate")
+#: Options each method takes, beside ``label``, ``cpus`` and ``memory_mb``.
+_OPTIONS = {
+    "optimal": set(),
+    "train": {"preset", "set", "episodes", "time_limit_s", "stop_ratio"},
+    "evaluate": {"weights", "shield"},
+}
+_RESOURCES = {"label", "cpus", "memory_mb"}
+#: Memory a run declares to Ray unless the sweep says otherwise (MiB).
+DEFAULT_MEMORY_MB = {"optimal": 300, "train": 1000, "evaluate": 500}
+#: Budget of a train run that gives none (as ``uav-ls-rl train``).
+DEFAULT_TIME_LIMIT_S = 300.0
+MAX_RUNS = 1_000_000
+
+
+@dataclass(frozen=True)
+class Method:
+    """One method of the sweep with its options and the resources each run declares."""
+
+    name: str
+    label: str
+    options: dict[str, Any]
+    cpus: float
+    memory_mb: float
+
+    @property
+    def key(self) -> str:
+        """Canonical text of the method and options (resources excluded): part of run ids."""
+        return json.dumps([self.name, self.options], sort_keys=True, separators=(",", ":"))
+
+    @property
+    def seeded(self) -> bool:
+        """Whether the seed changes the run (the optimum is the same for every seed)."""
+        return self.name != "optimal"
+
+
+@dataclass(frozen=True)
+class FamilyCount:
+    """A family and how many of its indices the sweep runs (``0..count-1``)."""
+
+    family: Family
+    count: int
+    start: int = 0
+
+
+@dataclass
+class SweepSpec:
+    """A checked sweep file."""
+
+    families: list[FamilyCount]
+    methods: list[Method]
+    seeds: list[int]
+    source: str = "sweep"
+
+
+def _fail(key: str, reason: str) -> UserError:
+    return UserError(f"{key}: {reason}")
+
+
+def _positive(value: Any, key: str, integer: bool = False) -> float:
+    ok = isinstance(value, int) if integer else isinstance(value, (int, float))
+    if isinstance(value, bool) or not ok or not value > 0:
+        kind = "a positive integer" if integer else "a positive number"
+        raise _fail(key, f"must be {kind}, got {value!r}"[:120])
+    return value
+
+
+def _family(entry: Any, i: int, base: Path) -> FamilyCount:
+    key = f"families[{i}]"
+    if not isinstance(entry, dict) or not set(entry) <= {"name", "file", "count", "start"} \
+            or ("name" in entry) == ("file" in entry) or "count" not in entry:
+        raise _fail(key, "must be {name: FAMILY, count: N} or {file: FAMILY.yaml, count: N}")
+    if "file" in entry:
+        source = Path(str(entry["file"]))
+        family = load_family(source if source.is_absolute() else base / source)
+    else:
+        family = load_family(str(entry["name"]))
+    count = int(_positive(entry["count"], f"{key}.count", integer=True))
+    start = entry.get("start", 0)
+    if isinstance(start, bool) or not isinstance(start, int) or start < 0 \
+            or start + count - 1 > MAX_INDEX:
+        raise _fail(f"{key}.start", f"indices must lie in 0..{MAX_INDEX}")
+    return FamilyCount(family, count, start)
+
+
+def _method(entry: Any, i: int, base: Path) -> Method:
+    key = f"methods[{i}]"
+    if isinstance(entry, str):
+        name, options = entry, {}
+    elif isinstance(entry, dict) and len(entry) == 1:
+        name, options = next(iter(entry.items()))
+        options = {} if options is None else options
+    else:
+        raise _fail(key, "must be a method name or {METHOD: {OPTION: VALUE}}")
+    if name not in METHODS:
+        raise _fail(key, f"unknown method {name!r}; methods: {', '.join(METHODS)}"[:160])
+    if name not in SUPPORTED:
+        raise UserError(f"method {name} is not supported yet (supported: "
+                        f"{', '.join(SUPPORTED)})")
+    if not isinstance(options, dict):
+        raise _fail(f"{key}.{name}", "options must be a mapping")
+    unknown = set(options) - _OPTIONS[name] - _RESOURCES
+    if unknown:
+        raise _fail(f"{key}.{name}.{sorted(map(str, unknown))[0]}",
+                    f"unknown option (options: {', '.join(sorted(_OPTIONS[name]))})")
+    where = f"{key}.{name}"
+    cpus = float(_positive(options.get("cpus", 1), f"{where}.cpus"))
+    memory_mb = float(_positive(options.get("memory_mb", DEFAULT_MEMORY_MB[name]),
+                                f"{where}.memory_mb"))
+    label = options.get("label", name)
+    if not isinstance(label, str) or not label or not label.isprintable() or len(label) > 40:
+        raise _fail(f"{where}.label", "must be printable text of 1 to 40 characters")
+    run_options = {k: v for k, v in options.items() if k not in _RESOURCES}
+    if name == "train":
+        run_options = _train_options(run_options, where)
+    elif name == "evaluate":
+        run_options = _evaluate_options(run_options, where, base)
+    return Method(name, label, run_options, cpus, memory_mb)
+
+
+def _train_options(options: dict, where: str) -> dict:
+    from uav_ls_rl.train_config import build_config
+
+    preset = options.get("preset")
+    if preset is not None and preset not in ("default", "paper", "fine"):
+        raise _fail(f"{where}.preset", f"must be default, paper or fine, got {preset!r}"[:120])
+    assignments = options.get("set", {})
+    if not isinstance(assignments, dict):
+        raise _fail(f"{where}.set", "must be a mapping of DqnConfig fields to values")
+    # The same checks as --set, once, before any run starts.
+    build_config(preset or "default", [(f"{where}.set", assignments)] if assignments else [])
+    if "episodes" in options:
+        _positive(options["episodes"], f"{where}.episodes", integer=True)
+    if "time_limit_s" in options:
+        _positive(options["time_limit_s"], f"{where}.time_limit_s")
+    if "stop_ratio" in options:
+        ratio = options["stop_ratio"]
+        if isinstance(ratio, bool) or not isinstance(ratio, (int, float)) or not 0 < ratio <= 1:
+            raise _fail(f"{where}.stop_ratio", f"must be in (0, 1], got {ratio!r}"[:120])
+    if "episodes" not in options and "time_limit_s" not in options:
+        options = {**options, "time_limit_s": DEFAULT_TIME_LIMIT_S}
+    return options
+
+
+def _evaluate_options(options: dict, where: str, base: Path) -> dict:
+    if "weights" not in options:
+        raise _fail(f"{where}.weights", "missing: a weights file, or a folder holding "
+                                        "<scenario_hash>.pt or <scenario_hash>/policy.pt")
+    path = Path(str(options["weights"]))
+    path = path if path.is_absolute() else base / path
+    if not path.exists():
+        raise _fail(f"{where}.weights", f"{path}: no such file or folder")
+    shield = options.get("shield")
+    if shield is not None and not isinstance(shield, bool):
+        raise _fail(f"{where}.shield", "must be true or false")
+    return {**options, "weights": str(path.resolve())}
+
+
+def parse_spec(data: Any, source: str = "sweep", base: str | os.PathLike = ".") -> SweepSpec:
+    """Check a parsed sweep file; relative paths are relative to ``base``."""
+    base = Path(base)
+    if not isinstance(data, dict):
+        raise _fail("sweep", "must be a mapping with families, methods and seeds")
+    unknown = set(data) - {"families", "methods", "seeds"}
+    if unknown:
+        raise _fail(str(sorted(map(str, unknown))[0])[:40], "unknown key (keys: families, "
+                                                            "methods, seeds)")
+    for key in ("families", "methods"):
+        if not isinstance(data.get(key), list) or not data[key]:
+            raise _fail(key, "must be a non-empty list")
+    seeds = data.get("seeds", [0])
+    if not isinstance(seeds, list) or not seeds or not all(
+            isinstance(s, int) and not isinstance(s, bool) and 0 <= s < 2 ** 63 for s in seeds):
+        raise _fail("seeds", "must be a non-empty list of integers in 0..2**63-1")
+    if len(set(seeds)) != len(seeds):
+        raise _fail("seeds", "lists a seed twice")
+    families = [_family(entry, i, base) for i, entry in enumerate(data["families"])]
+    names = [f.family.name for f in families]
+    if len(set(names)) != len(names):
+        raise _fail("families", "lists a family twice")
+    methods = [_method(entry, i, base) for i, entry in enumerate(data["methods"])]
+    labels = [m.label for m in methods]
+    if len(set(labels)) != len(labels):
+        raise _fail("methods", "two methods share a label: give each a distinct 'label'")
+    spec = SweepSpec(families, methods, list(seeds), source)
+    runs_per_scenario = sum(len(seeds) if m.seeded else 1 for m in methods)
+    total = sum(f.count for f in families) * runs_per_scenario
+    if total > MAX_RUNS:
+        raise _fail("sweep", f"{total:,} runs, above the limit {MAX_RUNS:,}")
+    return spec
+
+
+def load_spec(path: str | os.PathLike) -> SweepSpec:
+    """Read and check a sweep file."""
+    data = load_user_yaml(path, "sweep file")
+    try:
+        return parse_spec(data, str(path), Path(path).resolve().parent)
+    except UserError as exc:
+        raise UserError(f"{path}: {exc}") from None
+
+
+def run_id(family: str, index: int, scenario_hash: str, method: Method, seed: int | None) -> str:
+    """The id of one run: the same run in any sweep, on any machine, has the same id."""
+    text = json.dumps([family, index, scenario_hash, method.key, seed], separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()[:20]
