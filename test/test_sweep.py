@@ -26,6 +26,8 @@ from uav_ls_rl.families import family_from_dict
 TINY_B = {**TINY_FAMILY, "name": "tiny_b", "seed": 9, "grid": {"size_m": 300, "cell_m": 100},
           "uav": {**TINY_FAMILY["uav"], "final_m": [300, 300], "battery_wh": 6}}
 EPISODES = 300
+#: Runs of a few seconds, so that Ctrl-C or a node's death comes while some still run.
+LONGER = 600
 SWEEP = [sys.executable, "-m", "uav_ls_rl.cli", "sweep", "--no-progress"]
 
 
@@ -141,7 +143,7 @@ def _wait_for_rows(out: Path, process, at_least: int) -> int:
 
 
 def test_sigint_leaves_a_consistent_table_and_a_rerun_completes_it(tmp_path):
-    spec = _spec(tmp_path, [{"train": {"episodes": 1500}}], count=4)
+    spec = _spec(tmp_path, [{"train": {"episodes": LONGER}}], count=2)
     out = tmp_path / "out"
     argv = SWEEP + ["--spec", str(spec), "--out", str(out), "--num-cpus", "1"]
     process = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
@@ -152,12 +154,12 @@ def test_sigint_leaves_a_consistent_table_and_a_rerun_completes_it(tmp_path):
     assert process.returncode == 130, stderr[-2000:]
     assert "rerun the same command" in stdout
     first = _consistent(out)
-    assert 1 <= len(first) < 8 and {r["status"] for r in first} == {"ok"}
+    assert 1 <= len(first) < 4 and {r["status"] for r in first} == {"ok"}
     done = subprocess.run(argv, capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr[-2000:]
-    assert f"8 runs, {len(first)} already in" in done.stdout
+    assert f"4 runs, {len(first)} already in" in done.stdout
     rows = _consistent(out)
-    assert len(rows) == 8 and {r["status"] for r in rows} == {"ok"}
+    assert len(rows) == 4 and {r["status"] for r in rows} == {"ok"}
     assert rows[:len(first)] == first   # the rows written before Ctrl-C are kept as they were
 
 
@@ -169,7 +171,7 @@ def test_killing_a_worker_node_mid_sweep_still_gives_every_row_exactly_once(tmp_
     try:
         worker = cluster.add_node(num_cpus=1, object_store_memory=80 * 1024 * 1024)
         cluster.wait_for_nodes()
-        spec = _spec(tmp_path, [{"train": {"episodes": 1500}}], count=3)
+        spec = _spec(tmp_path, [{"train": {"episodes": LONGER}}], count=3)
         out = tmp_path / "out"
         process = subprocess.Popen(
             SWEEP + ["--spec", str(spec), "--out", str(out), "--address", cluster.address],

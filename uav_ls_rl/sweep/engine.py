@@ -157,12 +157,10 @@ def _remote(ray):
         row = run_one(task)
         row["node_id"] = ray.get_runtime_context().get_node_id()[:12]
         return row
-    # A train run gets a fresh worker process (max_calls=1): its peak memory is its own.
-    return {"fresh": ray.remote(max_calls=1)(sweep_run), "shared": ray.remote(sweep_run)}
+    return ray.remote(sweep_run)
 
 
-def _submit(remotes: dict, task: dict[str, Any]):
-    remote = remotes["fresh" if task["method_name"] == "train" else "shared"]
+def _submit(remote, task: dict[str, Any]):
     return remote.options(
         num_cpus=task["cpus"], memory=int(task["memory_mb"] * 1024 * 1024),
         max_retries=MAX_RETRIES, retry_exceptions=False,
@@ -186,8 +184,8 @@ def execute(ray, tasks: list[dict[str, Any]], rows: list[dict[str, Any]], out: P
     """Run ``tasks`` on Ray; after each batch of finished rows rewrite the table."""
     from tqdm import tqdm
 
-    remotes = _remote(ray)
-    pending = {_submit(remotes, task): task for task in tasks}
+    remote = _remote(ray)
+    pending = {_submit(remote, task): task for task in tasks}
     seen = {row["run_id"] for row in rows}
     ran = failed = 0
     start = time.perf_counter()

@@ -33,6 +33,30 @@ TYPES = {
 }
 
 
+class _PeakMemory:
+    """Peak resident memory of this run, though Ray reuses the worker process for many.
+
+    On Linux, writing 5 to ``/proc/self/clear_refs`` resets the peak (``VmHWM``) to the
+    current size; elsewhere this is the worker's peak so far (``ru_maxrss``).
+    """
+
+    def __init__(self):
+        try:
+            with open("/proc/self/clear_refs", "w") as f:
+                f.write("5")
+            self.reset = True
+        except OSError:
+            self.reset = False
+
+    def mb(self) -> float:
+        if self.reset:
+            with open("/proc/self/status") as f:
+                for line in f:
+                    if line.startswith("VmHWM:"):
+                        return int(line.split()[1]) / 1024
+        return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+
 def _first_reaching(greedy: list[tuple], ratio: float) -> tuple[float | None, int | None]:
     """Wall-clock seconds and episodes at the first greedy check at ``ratio`` or above."""
     for episode, _, wall_s, _, reached, _ in greedy:
@@ -92,7 +116,10 @@ def run_one(task: dict[str, Any]) -> dict[str, Any]:
     """Run one task of the sweep (see :func:`uav_ls_rl.sweep.engine.tasks`); return its row."""
     import datetime
 
-    # Imports first: a fresh worker's torch import is not the run's time.
+    # Imports first: a fresh worker's torch import is not the run's time (nor the
+    # torch._dynamo import that the first Adam optimizer of a process makes: seconds).
+    import torch._dynamo  # noqa: F401
+
     import uav_ls_rl.dqn  # noqa: F401
     from uav_ls_rl.mission import MissionModel
     from uav_ls_rl.planner import optimal_mission
@@ -101,6 +128,7 @@ def run_one(task: dict[str, Any]) -> dict[str, Any]:
     row = {key: task.get(key) for key in ("run_id", "family", "index", "scenario_hash",
                                           "scenario_name", "method", "method_name",
                                           "options", "seed")}
+    peak = _PeakMemory()
     start = time.perf_counter()
     try:
         scenario = scenario_from_dict(task["scenario"])
@@ -126,7 +154,7 @@ def run_one(task: dict[str, Any]) -> dict[str, Any]:
         text = str(exc).splitlines()[0] if str(exc) else ""
         row.update(status="failed", error=f"{exc.__class__.__name__}: {text}"[:300])
     row["seconds"] = time.perf_counter() - start
-    row["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    row["peak_rss_mb"] = peak.mb()
     row["host"] = socket.gethostname()
     row["finished_utc"] = datetime.datetime.now(datetime.timezone.utc).isoformat(
         timespec="seconds")
