@@ -16,8 +16,8 @@ on the paper's 10 dB scenario; then the raw speed of the batched environment.
 
 The scale table trains the layouts of ``bench/scale_scenarios.py`` on 11, 21, 41 and 81
 points per axis with the preset the trainer picks by size (``fine`` from 21 up), each run in
-its own process so that its peak resident memory is its own; 300 s per run, 1800 s on
-81 x 81.
+a task of the sweep machinery (``uav_ls_rl.sweep``, the ``sweep`` extra) on a local Ray,
+its peak resident memory its own; 300 s per run, 1800 s on 81 x 81.
 
 Wall-clock figures depend on the machine and on what else runs on it; docs/benchmarks.md states
 the machine they were measured on.
@@ -29,7 +29,6 @@ import argparse
 import json
 import resource
 import statistics
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -133,31 +132,60 @@ def run_training(name: str, preset: str | None, seed: int, time_limit_s: float,
 
 
 def scale_table(grids: list[int], layouts: list[str], seeds: list[int],
-                stop_ratio: float) -> list[dict]:
-    """The scale table: each run in a fresh process (its own peak memory)."""
+                stop_ratio: float, num_cpus: int = 1, out: str | None = None) -> list[dict]:
+    """The scale table, run through the sweep machinery (``uav_ls_rl.sweep``) on a local Ray.
+
+    Each run is a Ray task on a worker of its own CPU; its peak memory is its own (the
+    worker's peak is reset per run). ``out`` keeps the sweep table there, so that a rerun
+    skips the runs already made.
+    """
+    import tempfile
+
+    from uav_ls_rl.sweep import engine
+    from uav_ls_rl.sweep.spec import Method
+    from uav_ls_rl.sweep.table import read_rows
+
+    folder = Path(out or tempfile.mkdtemp(prefix="bench-scale-"))
+    done = {row["run_id"]: row for row in read_rows(folder)}
+    tasks, steps, keys = [], {}, []
+    for grid in grids:
+        limit = 1800.0 if grid > 41 else 300.0
+        method = Method("train", "train", {"time_limit_s": limit, "stop_ratio": stop_ratio},
+                        cpus=1, memory_mb=2000 if grid > 41 else 1000)
+        for layout in layouts:
+            model = MissionModel(scenario(f"scale_{layout}_{grid}"))
+            steps[(layout, grid)] = optimal_mission(model)[0].steps
+            for seed in seeds:
+                task = engine.make_task(f"scale_{layout}", grid, model.scenario, method, seed)
+                keys.append((layout, grid, seed, task["run_id"]))
+                if task["run_id"] not in done:
+                    tasks.append(task)
+    rows = list(done.values())
+    if tasks:
+        ray = engine.start_ray(None, num_cpus)
+        try:
+            rows = engine.execute(ray, tasks, rows, folder, stop=lambda: False).rows
+        finally:
+            ray.shutdown()
+    by_id = {row["run_id"]: row for row in rows}
+    print(f"sweep table: {folder}/results.csv")
     print("| grid | scenario | cell [m] | optimal steps | preset | seed | time to 99% [s] | "
           "episodes to 99% | final % of optimum | stages: grid missions -> % of its optimum | "
           "env steps/s | peak RSS [MB] |")
     print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     results = []
-    for grid in grids:
-        limit = 1800.0 if grid > 41 else 300.0
-        for layout in layouts:
-            name = f"scale_{layout}_{grid}"
-            model = MissionModel(scenario(name))
-            steps = optimal_mission(model)[0].steps
-            for seed in seeds:
-                out = subprocess.run(
-                    [sys.executable, __file__, "--one", name, str(seed), str(limit),
-                     str(stop_ratio)], capture_output=True, text=True, check=True)
-                r = json.loads(out.stdout.strip().splitlines()[-1])
-                results.append(r)
-                print(f"| {grid} | {layout} | {model.scenario.cell_m:g} | {steps} | "
-                      f"{r['preset']} | {seed} | {_fmt(r['time_to_99_s'], '.1f')} | "
-                      f"{_fmt(r['episodes_to_99'], 'd')} | {100 * r['best_ratio']:.2f} | "
-                      f"{_stages(r['stages'])} | {r['train_env_steps_per_s']:.0f} | "
-                      f"{r['peak_rss_mb']:.0f} |",
-                      flush=True)
+    for layout, grid, seed, key in keys:
+        r = by_id[key]
+        results.append(r)
+        if r["status"] != "ok":
+            print(f"| {grid} | {layout} | - | - | - | {seed} | failed: {r['error']} |")
+            continue
+        cell = scenario(f"scale_{layout}_{grid}").cell_m
+        preset = dqn.auto_preset(MissionModel(scenario(f"scale_{layout}_{grid}")))
+        print(f"| {grid} | {layout} | {cell:g} | {steps[(layout, grid)]} | {preset} | {seed} | "
+              f"{_fmt(r['time_to_99_s'], '.1f')} | {_fmt(r['episodes_to_99'], 'd')} | "
+              f"{100 * r['ratio']:.2f} | {_stages(json.loads(r['stages']))} | "
+              f"{r['env_steps_per_s']:.0f} | {r['peak_rss_mb']:.0f} |", flush=True)
     return results
 
 
@@ -199,18 +227,17 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--grids", nargs="*", type=int, default=[11, 21, 41, 81])
     parser.add_argument("--layouts", nargs="*", default=None,
                         help="scale layouts (default: all of bench/scale_scenarios.py)")
-    parser.add_argument("--one", nargs=4, metavar=("NAME", "SEED", "LIMIT", "RATIO"),
-                        help=argparse.SUPPRESS)
+    parser.add_argument("--num-cpus", type=int, default=1,
+                        help="scale table: runs at once on the local Ray (default 1: timings "
+                             "without contention)")
+    parser.add_argument("--sweep-out", metavar="DIR",
+                        help="scale table: keep the sweep table here (a rerun resumes)")
     args = parser.parse_args(argv)
-    if args.one:
-        name, seed, limit, ratio = args.one
-        print(json.dumps(run_training(name, None, int(seed), float(limit), float(ratio))))
-        return 0
     if args.scale:
         sys.path.insert(0, str(Path(__file__).resolve().parent))
         from scale_scenarios import LAYOUTS
         results = scale_table(args.grids, args.layouts or list(LAYOUTS), args.seeds,
-                              args.stop_ratio)
+                              args.stop_ratio, args.num_cpus, args.sweep_out)
         if args.json:
             with open(args.json, "w") as f:
                 json.dump({"scale": results}, f, indent=1)

@@ -56,7 +56,7 @@ def run(args: argparse.Namespace) -> int:
 def _sweep(args, spec, out: Path, stops) -> int:
     from uav_ls_rl.sweep import engine
     from uav_ls_rl.sweep.plots import plot_sweep
-    from uav_ls_rl.sweep.table import write_table
+    from uav_ls_rl.sweep.table import summary_lines, write_table
 
     planned = engine.plan(spec, out, retry_failed=args.retry_failed)
     print(f"sweep: {planned.total} runs, {planned.skipped} already in {out}, "
@@ -74,6 +74,8 @@ def _sweep(args, spec, out: Path, stops) -> int:
         ran, failed, seconds = outcome.ran, outcome.failed, outcome.seconds
     write_table(out, rows)
     plot_sweep(rows, out)
+    for line in summary_lines(rows):
+        print(f"  {line}")
     failed_all = sum(row["status"] != "ok" for row in rows)
     print(f"sweep: ran {ran} runs ({failed} failed) in {seconds:.1f} s; the table holds "
           f"{len(rows)} rows ({failed_all} failed); wrote {out}/results.csv, results.parquet, "

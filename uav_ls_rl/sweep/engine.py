@@ -101,7 +101,7 @@ def plan(spec: SweepSpec, out: Path, retry_failed: bool = False) -> Plan:
             for method in spec.methods:
                 for seed in (spec.seeds if method.seeded else [None]):
                     total += 1
-                    task = _task(entry.family.name, index, scenario, method, seed)
+                    task = make_task(entry.family.name, index, scenario, method, seed)
                     if task["run_id"] in known:
                         skipped += 1
                         continue
@@ -121,7 +121,8 @@ def plan(spec: SweepSpec, out: Path, retry_failed: bool = False) -> Plan:
     return Plan(tasks, rows, total, skipped)
 
 
-def _task(family: str, index: int, scenario, method: Method, seed: int | None) -> dict:
+def make_task(family: str, index: int, scenario, method: Method, seed: int | None) -> dict:
+    """The task of one run: everything its worker needs, the scenario included."""
     scenario_hash = scenario.content_hash if scenario is not None else ""
     return {"run_id": run_id(family, index, scenario_hash, method, seed), "family": family,
             "index": index, "scenario_hash": scenario_hash,

@@ -44,14 +44,13 @@ def plot_ratio_by_method(rows: list[dict[str, Any]], path: str | os.PathLike) ->
     labels = sorted(by_method)
     if labels:
         ax.boxplot([by_method[m] for m in labels], showmeans=True)
-        ax.set_xticks(range(1, len(labels) + 1), labels)
+        ax.set_xticks(range(1, len(labels) + 1), [
+            f"{m}\nn={len(by_method[m])}, median {np.median(by_method[m]):.1f}%"
+            for m in labels])
         for i, label in enumerate(labels, start=1):   # every run as a dot beside its box
             values = by_method[label]
             jitter = np.linspace(-0.15, 0.15, len(values)) if len(values) > 1 else [0.0]
             ax.scatter(i + 0.3 + np.asarray(jitter), values, s=8, alpha=0.5)
-            ax.annotate(f"n={len(values)}\nmedian {np.median(values):.1f}%",
-                        (i, min(values)), textcoords="offset points", xytext=(0, -26),
-                        ha="center", fontsize=8)
     ax.set_ylabel("collected data, % of the optimum")
     ax.set_title("Ratio to the exact optimum per method")
     ax.grid(axis="y", alpha=0.3)

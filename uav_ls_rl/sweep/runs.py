@@ -10,6 +10,7 @@ weights exactly as ``uav-ls-rl train`` writes them and ``uav-ls-rl evaluate`` fl
 
 from __future__ import annotations
 
+import json
 import resource
 import socket
 import time
@@ -21,7 +22,7 @@ COLUMNS = (
     "method_name", "options", "seed", "status", "error", "optimum", "collected_data", "ratio",
     "returned", "landed_steps", "seconds", "episodes", "env_steps", "env_steps_per_s",
     "time_to_95_s", "episodes_to_95", "time_to_99_s", "episodes_to_99", "stopped",
-    "peak_rss_mb", "host", "node_id", "finished_utc",
+    "stages", "peak_rss_mb", "host", "node_id", "finished_utc",
 )
 #: Column types for the Parquet file and for reading the CSV back.
 TYPES = {
@@ -92,7 +93,8 @@ def _train(model, optimal, options: dict, seed: int) -> dict[str, Any]:
     return {"result": result, "episodes": state.episodes, "env_steps": state.env_steps,
             "env_steps_per_s": state.env_steps / max(state.wall_s, 1e-9),
             "time_to_95_s": t95, "episodes_to_95": e95, "time_to_99_s": t99,
-            "episodes_to_99": e99, "stopped": stopped}
+            "episodes_to_99": e99, "stopped": stopped,
+            "stages": json.dumps([list(stage) for stage in state.stages], default=float)}
 
 
 def _evaluate(scenario, options: dict, weights: bytes) -> dict[str, Any]:

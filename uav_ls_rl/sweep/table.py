@@ -95,3 +95,26 @@ def write_table(out: str | os.PathLike, rows: list[dict[str, Any]]) -> None:
     atomic_write_text(out / CSV_NAME, csv_text(rows))
     table = arrow_table(rows)
     atomic_write(out / PARQUET_NAME, lambda tmp: pq.write_table(table, tmp))
+
+
+def summary_lines(rows: list[dict[str, Any]]) -> list[str]:
+    """Per method: runs ok, ratio median and minimum, and for training the time to 99%."""
+    import numpy as np
+
+    lines = []
+    for label in sorted({row["method"] for row in rows}):
+        group = [row for row in rows if row["method"] == label]
+        ok = [row for row in group if row["status"] == "ok"]
+        line = f"{label}: {len(ok)}/{len(group)} ok"
+        if ok:
+            ratios = np.array([100 * row["ratio"] for row in ok])
+            line += f", % of optimum median {np.median(ratios):.2f}, min {ratios.min():.2f}"
+        if any(row["method_name"] == "train" for row in group):
+            times = np.array([row["time_to_99_s"] for row in ok
+                              if row["time_to_99_s"] is not None])
+            line += f"; reached 99% in {len(times)}/{len(group)}"
+            if len(times):
+                line += (f", time to 99% median {np.median(times):.1f} s, p90 "
+                         f"{np.percentile(times, 90):.1f} s, max {times.max():.1f} s")
+        lines.append(line)
+    return lines
