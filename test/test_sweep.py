@@ -232,6 +232,19 @@ def test_bad_sweep_files_are_one_line_errors_before_any_run(tmp_path, capsys, sp
     assert not (tmp_path / "out").exists()
 
 
+@pytest.mark.parametrize("address, message", [
+    ("127.0.0.1:1", "--address 127.0.0.1:1: no Ray cluster answers there"),
+    ("nonsense", "--address nonsense: expected HOST:PORT"),
+])
+def test_a_bad_address_is_one_line_at_once(tmp_path, capsys, address, message):
+    spec = _spec(tmp_path, ["optimal"])
+    assert main(["sweep", "--spec", str(spec), "--out", str(tmp_path / "out"),
+                 "--address", address]) == 2
+    err = capsys.readouterr().err
+    assert message in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "out").exists()
+
+
 def test_a_failed_run_is_a_row_with_its_error(tmp_path):
     broken = {**TINY_FAMILY, "uav": {**TINY_FAMILY["uav"], "battery_wh": 0.5}}  # infeasible
     (tmp_path / "broken.yaml").write_text(yaml.safe_dump(broken))

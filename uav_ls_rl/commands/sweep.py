@@ -35,7 +35,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Check, plan, run on Ray, write the table and the figures."""
-    from uav_ls_rl.sweep.engine import require_ray
+    from uav_ls_rl.sweep.engine import check_address, require_ray
 
     require_ray()
     if args.num_cpus is not None and args.address:
@@ -47,6 +47,7 @@ def run(args: argparse.Namespace) -> int:
     from uav_ls_rl.sweep.spec import load_spec
 
     spec = load_spec(args.spec)
+    check_address(args.address)
     out = Path(args.out)
     check_writable(out, "--out folder", folder=True)
     with folder_lock(out, "the --out folder"), StopRequests("uav-ls-rl sweep") as stops:

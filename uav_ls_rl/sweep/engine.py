@@ -139,6 +139,7 @@ def start_ray(address: str | None, num_cpus: int | None):
     ray = require_ray()
     quiet = {"log_to_driver": False, "logging_level": logging.ERROR,
              "configure_logging": True}
+    check_address(address)
     try:
         if address:
             ray.init(address=address, **quiet)
@@ -151,6 +152,24 @@ def start_ray(address: str | None, num_cpus: int | None):
         raise UserError(f"--address {address}: cannot join the Ray cluster "
                         f"({str(exc).splitlines()[0][:120]})") from None
     return ray
+
+
+def check_address(address: str | None) -> None:
+    """Fail in one line, at once, where Ray itself would retry a dead address for minutes."""
+    import socket
+
+    if not address or address == "auto":
+        return
+    host, sep, port = address.split("://", 1)[-1].rpartition(":")
+    if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
+        raise UserError(f"--address {address}: expected HOST:PORT (e.g. 10.0.0.1:6379) or "
+                        f"'auto'")
+    try:
+        socket.create_connection((host.strip("[]"), int(port)), timeout=10).close()
+    except OSError as exc:
+        raise UserError(f"--address {address}: no Ray cluster answers there "
+                        f"({exc.strerror or exc.__class__.__name__}); start one with "
+                        f"'ray start --head'") from None
 
 
 def _remote(ray):
