@@ -8,7 +8,6 @@ is in episodes, so the rows do not depend on the machine's load.
 
 import csv
 import json
-import os
 import signal
 import subprocess
 import sys
@@ -31,17 +30,22 @@ LONGER = 600
 SWEEP = [sys.executable, "-m", "uav_ls_rl.cli", "sweep", "--no-progress"]
 
 
+#: A family whose every scenario is infeasible: the battery lasts less than one step.
+BROKEN = {**TINY_FAMILY, "name": "broken", "uav": {**TINY_FAMILY["uav"], "battery_wh": 0.5}}
+
+
 def _write_families(folder: Path) -> None:
-    for family in (TINY_FAMILY, TINY_B):
+    for family in (TINY_FAMILY, TINY_B, BROKEN):
         (folder / f"{family['name']}.yaml").write_text(yaml.safe_dump(family))
 
 
-def _spec(folder: Path, methods, count=3, name="sweep.yaml") -> Path:
+def _spec(folder: Path, methods, count=3, broken=0) -> Path:
     _write_families(folder)
-    path = folder / name
+    path = folder / "sweep.yaml"
+    families = [{"file": "tiny_test.yaml", "count": count},
+                {"file": "tiny_b.yaml", "count": count}]
     path.write_text(yaml.safe_dump({
-        "families": [{"file": "tiny_test.yaml", "count": count},
-                     {"file": "tiny_b.yaml", "count": count}],
+        "families": families + ([{"file": "broken.yaml", "count": broken}] if broken else []),
         "methods": methods, "seeds": [0]}))
     return path
 
@@ -69,7 +73,10 @@ def _cli_json(argv, capsys) -> dict:
 
 @pytest.fixture(scope="module")
 def swept(tmp_path_factory):
-    """Weights trained one by one with ``uav-ls-rl train``, then one sweep: train, evaluate."""
+    """Weights trained one by one with ``uav-ls-rl train``, then one sweep: train, evaluate.
+
+    The sweep also holds one scenario of :data:`BROKEN`, whose two runs fail.
+    """
     folder = tmp_path_factory.mktemp("sweep")
     _write_families(folder)
     weights = folder / "weights"
@@ -86,7 +93,7 @@ def swept(tmp_path_factory):
                          str(EPISODES), "--seed", "0", "--no-progress"]) == 0
             one_by_one[(family.name, index)] = (path, out)
     spec = _spec(folder, [{"train": {"episodes": EPISODES}},
-                          {"evaluate": {"weights": "weights"}}])
+                          {"evaluate": {"weights": "weights"}}], broken=1)
     out = folder / "out"
     done = subprocess.run(SWEEP + ["--spec", str(spec), "--out", str(out), "--num-cpus", "2"],
                           capture_output=True, text=True, timeout=600)
@@ -96,8 +103,8 @@ def swept(tmp_path_factory):
 
 def test_a_sweep_matches_train_and_evaluate_run_one_by_one_row_for_row(swept, capsys):
     spec, out, one_by_one, stdout = swept
-    assert "12 runs, 0 already in" in stdout
-    rows = _consistent(out)
+    assert "14 runs, 0 already in" in stdout
+    rows = [r for r in _consistent(out) if r["family"] != "broken"]
     assert len(rows) == 12 and {r["status"] for r in rows} == {"ok"}
     assert sorted((r["family"], r["index"], r["method"]) for r in rows) == sorted(
         (f, str(i), m) for f, i in one_by_one for m in ("train", "evaluate"))
@@ -126,7 +133,7 @@ def test_a_rerun_of_a_finished_sweep_does_no_work(swept):
     done = subprocess.run(SWEEP + ["--spec", str(spec), "--out", str(out)],
                           capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr[-2000:]
-    assert "12 runs, 12 already in" in done.stdout and "0 to run" in done.stdout
+    assert "14 runs, 14 already in" in done.stdout and "0 to run" in done.stdout
     assert "ran 0 runs" in done.stdout
     assert (out / "results.csv").read_text() == before
 
@@ -245,15 +252,10 @@ def test_a_bad_address_is_one_line_at_once(tmp_path, capsys, address, message):
     assert not (tmp_path / "out").exists()
 
 
-def test_a_failed_run_is_a_row_with_its_error(tmp_path):
-    broken = {**TINY_FAMILY, "uav": {**TINY_FAMILY["uav"], "battery_wh": 0.5}}  # infeasible
-    (tmp_path / "broken.yaml").write_text(yaml.safe_dump(broken))
-    (tmp_path / "sweep.yaml").write_text(yaml.safe_dump({
-        "families": [{"file": "broken.yaml", "count": 2}], "methods": ["optimal"]}))
-    out = tmp_path / "out"
-    assert main(["sweep", "--spec", str(tmp_path / "sweep.yaml"), "--out", str(out),
-                 "--num-cpus", "1", "--no-progress"]) == 0
-    rows = _consistent(out)
-    assert [r["status"] for r in rows] == ["failed", "failed"]
-    assert all("infeasible" in r["error"] for r in rows)
-    assert os.listdir(out / "scenarios")
+def test_a_failed_run_is_a_row_with_its_error(swept):
+    _, out, _, _ = swept
+    broken = {r["method"]: r for r in _csv_rows(out) if r["family"] == "broken"}
+    assert {r["status"] for r in broken.values()} == {"failed"}
+    assert "infeasible" in broken["train"]["error"]        # raised on the Ray worker
+    assert "holds no" in broken["evaluate"]["error"]       # no weights for it, found at planning
+    assert (out / "scenarios" / f"{broken['train']['scenario_hash']}.yaml").is_file()
