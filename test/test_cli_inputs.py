@@ -28,7 +28,7 @@ from uav_ls_rl.scenario import scenario_from_dict
 #: Every option that takes a value, by what it is: a user file read (with the file name
 #: looked for when the value is a folder), an output file, an output folder, or a value.
 INPUTS = {("optimal", "--scenario"): None, ("plot", "--scenario"): None,
-          ("plan", "--scenario"): None,
+          ("plan", "--scenario"): None, ("sweep", "--spec"): None,
           ("train", "--scenario"): None, ("train", "--config"): None,
           ("train", "--resume"): "checkpoint.pt",
           ("evaluate", "--scenario"): None, ("evaluate", "--weights"): "policy.pt",
@@ -39,12 +39,12 @@ INPUTS = {("optimal", "--scenario"): None, ("plot", "--scenario"): None,
 OUTPUT_FILES = {("optimal", "--plot"), ("plan", "--plot"), ("evaluate", "--plot"),
                 ("plot", "--out"),
                 ("demo", "--out"), ("demo", "--record"), ("demo", "--save-weights")}
-OUTPUT_FOLDERS = {("train", "--out"), ("adapt", "--out")}
+OUTPUT_FOLDERS = {("train", "--out"), ("adapt", "--out"), ("sweep", "--out")}
 #: Outputs whose command checks them itself, after its missions.
 CHECKED_BY_THEIR_COMMAND = {("adapt", "--out")}
 VALUES = {"--episodes", "--time-limit", "--stop-ratio", "--seed", "--preset", "--set",
           "--checkpoint-every", "--namespace", "--step-period", "--domain-id", "--timeout",
-          "--missions", "--method"}
+          "--missions", "--method", "--address", "--num-cpus"}
 #: Seconds a refusal may take in process (a blocked read would take for ever).
 HANG_S = 60
 
@@ -90,6 +90,9 @@ def files(tmp_path_factory):
     folder = tmp_path_factory.mktemp("cli")
     scenario = write_scenario(folder, TINY, "tiny.yaml")
     weights = folder / "w.pt"
+    spec = folder / "sweep.yaml"
+    spec.write_text("families: [{name: paper_random, count: 1}]\nmethods: [optimal]\n"
+                    "seeds: [0]\n")
     model = MissionModel(scenario_from_dict(TINY))
     save_policy(weights, QNetwork(model.num_points + 2, (8,)),
                 {"scenario_hash": model.scenario.content_hash, "encoding": "onehot",
@@ -98,6 +101,7 @@ def files(tmp_path_factory):
     bases = {
         "optimal": ["optimal", "--scenario", s],
         "plan": ["plan", "--scenario", s],
+        "sweep": ["sweep", "--spec", str(spec), "--out", str(out / "sweep")],
         "plot": ["plot", "--scenario", s, "--out", str(out / "p.png")],
         "train": ["train", "--scenario", s, "--out", str(out / "run"), "--episodes", "100000",
                   "--no-progress"],

@@ -67,10 +67,9 @@ def _first_reaching(greedy: list[tuple], ratio: float) -> tuple[float | None, in
 
 
 def _train(model, optimal, options: dict, seed: int) -> dict[str, Any]:
-    from uav_ls_rl import dqn
-    from uav_ls_rl.limits import check_onehot
+    from uav_ls_rl import curriculum, dqn
     from uav_ls_rl.policy import QNetwork
-    from uav_ls_rl.train_config import build_config
+    from uav_ls_rl.train_config import build_config, check_training
 
     assignments = options.get("set") or {}
     layers = [("set", assignments)] if assignments else []
@@ -78,13 +77,12 @@ def _train(model, optimal, options: dict, seed: int) -> dict[str, Any]:
     if preset is None and "preset" not in assignments:
         preset = dqn.auto_preset(model)
     cfg = build_config(preset, layers)
-    if cfg.encoding == "onehot":
-        check_onehot(model)
+    check_training(cfg, model)
     state = dqn.new_state(model, cfg, seed)
-    stopped = dqn.train(model, cfg, state, optimal_data=optimal.collected_data,
-                        episodes=options.get("episodes"),
-                        time_limit_s=options.get("time_limit_s"),
-                        stop_ratio=options.get("stop_ratio"))
+    stopped = curriculum.train(model, cfg, state, optimal_data=optimal.collected_data,
+                               episodes=options.get("episodes"),
+                               time_limit_s=options.get("time_limit_s"),
+                               stop_ratio=options.get("stop_ratio"))
     network = QNetwork(state.q_network.obs_size, cfg.hidden, dueling=cfg.dueling)
     network.load_state_dict(state.best_state or dqn.q_state(state.q_network))
     result = dqn.greedy_mission(model, network, cfg.encoding, cfg.shield)
