@@ -3,28 +3,31 @@
 """A real flight: ``ros2 launch uav_ls_rl flight.launch.py fcu_url:=... [arg:=value ...]``.
 
 Starts ``mavlink_bridge_node`` (publishing ``uav/state`` from the vehicle, in place of
-``uav_sim_node``), ``channel_node`` and ``policy_node`` with ``config/params.yaml`` and the
-launch arguments below on top of it. An empty argument leaves the parameter at its
-default (``altitude_m`` and ``min_step_s``: the scenario's).
+``uav_sim_node``), ``channel_node`` and ``policy_node`` with ``params_file`` (default the
+installed ``config/params.yaml``) and, on top of it, the launch arguments below that the
+line sets; an argument left unset keeps the file's value (``altitude_m`` and
+``min_step_s`` unset in the file: the scenario's). Every other bridge parameter (timeouts,
+flight-safety checks, ...) comes from the ``mavlink_bridge_node`` section of the params
+file, so a new one needs no change here. An unknown argument or a bad value stops the
+launch with one line.
 """
 
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, OpaqueFunction
-from launch.substitutions import PathJoinSubstitution
-from launch_ros.actions import Node
-from launch_ros.substitutions import FindPackageShare
+from launch.actions import OpaqueFunction
+
+from uav_ls_rl.nodes.launch_arguments import declare, nodes
 
 ARGUMENTS = {
-    # name: (default, type, description)
-    "fcu_url": ("tcp:127.0.0.1:5760", "str", "autopilot link (ArduPilot SITL: "
-                "tcp:127.0.0.1:5760; a radio: /dev/ttyUSB0,57600)"),
-    "scenario": ("paper_fig3_snr10", "str", "scenario YAML path or shipped name"),
-    "weights": ("", "str", "policy weights; empty: the shipped weights for the scenario"),
-    "altitude_m": ("", "float", "flying altitude above take-off (m); empty: the scenario's"),
-    "origin_north_m": ("0.0", "float", "local NED north of grid (0, 0) (m)"),
-    "origin_east_m": ("0.0", "float", "local NED east of grid (0, 0) (m)"),
-    "battery_source": ("min", "str", "mission energy: model, autopilot or min"),
-    "min_step_s": ("", "float", "shortest step (s); empty: the scenario's step time"),
+    # name: (type, description)
+    "fcu_url": ("str", "autopilot link (ArduPilot SITL: tcp:127.0.0.1:5760; a radio: "
+                "/dev/ttyUSB0,57600)"),
+    "scenario": ("str", "scenario YAML path or shipped name"),
+    "weights": ("str", "policy weights (shipped params.yaml: the scenario's shipped weights)"),
+    "altitude_m": ("float", "flying altitude above take-off (m)"),
+    "origin_north_m": ("float", "local NED north of grid (0, 0) (m)"),
+    "origin_east_m": ("float", "local NED east of grid (0, 0) (m)"),
+    "battery_source": ("str", "mission energy: model, autopilot or min"),
+    "min_step_s": ("float", "shortest step (s)"),
 }
 #: The executables started, with the launch arguments each receives as parameters.
 NODES = {
@@ -35,26 +38,12 @@ NODES = {
 }
 #: Fixed for a flight: the bridge stands in for the simulator.
 FIXED = {"mavlink_bridge_node": {"publish_state": True}}
-_TYPES = {"str": str, "float": float}
 
 
 def _nodes(context):
-    params_file = PathJoinSubstitution([FindPackageShare("uav_ls_rl"), "config",
-                                        "params.yaml"])
-    values = {name: context.launch_configurations[name] for name in ARGUMENTS}
-    nodes = []
-    for executable, names in NODES.items():
-        params = {name: _TYPES[ARGUMENTS[name][1]](values[name]) for name in names
-                  if values[name] != "" or name == "weights"}
-        params.update(FIXED.get(executable, {}))
-        nodes.append(Node(package="uav_ls_rl", executable=executable, name=executable,
-                          output="screen", emulate_tty=True,
-                          parameters=[params_file, params]))
-    return nodes
+    return nodes(context, ARGUMENTS, NODES, __file__, fixed=FIXED)
 
 
 def generate_launch_description():
     """The bridge, the channel and the policy of a real flight."""
-    declared = [DeclareLaunchArgument(name, default_value=default, description=text)
-                for name, (default, _, text) in ARGUMENTS.items()]
-    return LaunchDescription(declared + [OpaqueFunction(function=_nodes)])
+    return LaunchDescription(declare(ARGUMENTS) + [OpaqueFunction(function=_nodes)])

@@ -62,6 +62,13 @@ def scenario_file(tmp_path):
     return lambda data, name="scenario.yaml": write_scenario(tmp_path, data, name)
 
 
+@pytest.fixture(scope="session")
+def install(tmp_path_factory) -> Path:
+    """The package built once with colcon in a temporary workspace: ``install/uav_ls_rl``."""
+    from nodes_support import colcon_build
+    return colcon_build(tmp_path_factory.mktemp("ws"))
+
+
 @pytest.fixture(autouse=True)
 def release_domains():
     """Free the ROS domains a test claimed (``nodes_support.free_domain``) when it ends."""

@@ -9,6 +9,7 @@ import node groups, observers and the DDS environment from one place.
 from __future__ import annotations
 
 import os
+import shutil
 import subprocess
 import sys
 import time
@@ -35,6 +36,10 @@ CONTRACT = {
     "/scenario/markers": "visualization_msgs/msg/MarkerArray",
 }
 
+
+#: What a colcon workspace's ``src/uav_ls_rl`` holds: the package, not the tests.
+PACKAGE_FILES = ("setup.py", "setup.cfg", "package.xml", "resource", "uav_ls_rl", "config",
+                 "launch")
 
 #: Domains this test process holds; the ``release_domains`` fixture frees them after each test.
 CLAIMS: list = []
@@ -137,3 +142,36 @@ def retally(path, namespace: str, model) -> tuple[float, int, set]:
         elif topic == f"{namespace}/sum_rate":
             tally.add_rate(msg.data)
     return tally.collected, tally.states, topics
+
+
+def colcon_build(ws: Path) -> Path:
+    """Build a copy of the package in workspace ``ws`` with colcon; return ``install/uav_ls_rl``.
+
+    colcon is the package index's, run by the test's Python (as after ``source
+    .venv/bin/activate; python -m colcon build``).
+    """
+    src = ws / "src" / "uav_ls_rl"
+    for name in PACKAGE_FILES:
+        source = REPO / name
+        if source.is_dir():
+            shutil.copytree(source, src / name,
+                            ignore=shutil.ignore_patterns("__pycache__", "*.egg-info"))
+        else:
+            src.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(source, src / name)
+    colcon = Path(sys.executable).with_name("colcon")
+    build = subprocess.run([str(colcon), "build", "--base-paths", "src"], cwd=ws,
+                           capture_output=True, text=True, timeout=120,
+                           stdin=subprocess.DEVNULL)
+    assert build.returncode == 0, build.stdout + build.stderr
+    return ws / "install" / "uav_ls_rl"
+
+
+def installed_env(install: Path, domain: int) -> dict[str, str]:
+    """What ``source install/setup.bash`` sets for this package, on a private domain."""
+    env = ros_env(domain)
+    site = next(install.glob("lib/python3*/site-packages"))
+    env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(site), env.get("PYTHONPATH")]))
+    env["AMENT_PREFIX_PATH"] = os.pathsep.join(filter(None, [str(install),
+                                                             env.get("AMENT_PREFIX_PATH")]))
+    return env

@@ -10,52 +10,16 @@ install tree, as ``source install/setup.bash`` would set it up, and must publish
 from __future__ import annotations
 
 import os
-import shutil
 import signal
 import subprocess
 import sys
 from pathlib import Path
 
-import pytest
-
-from nodes_support import free_domain, REPO, wait_for
+from nodes_support import free_domain, installed_env, wait_for
 from test_launch_file import console_scripts, LAUNCH, module_constant
-from uav_ls_rl.nodes.harness import Observing, ros_env
+from uav_ls_rl.nodes.harness import Observing
 from uav_ls_rl.mission import MissionModel
 from uav_ls_rl.scenario import load_scenario
-
-PACKAGE_FILES = ("setup.py", "setup.cfg", "package.xml", "resource", "uav_ls_rl", "config",
-                 "launch")
-
-
-@pytest.fixture(scope="module")
-def install(tmp_path_factory) -> Path:
-    """Build a copy of the package with colcon; return ``install/uav_ls_rl``."""
-    ws = tmp_path_factory.mktemp("ws")
-    src = ws / "src" / "uav_ls_rl"
-    for name in PACKAGE_FILES:
-        source = REPO / name
-        if source.is_dir():
-            shutil.copytree(source, src / name,
-                            ignore=shutil.ignore_patterns("__pycache__", "*.egg-info"))
-        else:
-            src.mkdir(parents=True, exist_ok=True)
-            shutil.copy2(source, src / name)
-    colcon = Path(sys.executable).with_name("colcon")
-    build = subprocess.run([str(colcon), "build", "--base-paths", "src"], cwd=ws,
-                           capture_output=True, text=True, timeout=120,
-                           stdin=subprocess.DEVNULL)
-    assert build.returncode == 0, build.stdout + build.stderr
-    return ws / "install" / "uav_ls_rl"
-
-
-def installed_env(install: Path, domain: int) -> dict[str, str]:
-    """What ``source install/setup.bash`` sets for this package."""
-    env = ros_env(domain)
-    site = next(install.glob("lib/python3*/site-packages"))
-    env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(site), env.get("PYTHONPATH")]))
-    env["AMENT_PREFIX_PATH"] = str(install)
-    return env
 
 
 def test_executables_land_where_ros2_run_finds_them(install):
@@ -67,7 +31,7 @@ def test_executables_land_where_ros2_run_finds_them(install):
         assert (lib / name).is_file() and os.access(lib / name, os.X_OK), name
     share = install / "share" / "uav_ls_rl"
     for path in ("package.xml", "config/params.yaml", "config/fastdds_profile.xml",
-                 "launch/mission.launch.py",
+                 "launch/mission.launch.py", "launch/flight.launch.py",
                  "config/scenarios/paper_fig3_snr10.yaml"):
         assert (share / path).is_file(), path
     index = install / "share" / "ament_index" / "resource_index" / "packages" / "uav_ls_rl"

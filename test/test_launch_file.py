@@ -2,10 +2,10 @@
 # SPDX-License-Identifier: Apache-2.0
 """``launch/mission.launch.py`` and ``config/params.yaml`` agree with the nodes.
 
-``launch`` and ``launch_ros`` are not installable here, so the launch file is read, not
-run: every executable it names is a console script of the package, every parameter it
-or the params file sets is one the node declares. ``test_colcon_build`` checks that the
-executables are installed.
+Read, not run (no launch system needed): every executable the launch file names is a
+console script of the package, every parameter it or the params file sets is one the
+node declares. ``test_colcon_build`` checks that the executables are installed,
+``test_ros2_launch`` runs the launch files with the real launch system.
 """
 
 from __future__ import annotations
@@ -58,23 +58,11 @@ def test_launch_file_names_console_scripts_and_declared_parameters():
             assert f'"{name}": (' in text, f"launch argument {name} is not declared"
 
 
-def test_launch_file_puts_every_node_in_the_namespace_argument():
-    """A ``namespace`` launch argument, default the root, given to each node it starts."""
-    tree = ast.parse(LAUNCH.read_text())
-    calls = [n for n in ast.walk(tree) if isinstance(n, ast.Call)
-             and isinstance(n.func, ast.Name)]
-    declared = [c for c in calls if c.func.id == "DeclareLaunchArgument"
-                and c.args and isinstance(c.args[0], ast.Constant)
-                and c.args[0].value == "namespace"]
-    assert len(declared) == 1
-    defaults = {k.arg: ast.literal_eval(k.value) for k in declared[0].keywords
-                if k.arg == "default_value"}
-    assert defaults == {"default_value": ""}
-    nodes = [c for c in calls if c.func.id == "Node"]
-    assert nodes
-    for node in nodes:
-        given = {k.arg: ast.unparse(k.value) for k in node.keywords}
-        assert given.get("namespace") == "LaunchConfiguration('namespace')"
+def test_launch_file_takes_a_params_file_and_a_namespace():
+    """Besides the node parameters: ``params_file`` and ``namespace`` (``test_ros2_launch``)."""
+    assert module_constant(LAUNCH, "COMMON") == ("params_file", "namespace")
+    arguments = module_constant(LAUNCH, "ARGUMENTS")
+    assert not set(module_constant(LAUNCH, "COMMON")) & set(arguments)
 
 
 def test_params_file_sets_only_declared_parameters():

@@ -9,8 +9,6 @@ import sys
 import xml.etree.ElementTree as ElementTree
 from pathlib import Path
 
-from test_colcon_build import install  # noqa: F401 - the colcon-built package (fixture)
-
 import uav_ls_rl
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -56,7 +54,7 @@ def test_python_dependencies_without_a_rosdep_key_are_pip_requirements():
         assert f"python3-{pip_only}" not in {e.text for e in PACKAGE_XML.findall("exec_depend")}
 
 
-def test_colcon_run_by_the_venv_python_writes_it_into_every_executable(install):  # noqa: F811
+def test_colcon_run_by_the_venv_python_writes_it_into_every_executable(install):
     """What docs/install.md relies on: ``ros2 run`` starts the venv's interpreter.
 
     colcon builds with the interpreter it runs under (here the venv's, as after

@@ -1,0 +1,135 @@
+# Copyright 2026 The uav_ls_rl authors
+# SPDX-License-Identifier: Apache-2.0
+"""``launch/mission.launch.py`` and ``launch/flight.launch.py`` run by the real launch system.
+
+Each launch runs as ``ros2 launch uav_ls_rl FILE ...`` runs it (``launch_support``): the
+package built with colcon, a ``LaunchService`` including the installed file, a private
+ROS domain, SIGINT at the end. A mission on the paper's Fig. 3 scenario flies to its end
+with the tally of ``uav-ls-rl evaluate``, in the namespace given; a params file's values
+stand unless the launch line sets them; unknown arguments and bad values stop the launch
+with one line; a broken copy of the launch file fails the same mission check.
+``test_sitl`` flies ``flight.launch.py`` on ArduCopter SITL.
+"""
+
+from __future__ import annotations
+
+import re
+
+import pytest
+import yaml
+
+from launch_support import (Launched, node_parameters, run_launch, shipped_params,
+                            skip_reason)
+from nodes_support import CONTRACT, free_domain
+from sitl_support import evaluate_figure
+from uav_ls_rl.mission import MissionModel
+from uav_ls_rl.nodes.harness import Observing
+from uav_ls_rl.scenario import load_scenario
+
+pytestmark = pytest.mark.skipif(skip_reason() is not None, reason=str(skip_reason()))
+
+SCENARIO = "paper_fig3_snr10"
+NODES = ("uav_sim_node", "channel_node", "policy_node")
+
+
+def fly_launched(install, log_dir, launch_file: str, *arguments: str):
+    """Launch a mission, wait for its end, Ctrl-C; the policy's tally, the states, the graph.
+
+    ``AssertionError`` when the launch fails, a process dies or the mission does not end.
+    """
+    domain = free_domain()
+    model = MissionModel(load_scenario(SCENARIO))
+    given = dict(argument.split(":=", 1) for argument in arguments)
+    ns = f"/{given['namespace']}" if given.get("namespace") else ""
+    with Observing(domain, model, namespace=ns) as (observer, _), \
+            Launched(install, domain, log_dir, launch_file, *arguments) as launched:
+        launched.wait_for(lambda: observer.done, 120, "the done state")
+        tally = launched.wait_for(lambda: re.search(
+            r"mission done: collected ([\d.]+) bit/Hz over (\d+) steps(.*)$",
+            launched.output(), re.M), 30, "the policy's tally")
+        publishers = {topic: launched.wait_for(
+            lambda: observer.get_publishers_info_by_topic(ns + topic), 10,
+            f"a publisher of {ns + topic}") for topic in CONTRACT}
+        root = {topic: observer.count_publishers(topic) for topic in CONTRACT} if ns else {}
+        code = launched.interrupt()
+        output = launched.output()
+    return dict(collected=float(tally.group(1)), steps=int(tally.group(2)),
+                rest=tally.group(3), states=[s for _, s in observer.states],
+                publishers=publishers, root=root, code=code, output=output)
+
+
+def test_mission_in_a_namespace_flies_to_its_end_with_the_tally_of_evaluate(install, tmp_path):
+    """``namespace:=uav1 expected:=true``: evaluate's figure, every topic under ``/uav1``."""
+    mission = fly_launched(install, tmp_path, "mission.launch.py", "namespace:=uav1",
+                           "expected:=true")
+    figure = evaluate_figure(SCENARIO)["collected_data"]
+    assert mission["collected"] == pytest.approx(figure, abs=1e-6)
+    assert "INCOMPLETE" not in mission["rest"]
+    states = mission["states"]
+    assert states[-1].done and (states[-1].x_m, states[-1].y_m) == (1000.0, 1000.0)
+    assert mission["steps"] == len(states) - 1
+    for topic, infos in mission["publishers"].items():
+        assert {info.node_namespace for info in infos} == {"/uav1"}, topic
+    assert mission["root"] == {topic: 0 for topic in CONTRACT}
+    # Ctrl-C: the launch and each node end cleanly
+    assert mission["code"] == 0, mission["output"][-2000:]
+    for name in NODES:
+        assert re.search(rf"\[{name}-\d\]: process has finished cleanly", mission["output"]), name
+    assert "Traceback" not in mission["output"]
+
+
+def test_params_file_values_stand_unless_the_launch_line_sets_them(install, tmp_path):
+    """A user's params file governs every parameter the launch line leaves unset."""
+    params = shipped_params(install)
+    edits = {"uav_sim_node": {"step_period_s": 0.05, "frame_id": "world"},
+             "channel_node": {"seed": 7, "expected": True},
+             "policy_node": {"shield": False, "state_timeout_s": 9.0, "frame_id": "world"}}
+    for node, values in edits.items():
+        params[node]["ros__parameters"].update(values)
+    params_file = tmp_path / "my_params.yaml"
+    params_file.write_text(yaml.safe_dump(params))
+    line = {"channel_node": {"seed": 3}, "policy_node": {"frame_id": "odom"},
+            "uav_sim_node": {"frame_id": "odom"}}
+    domain = free_domain()
+    model = MissionModel(load_scenario(SCENARIO))
+    with Observing(domain, model, topics=["uav/state"]) as (observer, context), \
+            Launched(install, domain, tmp_path, "mission.launch.py",
+                     f"params_file:={params_file}", "seed:=3", "frame_id:=odom") as launched:
+        for node, values in edits.items():
+            wanted = {**values, **line.get(node, {})}
+            held = launched.wait_for(lambda: node_parameters(context, f"/{node}", list(wanted)),
+                                     30, f"{node}'s parameters")
+            assert held == wanted, node
+        assert launched.interrupt() == 0
+
+
+@pytest.mark.parametrize("launch_file, argument, message", [
+    ("mission.launch.py", "scenaro:=paper_fig3_snr10", "no launch argument 'scenaro'"),
+    ("mission.launch.py", "seed:=abc", "seed:=abc is not an integer"),
+    ("mission.launch.py", "expected:=yes", "expected:=yes is not true or false"),
+    ("flight.launch.py", "altitude_m:=high", "altitude_m:=high is not a number"),
+    ("flight.launch.py", "heartbeat_timeout_s:=1.0", "no launch argument 'heartbeat_timeout_s'"),
+])
+def test_unknown_argument_or_bad_value_stops_the_launch_in_one_line(
+        install, tmp_path, launch_file, argument, message):
+    run = run_launch(install, free_domain(), tmp_path, launch_file, argument)
+    output = run.stdout + run.stderr
+    assert run.returncode == 1, output
+    errors = [line for line in output.splitlines() if "ERROR" in line]
+    assert len(errors) == 1 and f"{launch_file}: {message}" in errors[0], output
+    assert "Traceback" not in output and "process started" not in output, output
+
+
+@pytest.mark.parametrize("old, new, arguments, named", [
+    ('"policy_node": (', '"policy_nod": (', (), "policy_nod"),               # executable
+    ('"seed": ("int"', '"seed": ("float"', ("seed:=3",), "channel_node"),    # parameter type
+])
+def test_a_broken_copy_of_the_launch_file_fails_the_mission_check(
+        install, tmp_path, old, new, arguments, named):
+    """The check that passes the shipped file fails a copy with one mistake."""
+    text = (install / "share" / "uav_ls_rl" / "launch" / "mission.launch.py").read_text()
+    assert old in text
+    broken = tmp_path / "mission.launch.py"
+    broken.write_text(text.replace(old, new, 1))
+    with pytest.raises(AssertionError, match=named):
+        fly_launched(install, tmp_path, str(broken), "expected:=true", *arguments)
