@@ -38,12 +38,14 @@ NODES = {
 }
 #: Fixed for a flight: the bridge stands in for the simulator.
 FIXED = {"mavlink_bridge_node": {"publish_state": True}}
+#: Launch arguments that are not node parameters.
+COMMON = ("params_file",)
 
 
 def _nodes(context):
-    return nodes(context, ARGUMENTS, NODES, __file__, fixed=FIXED)
+    return nodes(context, ARGUMENTS, NODES, __file__, fixed=FIXED, common=COMMON)
 
 
 def generate_launch_description():
     """The bridge, the channel and the policy of a real flight."""
-    return LaunchDescription(declare(ARGUMENTS) + [OpaqueFunction(function=_nodes)])
+    return LaunchDescription(declare(ARGUMENTS, COMMON) + [OpaqueFunction(function=_nodes)])

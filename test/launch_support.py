@@ -75,13 +75,19 @@ def launch_command(launch_file: str, *arguments: str) -> list[str]:
     return [sys.executable, "-m", "uav_ls_rl.nodes.launcher", *where, *arguments]
 
 
+def run_launcher(install: Path, domain: int, log_dir: Path, *words: str,
+                 timeout: float = 60) -> subprocess.CompletedProcess:
+    """``python -m uav_ls_rl.nodes.launcher WORDS`` that is expected to end by itself."""
+    return subprocess.run([sys.executable, "-m", "uav_ls_rl.nodes.launcher", *words],
+                          cwd=log_dir, env=launch_env(install, domain, log_dir),
+                          capture_output=True, text=True, timeout=timeout,
+                          stdin=subprocess.DEVNULL, start_new_session=True)
+
+
 def run_launch(install: Path, domain: int, log_dir: Path, launch_file: str,
-               *arguments: str, timeout: float = 60) -> subprocess.CompletedProcess:
+               *arguments: str) -> subprocess.CompletedProcess:
     """A launch that is expected to end by itself (a refused argument)."""
-    return subprocess.run(launch_command(launch_file, *arguments), cwd=log_dir,
-                          env=launch_env(install, domain, log_dir), capture_output=True,
-                          text=True, timeout=timeout, stdin=subprocess.DEVNULL,
-                          start_new_session=True)
+    return run_launcher(install, domain, log_dir, *launch_command(launch_file, *arguments)[3:])
 
 
 class Launched:

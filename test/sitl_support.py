@@ -228,12 +228,63 @@ def fly_mission(sitl: Sitl, scenario: str, min_step_s: float, log_dir: Path,
                                     "min_subscribers": 2})
         wait(lambda: observer.done, "a done state")
         done_s = time.monotonic() - started
-        result, expected, elapsed = observer.result()
         wait(lambda: "mission over: landed" in bridge.output(), "the landing after done")
         landed_s = time.monotonic() - started
-        states = [s for _, s in observer.states]
-    log = bridge.output()   # after the shutdown: with the latency summary
-    latency = re.search(r"latency: p50 ([\d.]+) ms, max ([\d.]+) ms over (\d+)", log)
-    return dict(result=result, expected=expected, states=states, done_s=done_s,
-                landed_s=landed_s, bridge_log=log, model=model,
+    # after the shutdown: the log has the latency summary
+    return _flown(observer, model, done_s, landed_s, bridge.output())
+
+
+def _flown(observer, model, done_s: float, landed_s: float, bridge_log: str) -> dict:
+    """What :func:`fly_mission` and :func:`fly_flight_launch` report of a mission."""
+    result, expected, _ = observer.result()
+    latency = re.search(r"latency: p50 ([\d.]+) ms, max ([\d.]+) ms over (\d+)", bridge_log)
+    return dict(result=result, expected=expected, states=[s for _, s in observer.states],
+                done_s=done_s, landed_s=landed_s, bridge_log=bridge_log, model=model,
                 latency_ms=tuple(float(v) for v in latency.groups()) if latency else None)
+
+
+def fly_flight_launch(sitl: Sitl, scenario: str, min_step_s: float, log_dir: Path,
+                      timeout_s: float, domain: int, install: Path,
+                      bridge_params: dict | None = None) -> dict:
+    """The mission of :func:`fly_mission`, started as a pilot does: ``flight.launch.py``.
+
+    ``ros2 launch uav_ls_rl flight.launch.py fcu_url:=... scenario:=... min_step_s:=...
+    params_file:=...`` on the colcon-built package (``launch_support``). The params file is
+    the installed ``params.yaml`` with the policy's ``state_timeout_s`` and
+    ``min_subscribers``, expected rates and ``bridge_params`` in the bridge's section.
+    Returns what :func:`fly_mission` does, with ``bridge_parameters`` (each parameter of
+    that section as the running bridge holds it) and ``bridge_section`` (the file's).
+    """
+    import yaml
+    from launch_support import Launched, node_parameters, shipped_params
+    from uav_ls_rl.mission import MissionModel
+    from uav_ls_rl.nodes.harness import Observing
+    from uav_ls_rl.scenario import load_scenario
+
+    params = shipped_params(install)
+    params["policy_node"]["ros__parameters"].update(state_timeout_s=30.0, min_subscribers=2)
+    params["channel_node"]["ros__parameters"]["expected"] = True
+    section = params["mavlink_bridge_node"]["ros__parameters"]
+    section.update(bridge_params or {})
+    params_file = log_dir / "flight_params.yaml"
+    params_file.write_text(yaml.safe_dump(params))
+    model = MissionModel(load_scenario(scenario))
+    deadline = time.monotonic() + timeout_s
+    with Observing(domain, model) as (observer, context), \
+            Launched(install, domain, log_dir, "flight.launch.py", f"fcu_url:={sitl.url}",
+                     f"scenario:={scenario}", f"min_step_s:={min_step_s}",
+                     f"params_file:={params_file}") as launched:
+        started = time.monotonic()
+        held = node_parameters(context, "/mavlink_bridge_node", list(section))
+        launched.wait_for(lambda: observer.done, deadline - time.monotonic(), "a done state")
+        done_s = time.monotonic() - started
+        launched.wait_for(lambda: "mission over: landed" in launched.output(),
+                          deadline - time.monotonic(), "the landing after done")
+        landed_s = time.monotonic() - started
+        code = launched.interrupt()
+        lines = launched.output().splitlines()
+    flown = _flown(observer, model, done_s, landed_s,
+                   "\n".join(line for line in lines if "mavlink_bridge_node" in line))
+    flown.update(bridge_parameters=held, bridge_section=section, launch_code=code,
+                 launch_log="\n".join(lines))
+    return flown

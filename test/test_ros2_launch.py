@@ -18,9 +18,10 @@ import re
 import pytest
 import yaml
 
-from launch_support import (Launched, node_parameters, run_launch, shipped_params,
-                            skip_reason)
+from launch_support import (Launched, node_parameters, run_launch, run_launcher,
+                            shipped_params, skip_reason)
 from nodes_support import CONTRACT, free_domain
+from test_launch_file import module_constant
 from sitl_support import evaluate_figure
 from uav_ls_rl.mission import MissionModel
 from uav_ls_rl.nodes.harness import Observing
@@ -133,3 +134,24 @@ def test_a_broken_copy_of_the_launch_file_fails_the_mission_check(
     broken.write_text(text.replace(old, new, 1))
     with pytest.raises(AssertionError, match=named):
         fly_launched(install, tmp_path, str(broken), "expected:=true", *arguments)
+
+
+@pytest.mark.parametrize("launch_file", ["mission.launch.py", "flight.launch.py"])
+def test_show_args_lists_every_argument_of_the_file(install, tmp_path, launch_file):
+    path = install / "share" / "uav_ls_rl" / "launch" / launch_file
+    run = run_launcher(install, free_domain(), tmp_path, "--show-args", "uav_ls_rl", launch_file)
+    assert run.returncode == 0, run.stderr
+    listed = set(re.findall(r"^    '(\w+)':$", run.stdout, re.M))
+    assert listed == set(module_constant(path, "ARGUMENTS")) | set(module_constant(path, "COMMON"))
+
+
+@pytest.mark.parametrize("words, message", [
+    (("uav_ls_rl", "nope.launch.py"), "no launch file nope.launch.py in "),
+    (("no_such_package", "mission.launch.py"), "package no_such_package not found"),
+    (("missing/mission.launch.py",), "no launch file missing/mission.launch.py"),
+    (("seed:=3", "uav_ls_rl", "mission.launch.py"), "launch arguments come after the file"),
+])
+def test_launcher_refuses_a_bad_command_line_in_one_line(install, tmp_path, words, message):
+    run = run_launcher(install, free_domain(), tmp_path, *words)
+    assert run.returncode == 2 and run.stdout == "", run.stdout + run.stderr
+    assert run.stderr.count("\n") == 1 and message in run.stderr, run.stderr

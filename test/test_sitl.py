@@ -5,7 +5,9 @@
 Runs when ``UAV_LS_RL_SITL`` names a ``run-sitl`` launcher (``.ci/run`` sets it when
 ``../shared/sitl/run-sitl`` exists) and is skipped, saying why, otherwise. One SITL with a
 large battery serves the module in order: a flight with a landing and a second take-off,
-a whole mission of the ROS nodes, and last a reboot of the vehicle.
+a whole mission of the ROS nodes (started by ``launch/flight.launch.py`` with the real
+launch system where it is installed, see ``launch_support``), and last a reboot of the
+vehicle.
 """
 
 from __future__ import annotations
@@ -18,8 +20,9 @@ import pytest
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from nodes_support import free_domain, wait_for  # noqa: E402
+from launch_support import skip_reason as launch_skip_reason  # noqa: E402
 from sitl_support import (LARGE_BATTERY, SPEEDUP, Monitor, Sitl, evaluate_figure,  # noqa: E402
-                          fly_mission, launcher, skip_reason)
+                          fly_flight_launch, fly_mission, launcher, skip_reason)
 
 from diagnostic_msgs.msg import DiagnosticStatus  # noqa: E402
 from test_mavlink_node import launch, probe, ros_env  # noqa: E402,F401 (fixtures)
@@ -87,10 +90,28 @@ def test_takeoff_waypoints_landing_and_takeoff_again(sitl):
             monitor.close()
 
 
-def test_whole_mission_ends_at_final_point_landed(sitl, tmp_path):
+def test_whole_mission_ends_at_final_point_landed(sitl, tmp_path, request):
+    """The whole mission, started by ``flight.launch.py`` where the launch system is here.
+
+    Without it, the harness starts the same three nodes (one flight either way: SITL
+    missions are the slow part of the suite).
+    """
     figure = evaluate_figure(SCENARIO)
-    mission = fly_mission(sitl, SCENARIO, MIN_STEP_S, tmp_path, timeout_s=600,
-                          domain=free_domain(range(121, 161)))
+    domain = free_domain(range(121, 161))
+    if launch_skip_reason() is None:
+        mission = fly_flight_launch(sitl, SCENARIO, MIN_STEP_S, tmp_path, timeout_s=600,
+                                    domain=domain, install=request.getfixturevalue("install"),
+                                    bridge_params={"arm_retry_s": 0.5})
+        # every bridge parameter of the params file, whatever it holds, reaches the bridge;
+        # the launch line sets fcu_url, the launch file publish_state
+        assert mission["bridge_parameters"] == {**mission["bridge_section"],
+                                                "fcu_url": sitl.url, "publish_state": True}
+        assert mission["bridge_parameters"]["arm_retry_s"] == 0.5
+        assert mission["launch_code"] == 0, mission["launch_log"][-2000:]
+        assert "process has died" not in mission["launch_log"]
+    else:
+        mission = fly_mission(sitl, SCENARIO, MIN_STEP_S, tmp_path, timeout_s=600,
+                              domain=domain)
     result, model = mission["result"], mission["model"]
     states = mission["states"]
     assert states[-1].done and result.returned, mission["bridge_log"][-2000:]

@@ -49,7 +49,7 @@ _TYPE_WORDS = {"str": "a string", "float": "a number", "int": "an integer",
                "bool": "true or false"}
 
 
-def declare(arguments: dict[str, tuple[str, str]], common=("params_file",)) -> list:
+def declare(arguments: dict[str, tuple[str, str]], common: tuple[str, ...]) -> list:
     """``DeclareLaunchArgument`` of ``common`` and of each ``name: (type, description)``."""
     declared = [DeclareLaunchArgument(name, default_value=COMMON[name][0],
                                       description=COMMON[name][1]) for name in common]
@@ -60,7 +60,7 @@ def declare(arguments: dict[str, tuple[str, str]], common=("params_file",)) -> l
 
 
 def given_values(context, arguments: dict[str, tuple[str, str]], launch_file: str,
-                 common=("params_file",)) -> dict[str, object]:
+                 common: tuple[str, ...]) -> dict[str, object]:
     """The arguments the user set, typed; ``RuntimeError`` (launch's one line) otherwise.
 
     An unknown ``name:=value`` is caught on the command line of the launch process when
@@ -91,8 +91,8 @@ def given_values(context, arguments: dict[str, tuple[str, str]], launch_file: st
     return values
 
 
-def nodes(context, arguments, executables, launch_file: str, fixed=None,
-          common=("params_file",)) -> list:
+def nodes(context, arguments, executables, launch_file: str, common: tuple[str, ...],
+          fixed=None) -> list:
     """One ``Node`` per executable: the params file, then the arguments set, then ``fixed``.
 
     ``executables`` maps each executable to the argument names it takes as parameters;
