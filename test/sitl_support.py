@@ -275,7 +275,11 @@ def fly_flight_launch(sitl: Sitl, scenario: str, min_step_s: float, log_dir: Pat
                      f"scenario:={scenario}", f"min_step_s:={min_step_s}",
                      f"params_file:={params_file}") as launched:
         started = time.monotonic()
-        held = node_parameters(context, "/mavlink_bridge_node", list(section))
+        try:
+            held = node_parameters(context, "/mavlink_bridge_node", list(section), timeout=30)
+        except AssertionError:
+            launched.check()
+            raise
         launched.wait_for(lambda: observer.done, deadline - time.monotonic(), "a done state")
         done_s = time.monotonic() - started
         launched.wait_for(lambda: "mission over: landed" in launched.output(),

@@ -98,8 +98,11 @@ def test_params_file_values_stand_unless_the_launch_line_sets_them(install, tmp_
                      f"params_file:={params_file}", "seed:=3", "frame_id:=odom") as launched:
         for node, values in edits.items():
             wanted = {**values, **line.get(node, {})}
-            held = launched.wait_for(lambda: node_parameters(context, f"/{node}", list(wanted)),
-                                     30, f"{node}'s parameters")
+            try:
+                held = node_parameters(context, f"/{node}", list(wanted), timeout=30)
+            except AssertionError:
+                launched.check()   # a process that died says more
+                raise
             assert held == wanted, node
         assert launched.interrupt() == 0
 
