@@ -6,8 +6,9 @@ Each launch runs as ``ros2 launch uav_ls_rl FILE ...`` runs it (``launch_support
 package built with colcon, a ``LaunchService`` including the installed file, a private
 ROS domain, SIGINT at the end. A mission on the paper's Fig. 3 scenario flies to its end
 with the tally of ``uav-ls-rl evaluate``, in the namespace given; a params file's values
-stand unless the launch line sets them; unknown arguments and bad values stop the launch
-with one line; a broken copy of the launch file fails the same mission check.
+stand unless the launch line sets them; a launch file including the mission keeps its own
+arguments; unknown arguments and bad values stop the launch with one line; a broken copy
+of the launch file fails the same mission check; the launcher refuses a bad command line.
 ``test_sitl`` flies ``flight.launch.py`` on ArduCopter SITL.
 """
 
@@ -80,7 +81,10 @@ def test_mission_in_a_namespace_flies_to_its_end_with_the_tally_of_evaluate(inst
 
 
 def test_params_file_values_stand_unless_the_launch_line_sets_them(install, tmp_path):
-    """A user's params file governs every parameter the launch line leaves unset."""
+    """A user's params file governs every parameter the launch line leaves unset.
+
+    ``sigterm_timeout`` is launch's own setting, which every launch file takes.
+    """
     params = shipped_params(install)
     edits = {"uav_sim_node": {"step_period_s": 0.05, "frame_id": "world"},
              "channel_node": {"seed": 7, "expected": True},
@@ -95,7 +99,8 @@ def test_params_file_values_stand_unless_the_launch_line_sets_them(install, tmp_
     model = MissionModel(load_scenario(SCENARIO))
     with Observing(domain, model, topics=["uav/state"]) as (observer, context), \
             Launched(install, domain, tmp_path, "mission.launch.py",
-                     f"params_file:={params_file}", "seed:=3", "frame_id:=odom") as launched:
+                     f"params_file:={params_file}", "seed:=3", "frame_id:=odom",
+                     "sigterm_timeout:=20") as launched:
         for node, values in edits.items():
             wanted = {**values, **line.get(node, {})}
             try:
@@ -158,3 +163,43 @@ def test_launcher_refuses_a_bad_command_line_in_one_line(install, tmp_path, word
     run = run_launcher(install, free_domain(), tmp_path, *words)
     assert run.returncode == 2 and run.stdout == "", run.stdout + run.stderr
     assert run.stderr.count("\n") == 1 and message in run.stderr, run.stderr
+
+
+def test_a_launch_file_including_the_mission_keeps_its_own_arguments(install, tmp_path):
+    """One include per UAV: the parent's arguments on the line are not the mission's to refuse."""
+    parent = tmp_path / "fleet.launch.py"
+    parent.write_text('''"""Two missions, one include each."""
+from launch import LaunchDescription
+from launch.actions import DeclareLaunchArgument, IncludeLaunchDescription
+from launch.launch_description_sources import PythonLaunchDescriptionSource
+from launch.substitutions import LaunchConfiguration
+from launch_ros.substitutions import FindPackageShare
+from launch.substitutions import PathJoinSubstitution
+
+MISSION = PathJoinSubstitution([FindPackageShare("uav_ls_rl"), "launch", "mission.launch.py"])
+
+
+def generate_launch_description():
+    return LaunchDescription([DeclareLaunchArgument("fleet_seed", default_value="0")] + [
+        IncludeLaunchDescription(PythonLaunchDescriptionSource(MISSION), launch_arguments={
+            "namespace": name, "seed": LaunchConfiguration("fleet_seed"),
+            "step_period_s": "0.2"}.items()) for name in ("uav1", "uav2")])
+''')
+    domain = free_domain()
+    model = MissionModel(load_scenario(SCENARIO))
+    with Observing(domain, model, topics=["uav/state"]) as (_, context), \
+            Launched(install, domain, tmp_path, str(parent), "fleet_seed:=5",
+                     "sigterm_timeout:=20") as launched:
+        wanted = {"channel_node": {"seed": 5}, "uav_sim_node": {"step_period_s": 0.2},
+                  "policy_node": {"scenario": SCENARIO}}
+        for ns in ("/uav1", "/uav2"):
+            for node, values in wanted.items():   # each answers once it is up and spinning
+                try:
+                    held = node_parameters(context, f"{ns}/{node}", list(values), timeout=30)
+                except AssertionError:
+                    launched.check()
+                    raise
+                assert held == values, (ns, node)
+        assert launched.interrupt() == 0
+    assert "[ERROR] [launch]" not in launched.output()
+    assert "escalating to 'SIGTERM'" not in launched.output()   # 20 s from SIGINT to SIGTERM

@@ -37,6 +37,10 @@ COMMON = {
 }
 
 
+#: Settings of launch itself that any launch file takes (seconds from SIGINT to SIGTERM, ...).
+LAUNCH_SETTINGS = ("sigterm_timeout", "sigkill_timeout")
+
+
 def _bool(text: str) -> bool:
     if text.lower() not in ("true", "false"):
         raise ValueError(text)
@@ -72,7 +76,7 @@ def given_values(context, arguments: dict[str, tuple[str, str]], launch_file: st
         known = set(arguments) | set(common)
         for word in context.argv:
             name = word.split(":=", 1)[0]
-            if ":=" in word and name not in known:
+            if ":=" in word and name not in known | set(LAUNCH_SETTINGS):
                 raise RuntimeError(f"{name_of_file}: no launch argument '{name}' (it takes "
                                    f"{', '.join(sorted(known))}; set other node parameters "
                                    "in a params_file)")
