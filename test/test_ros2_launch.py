@@ -64,12 +64,12 @@ def test_mission_in_a_namespace_flies_to_its_end_with_the_tally_of_evaluate(inst
     """``namespace:=uav1 expected:=true``: evaluate's figure, every topic under ``/uav1``."""
     mission = fly_launched(install, tmp_path, "mission.launch.py", "namespace:=uav1",
                            "expected:=true")
-    figure = evaluate_figure(SCENARIO)["collected_data"]
-    assert mission["collected"] == pytest.approx(figure, abs=1e-6)
-    assert "INCOMPLETE" not in mission["rest"]
-    states = mission["states"]
-    assert states[-1].done and (states[-1].x_m, states[-1].y_m) == (1000.0, 1000.0)
-    assert mission["steps"] == len(states) - 1
+    figure = evaluate_figure(SCENARIO)
+    assert mission["collected"] == pytest.approx(figure["collected_data"], abs=1e-6)
+    assert mission["steps"] == figure["steps"] and "INCOMPLETE" not in mission["rest"]
+    # the last state (latched: the observer has it even if it joined after the first)
+    last = mission["states"][-1]
+    assert last.done and (last.x_m, last.y_m) == (1000.0, 1000.0)
     for topic, infos in mission["publishers"].items():
         assert {info.node_namespace for info in infos} == {"/uav1"}, topic
     assert mission["root"] == {topic: 0 for topic in CONTRACT}
