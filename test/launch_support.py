@@ -129,6 +129,14 @@ class Launched:
                                      + "\n".join(self.output().splitlines()[-15:]))
             time.sleep(0.05)
 
+    def parameters(self, context, node_name: str, names, timeout: float = 30) -> dict:
+        """:func:`node_parameters` of one of the launch's nodes; a dead process says why not."""
+        try:
+            return node_parameters(context, node_name, list(names), timeout)
+        except AssertionError:
+            self.check()
+            raise
+
     def interrupt(self, timeout: float = 30) -> int:
         """Ctrl-C: SIGINT to the process group; the launch's exit code once all have ended."""
         _signal(self.process.pid, signal.SIGINT)
@@ -171,12 +179,17 @@ def node_parameters(context, node_name: str, names: list[str], timeout: float = 
         client = node.create_client(GetParameters, f"{node_name}/get_parameters")
         if not client.wait_for_service(timeout_sec=timeout):
             raise AssertionError(f"no {node_name}/get_parameters service in {timeout:g} s")
-        future = client.call_async(GetParameters.Request(names=list(names)))
-        executor.spin_until_future_complete(future, timeout_sec=timeout)
-        if not future.done():
-            raise AssertionError(f"{node_name}/get_parameters did not answer")
-        return {name: parameter_value_to_python(value)
-                for name, value in zip(names, future.result().values)}
+        deadline = time.monotonic() + timeout
+        while True:   # a request sent while the service is still matching can be lost
+            future = client.call_async(GetParameters.Request(names=list(names)))
+            executor.spin_until_future_complete(future, timeout_sec=2.0)
+            if future.done():
+                return {name: parameter_value_to_python(value)
+                        for name, value in zip(names, future.result().values)}
+            client.remove_pending_request(future)
+            if time.monotonic() > deadline:
+                raise AssertionError(f"{node_name}/get_parameters did not answer in "
+                                     f"{timeout:g} s")
     finally:
         executor.shutdown()
         node.destroy_node()

@@ -256,7 +256,7 @@ def fly_flight_launch(sitl: Sitl, scenario: str, min_step_s: float, log_dir: Pat
     that section as the running bridge holds it) and ``bridge_section`` (the file's).
     """
     import yaml
-    from launch_support import Launched, node_parameters, shipped_params
+    from launch_support import Launched, shipped_params
     from uav_ls_rl.mission import MissionModel
     from uav_ls_rl.nodes.harness import Observing
     from uav_ls_rl.scenario import load_scenario
@@ -275,11 +275,7 @@ def fly_flight_launch(sitl: Sitl, scenario: str, min_step_s: float, log_dir: Pat
                      f"scenario:={scenario}", f"min_step_s:={min_step_s}",
                      f"params_file:={params_file}") as launched:
         started = time.monotonic()
-        try:
-            held = node_parameters(context, "/mavlink_bridge_node", list(section), timeout=30)
-        except AssertionError:
-            launched.check()
-            raise
+        held = launched.parameters(context, "/mavlink_bridge_node", section)
         launched.wait_for(lambda: observer.done, deadline - time.monotonic(), "a done state")
         done_s = time.monotonic() - started
         launched.wait_for(lambda: "mission over: landed" in launched.output(),

@@ -19,8 +19,7 @@ import re
 import pytest
 import yaml
 
-from launch_support import (Launched, node_parameters, run_launch, run_launcher,
-                            shipped_params, skip_reason)
+from launch_support import Launched, run_launch, run_launcher, shipped_params, skip_reason
 from nodes_support import CONTRACT, free_domain
 from test_launch_file import module_constant
 from sitl_support import evaluate_figure
@@ -103,12 +102,7 @@ def test_params_file_values_stand_unless_the_launch_line_sets_them(install, tmp_
                      "sigterm_timeout:=20") as launched:
         for node, values in edits.items():
             wanted = {**values, **line.get(node, {})}
-            try:
-                held = node_parameters(context, f"/{node}", list(wanted), timeout=30)
-            except AssertionError:
-                launched.check()   # a process that died says more
-                raise
-            assert held == wanted, node
+            assert launched.parameters(context, f"/{node}", wanted) == wanted, node
         assert launched.interrupt() == 0
 
 
@@ -194,12 +188,7 @@ def generate_launch_description():
                   "policy_node": {"scenario": SCENARIO}}
         for ns in ("/uav1", "/uav2"):
             for node, values in wanted.items():   # each answers once it is up and spinning
-                try:
-                    held = node_parameters(context, f"{ns}/{node}", list(values), timeout=30)
-                except AssertionError:
-                    launched.check()
-                    raise
-                assert held == values, (ns, node)
+                assert launched.parameters(context, f"{ns}/{node}", values) == values, (ns, node)
         assert launched.interrupt() == 0
     assert "[ERROR] [launch]" not in launched.output()
     assert "escalating to 'SIGTERM'" not in launched.output()   # 20 s from SIGINT to SIGTERM
