@@ -72,6 +72,13 @@ def tiny(tmp_path_factory):
     return path, scenario_from_dict(TINY)
 
 
+@pytest.fixture(scope="session")
+def install(tmp_path_factory) -> Path:
+    """The package built once with colcon in a temporary workspace: ``install/uav_ls_rl``."""
+    from nodes_support import colcon_build
+    return colcon_build(tmp_path_factory.mktemp("ws"))
+
+
 @pytest.fixture(autouse=True)
 def release_domains():
     """Free the ROS domains a test claimed (``nodes_support.free_domain``) when it ends."""
