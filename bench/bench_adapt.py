@@ -25,6 +25,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import torch
 import yaml
 
@@ -78,15 +79,113 @@ PAIRS = {
 }
 
 
-def nominal_weights(name: str, nominal: dict, cache: Path) -> Path:
+#: The pair of a two-cluster, two-spot world at -10 dB (15 users) whose upper-left cluster
+#: moved 450 m: its trained weights resist a warm-started fit.
+_A8 = [[800, 100], [900, 200], [700, 100], [1000, 100], [900, 0], [800, 300], [1000, 300],
+       [700, 200]]
+_B7 = [[200, 800], [100, 1000], [300, 900], [200, 600], [0, 700], [100, 800], [300, 700]]
+_TWO_SPOTS = _scenario("clusters2_spots2_m10db", -10, _A8 + _B7, [[700, 300], [300, 700]])
+PAIRS["moved_cluster_spots"] = (_TWO_SPOTS, _world(
+    _TWO_SPOTS, "clusters2_spots2_m10db_moved", users_m=_A8 + [[x, y - 450] for x, y in _B7]))
+
+#: Kinds of difference between the nominal scenario and the true world in the family.
+CHANGES = ("moved", "added", "removed", "buildings", "snr", "spot_blocked")
+
+
+def _cluster(rng, size: int) -> list[list[int]]:
+    """``size`` users within 200 m of a random centre, on a 50 m raster, inside the area."""
+    centre = rng.integers(1, 10, size=2) * 100
+    users = centre + rng.integers(-4, 5, size=(size, 2)) * 50
+    return np.clip(users, 0, 1000).tolist()
+
+
+def _building(centre, rng) -> dict:
+    half = int(rng.integers(3, 6)) * 10
+    x, y = int(centre[0]), int(centre[1])
+    return {"x_m": [max(x - half, -50), min(x + half, 1050)],
+            "y_m": [max(y - half, -50), min(y + half, 1050)],
+            "height_m": int(rng.integers(10, 21)) * 10}
+
+
+def draw_pair(rng: np.random.Generator, index: int, change: str) -> tuple[str, dict, dict]:
+    """One (nominal, true) pair of the family, drawn with ``rng`` (no pair is hand-made).
+
+    Nominal: the paper's grid and UAV, two user clusters of 3-8 users, 0-3 landing spots on
+    grid points, a cell-edge SNR of -10, 0, 10 or 20 dB. True world: the ``change`` of
+    :data:`CHANGES`, drawn at random: a cluster moved 300-500 m; 4-8 users added in a new
+    cluster; a cluster removed; 1-2 unmapped buildings by a cluster; the SNR shifted by
+    6-15 dB either way; the landing spot the nominal plan rests on blocked by an unmapped
+    building beside it (its link shadowed: the spot stays, its rates collapse).
+    """
+    clusters = [_cluster(rng, int(rng.integers(3, 9))) for _ in range(2)]
+    spots = [(rng.integers(0, 11, size=2) * 100).tolist()
+             for _ in range(int(rng.integers(0, 4)))]
+    spots = [list(s) for s in dict.fromkeys(map(tuple, spots))
+             if list(s) not in ([0, 0], [1000, 1000])]
+    snr = int(rng.choice([-10, 0, 10, 20]))
+    if change == "spot_blocked" and not spots:
+        spots = [(rng.integers(1, 10, size=2) * 100).tolist()]
+    name = f"family{index:02d}_{change}"
+    nominal = _scenario(f"{name}_nominal", snr, clusters[0] + clusters[1], spots)
+    true = copy.deepcopy(nominal)
+    true["name"] = f"{name}_true"
+    which = int(rng.integers(2))
+    if change == "moved":
+        angle = rng.uniform(0, 2 * np.pi)
+        shift = rng.uniform(300, 500) * np.array([np.cos(angle), np.sin(angle)])
+        moved = np.clip(np.array(clusters[which]) + shift, 0, 1000).round(-1).tolist()
+        true["users_m"] = clusters[1 - which] + moved
+    elif change == "added":
+        true["users_m"] = nominal["users_m"] + _cluster(rng, int(rng.integers(4, 9)))
+    elif change == "removed":
+        true["users_m"] = clusters[1 - which]
+    elif change == "buildings":
+        centre = np.array(clusters[which]).mean(axis=0)
+        true["obstacles"] = [_building(centre + rng.integers(-2, 3, size=2) * 50, rng)
+                             for _ in range(int(rng.integers(1, 3)))]
+    elif change == "snr":
+        shift = int(rng.integers(6, 16)) * (1 if rng.random() < 0.5 else -1)
+        true["channel"]["cell_edge_snr_db"] = snr + shift
+    else:
+        model = MissionModel(scenario_from_dict(nominal))
+        result, _ = optimal_mission(model)
+        rested = [p for p, landed in zip(result.trajectory[1:], result.landed) if landed]
+        spot = np.array(rested[0] if rested else spots[0], dtype=float)
+        users = np.array(nominal["users_m"], dtype=float)
+        towards = users.mean(axis=0) - spot
+        towards = towards / max(np.linalg.norm(towards), 1.0)
+        true["obstacles"] = [_building(spot + 60 * towards, rng)]
+        true["obstacles"][0]["height_m"] = 200
+    return name, nominal, true
+
+
+def draw_family(count: int, seed: int, max_nominal_ratio: float = 0.97) -> dict:
+    """``count`` pairs, the kinds of change in turn, each drawn at random.
+
+    A pair whose nominal plan already collects ``max_nominal_ratio`` of the true optimum
+    (nothing to learn) is drawn again.
+    """
+    rng = np.random.default_rng(seed)
+    pairs = {}
+    while len(pairs) < count:
+        change = CHANGES[len(pairs) % len(CHANGES)]
+        name, nominal, true = draw_pair(rng, len(pairs) + 1, change)
+        _, plan = optimal_mission(MissionModel(scenario_from_dict(nominal)))
+        world = World(scenario_from_dict(true))
+        if fly_mission(world, plan.best_action).ratio < max_nominal_ratio:
+            pairs[name] = (nominal, true)
+    return pairs
+
+
+def nominal_weights(name: str, nominal: dict, cache: Path, time_limit_s: float) -> Path:
     """Weights trained on the nominal scenario (the trainer, stopped at 99%), cached."""
     folder = cache / name
     if not (folder / "policy.pt").is_file():
         folder.mkdir(parents=True, exist_ok=True)
         (folder / "nominal.yaml").write_text(yaml.safe_dump(nominal))
         code = cli_main(["train", "--scenario", str(folder / "nominal.yaml"), "--out",
-                         str(folder), "--episodes", "6000", "--stop-ratio", "0.99",
-                         "--seed", "0", "--no-progress"])
+                         str(folder), "--episodes", "6000", "--time-limit", str(time_limit_s),
+                         "--stop-ratio", "0.99", "--seed", "0", "--no-progress"])
         if code != 0:
             sys.exit(f"training nominal weights for {name} failed")
     return folder / "policy.pt"
@@ -100,15 +199,15 @@ def first_mission_at(ratios, level: float):
     return None
 
 
-def run_one(pair: str, method: str, seed: int, missions: int, weights: Path,
-            beta: float | None = None) -> dict:
+def run_one(pair: str, nominal_dict: dict, true_dict: dict, method: str, seed: int,
+            missions: int, weights: Path, beta: float | None = None,
+            replan: bool = True) -> dict:
     """One adaptation run, scored like ``uav-ls-rl adapt --json``."""
-    nominal_dict, true_dict = PAIRS[pair]
     nominal, true = scenario_from_dict(nominal_dict), scenario_from_dict(true_dict)
     check_compatible(nominal, true)
     policy = QPolicy.load(weights, nominal)
     world = World(true, seed=seed)
-    cfg = AdaptConfig(method=method, seed=seed + 1)
+    cfg = AdaptConfig(method=method, seed=seed + 1, replan_in_mission=replan)
     if beta is not None:
         cfg = dataclasses.replace(cfg, beta=beta)
     learner = Learner(nominal, policy.network, policy.metadata, cfg)
@@ -117,12 +216,16 @@ def run_one(pair: str, method: str, seed: int, missions: int, weights: Path,
     wall = time.perf_counter() - start
     _, plan = optimal_mission(MissionModel(nominal))
     ratios = [f.ratio for f in flown]
+    check = learner.kept_check
     return {"pair": pair, "method": method, "beta": cfg.beta, "seed": seed, "ratios": ratios,
-            "returned_all": all(f.result.returned for f in flown),
+            "replan": replan, "returned_all": all(f.result.returned for f in flown),
             "nominal_plan_ratio": fly_mission(world, plan.best_action).ratio,
+            "nominal_weights_ratio": fly_mission(world, policy.act).ratio,
             "final_ratio": final.ratio, "final_returned": final.result.returned,
+            "kept": check.to_json() if check is not None else None,
             "missions_to_90": first_mission_at(ratios, 0.90),
             "missions_to_95": first_mission_at(ratios, 0.95),
+            "replans_mission_1": learner.log[0].get("replans", 0),
             "wall_s": round(wall, 1), "log": learner.log}
 
 
@@ -138,53 +241,65 @@ def plot_curves(runs: list[dict], folder: Path) -> None:
                         title=f"{pair}: share of the true optimum per mission")
 
 
+def _row(run: dict) -> str:
+    r, kept = run["ratios"], run["kept"] or {}
+    first = next((k + 1 for k, x in enumerate(r) if x >= 0.95), None)
+    stages = " ".join(f"{st['stage']} {st['steps']}" for st in kept.get("stages", [])[1:])
+    return (f"| {run['pair']} | {run['seed']} | {100 * run['nominal_plan_ratio']:.1f}% | "
+            f"{100 * run['nominal_weights_ratio']:.1f}% | {100 * r[0]:.1f}% | {first} | "
+            f"{' '.join(f'{100 * x:.0f}' for x in r)} | {100 * run['final_ratio']:.1f}% | "
+            f"{100 * (run['final_ratio'] - r[-1]):+.1f} | "
+            f"{100 * kept.get('share_of_plan', 0):.1f}% ({stages or 'as it was'}) | "
+            f"{'yes' if kept.get('within_tolerance') else 'NO'} | {run['wall_s']} |")
+
+
 def main() -> int:
     """Run the selected pairs, methods and seeds; print a Markdown table."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--pairs", nargs="+", default=list(PAIRS), choices=list(PAIRS))
+    parser.add_argument("--pairs", nargs="*", default=[], choices=list(PAIRS))
+    parser.add_argument("--family", type=int, default=12, metavar="N",
+                        help="pairs drawn at random from the family (0: none)")
+    parser.add_argument("--family-seed", type=int, default=2026)
     parser.add_argument("--methods", nargs="+", default=["model"],
                         choices=("model", "dqn", "live"))
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
-    parser.add_argument("--missions", type=int, default=20)
+    parser.add_argument("--missions", type=int, default=10)
+    parser.add_argument("--no-replan", action="store_true",
+                        help="no in-mission re-planning (between missions only)")
     parser.add_argument("--beta", type=float, help="optimism of the model-based methods")
+    parser.add_argument("--train-time", type=float, default=60.0,
+                        help="seconds of training for each nominal weights")
     parser.add_argument("--cache", type=Path, default=Path("runs/bench_adapt"))
-    parser.add_argument("--json", type=Path, help="write every run here")
+    parser.add_argument("--json", type=Path, help="append every run here, one JSON a line")
     parser.add_argument("--plot-dir", type=Path, help="write one curve PNG per pair here")
-    parser.add_argument("--plot-from", type=Path, nargs="+", metavar="JSON",
-                        help="only draw the seed-0 curves of earlier --json files")
     parser.add_argument("--write-pairs", type=Path,
                         help="only write the pairs as NAME_nominal.yaml / NAME_true.yaml here")
     args = parser.parse_args()
     torch.set_num_threads(1)
+    pairs = {name: PAIRS[name] for name in args.pairs}
+    pairs.update(draw_family(args.family, args.family_seed) if args.family else {})
     if args.write_pairs:
         args.write_pairs.mkdir(parents=True, exist_ok=True)
-        for name, (nominal, true) in PAIRS.items():
+        for name, (nominal, true) in pairs.items():
             (args.write_pairs / f"{name}_nominal.yaml").write_text(yaml.safe_dump(nominal))
             (args.write_pairs / f"{name}_true.yaml").write_text(yaml.safe_dump(true))
         return 0
-    if args.plot_from:
-        runs = [r for f in args.plot_from for r in json.loads(f.read_text()) if r["seed"] == 0]
-        plot_curves(runs, args.plot_dir or Path("."))
-        return 0
     runs = []
-    print("| pair | method | seed | nominal plan | missions 1-5 | mission 20 | min over "
-          "missions | to 90% | to 95% | final greedy | all returned | wall [s] |")
+    print("| pair | seed | nominal plan | mission 1 without re-planning | mission 1 | first "
+          "mission >= 95% | missions | final kept network | kept - last mission | kept "
+          "network's share of the plan (fit stages, steps) | within 1% | wall [s] |")
     print("|---|---|---|---|---|---|---|---|---|---|---|---|")
-    for pair in args.pairs:
-        weights = nominal_weights(pair, PAIRS[pair][0], args.cache)
+    for pair, (nominal, true) in pairs.items():
+        weights = nominal_weights(pair, nominal, args.cache, args.train_time)
         for method in args.methods:
             for seed in args.seeds:
-                run = run_one(pair, method, seed, args.missions, weights, args.beta)
+                run = run_one(pair, nominal, true, method, seed, args.missions, weights,
+                              args.beta, replan=not args.no_replan)
                 runs.append(run)
-                r = run["ratios"]
-                print(f"| {pair} | {method} | {seed} | {100 * run['nominal_plan_ratio']:.1f}% | "
-                      f"{' '.join(f'{100 * x:.0f}' for x in r[:5])} | {100 * r[-1]:.1f}% | "
-                      f"{100 * min(r):.1f}% | {run['missions_to_90']} | "
-                      f"{run['missions_to_95']} | {100 * run['final_ratio']:.1f}% | "
-                      f"{run['returned_all'] and run['final_returned']} | {run['wall_s']} |",
-                      flush=True)
-    if args.json:
-        args.json.write_text(json.dumps(runs, indent=1))
+                print(_row(run), flush=True)
+                if args.json:
+                    with args.json.open("a") as sink:
+                        sink.write(json.dumps(run) + "\n")
     if args.plot_dir:
         plot_curves(runs, args.plot_dir)
     return 0

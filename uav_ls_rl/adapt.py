@@ -35,11 +35,12 @@ import numpy as np
 import torch
 from torch import nn
 
+from uav_ls_rl.adapt_fit import STAGES, FitSettings, KeptCheck, fit_to_plan, greedy_share
 from uav_ls_rl.channel import expected_rate
 from uav_ls_rl.dqn import DEFAULT, new_state, q_state, reward_scale, torch_observation, train
 from uav_ls_rl.errors import UserError
-from uav_ls_rl.mission import MissionModel, fly
-from uav_ls_rl.planner import action_values, solve
+from uav_ls_rl.mission import MissionModel
+from uav_ls_rl.planner import solve
 from uav_ls_rl.policy import QNetwork, QPolicy
 from uav_ls_rl.replay import NStepAccumulator, ReplayBuffer
 from uav_ls_rl.scenario import Scenario
@@ -76,10 +77,16 @@ class AdaptConfig:
     explore_margin: float = 0.02     # explore only if optimism promises this much more
     noise_prior_samples: float = 4.0  # weight of the nominal fading variance per point
     misfit_sd: float = 0.03          # log rate misfit a point mean keeps however often measured
-    fit_steps: int = 3000            # "model": most gradient steps per fit
+    fit_steps: int = 3000            # gradient steps of a fit stage (paper grid, grows)
     fit_batch: int = 1024
     fit_lr: float = 1e-3
-    fit_target: float = 0.998        # "model": stop once the net flies this share of the plan
+    fit_target: float = 0.998        # a fit stage stops once the net flies this share
+    keep_tolerance: float = 0.01     # the kept net must fly within this of the plan
+    advantage_weight: float = 10.0   # weight of the plan's advantages in the last fit stage
+    fit_stages: tuple[str, ...] = STAGES   # fit stages tried until the kept net flies the plan
+    replan_in_mission: bool = True   # re-plan mid-mission on measurements the belief denies
+    replan_z: float = 3.0            # ... beyond this many fading deviations (log rate)
+    replan_gap_steps: int = 5        # ... at most once per this many steps
     dqn_episodes: int = 2000         # "dqn": most imagined episodes per fit
     live_epsilon: float = 0.1        # "live": exploration on real missions
     live_updates: int = 400          # "live": gradient steps after each mission
@@ -195,12 +202,52 @@ class RateBelief:
         return self.prior * np.exp(log_mean + optimism * log_sd)
 
 
+class InMissionSurprise:
+    """Whether this mission's measurements contradict the map its plan assumed.
+
+    Per point, the log of the mean of the rates measured since the last plan is compared
+    with the log of the map the flown policy assumed (the nominal map before any plan);
+    the deviation counts in units of what fading explains for that many samples (the
+    nominal squared coefficient of variation over the count, plus the misfit). Beyond
+    ``replan_z`` of them, at most once per ``replan_gap_steps`` steps, the learner
+    re-plans.
+    """
+
+    def __init__(self, belief: RateBelief, assumed: np.ndarray, cfg: AdaptConfig):
+        self.cv2 = belief.cv2_prior
+        self.nugget = belief.nugget
+        self.tiny = belief.tiny
+        self.z = cfg.replan_z
+        self.gap = cfg.replan_gap_steps
+        self.planned(assumed, 0)
+
+    def planned(self, assumed: np.ndarray | None, step: int) -> None:
+        """A new plan from ``assumed`` (None: keep the last map) at mission step ``step``."""
+        if assumed is not None:
+            self.assumed = np.asarray(assumed, dtype=float)
+        self.count = np.zeros_like(self.assumed)
+        self.total = np.zeros_like(self.assumed)
+        self.last = step if step else -self.gap
+
+    def add(self, point: int, rate: float, step: int) -> bool:
+        """Add a measurement; True if it is time to re-plan."""
+        self.count[point] += 1.0
+        self.total[point] += rate
+        if step - self.last < self.gap:
+            return False
+        n = self.count[point]
+        deviation = abs(math.log((self.total[point] / n + self.tiny)
+                                 / (self.assumed[point] + self.tiny)))
+        return deviation > self.z * math.sqrt(self.cv2[point] / n + self.nugget)
+
+
 class Learner:
     """Adapts a Q-network policy from the UAV's own measurements, mission after mission.
 
     Built from the nominal scenario and its trained network only; the true world reaches it
     solely through :meth:`observe`. :meth:`end_mission` runs the learning and returns the new
-    weights; :meth:`policy` is what to fly next, :meth:`final_policy` what to keep.
+    weights; :meth:`policy` is what to fly next, :meth:`final_policy` what to keep, and
+    :attr:`kept_check` whether the kept network flies what was learned.
     """
 
     def __init__(self, nominal: Scenario, network: QNetwork, metadata: dict[str, Any],
@@ -219,11 +266,18 @@ class Learner:
         torch.manual_seed(cfg.seed)
         self._network = copy.deepcopy(network).eval()
         self._kept: QNetwork | None = None
+        #: The check of the kept network (None before the first fit and for no mission).
+        self.kept_check: KeptCheck | None = None
         self._plan = None
         self._mean_model: MissionModel | None = None
         self.missions = 0
         self.log: list[dict[str, Any]] = []
+        #: Every mission's measured steps, ``(steps, 6)`` arrays: all the learner learned from.
+        self.measured: list[np.ndarray] = []
         self._mission: list[tuple] = []
+        self._surprise = InMissionSurprise(self.belief, self.nominal.rates.expected_sum_rate,
+                                           cfg)
+        self._replans = 0
         if cfg.method == "live":
             self.buffer = ReplayBuffer(200_000)
             self.trainee = copy.deepcopy(self._network).train()
@@ -233,29 +287,42 @@ class Learner:
     # -- what the UAV measures -------------------------------------------------------------
     def observe(self, point: int, spent: int, action: int, next_point: int, next_spent: int,
                 measured_sum_rate: float) -> None:
-        """Record one step: the state, the action, the next state and its measured sum rate."""
-        self._mission.append((int(point), int(spent), int(action), int(next_point),
-                              int(next_spent), float(measured_sum_rate)))
+        """Record one step: the state, the action, the next state and its measured sum rate.
+
+        Model-based methods re-plan at once, with the remaining battery, when the rates
+        measured at a point in this mission contradict what the plan being flown assumed
+        by more than fading explains (:class:`InMissionSurprise`).
+        """
+        step = (int(point), int(spent), int(action), int(next_point), int(next_spent),
+                float(measured_sum_rate))
+        self._mission.append(step)
+        self.belief.add(np.array([step[3]]), np.array([step[5]]))
+        if (self.cfg.method != "live" and self.cfg.replan_in_mission
+                and self._surprise.add(step[3], step[5], len(self._mission))):
+            self._learn_model()
+            self._surprise.planned(self._mean_model.rates.expected_sum_rate,
+                                   len(self._mission))
+            self._replans += 1
 
     def policy(self):
         """``act(point, spent) -> action`` for the next mission, always inside the shield.
 
         Model-based methods fly the plan of their belief (the exact optimum of the believed
-        map, a table look-up) once a mission has been measured, the network before that;
-        ``live`` flies its network epsilon-greedily among the safe actions.
+        map, a table look-up) once one exists, the network before that: the plan replaces
+        it mid-mission when the first mission re-plans. ``live`` flies its network
+        epsilon-greedily among the safe actions.
         """
         model = self.nominal
-        if self._plan is not None:
-            plan = self._plan
-
+        greedy = QPolicy(self._network, model, self.metadata)
+        if self.cfg.method != "live":
             def act_plan(point, spent):
+                plan = self._plan
+                if plan is None:
+                    return greedy.act(point, spent)
                 action = plan.best_action(point, spent)
                 safe = model.safe_actions(point, spent)
                 return action if safe[action] or not safe.any() else int(np.argmax(safe))
             return act_plan
-        greedy = QPolicy(self._network, model, self.metadata)
-        if self.cfg.method != "live":
-            return greedy.act
         rng, epsilon = self.rng, self.cfg.live_epsilon
 
         def act(point, spent):
@@ -274,32 +341,56 @@ class Learner:
         """
         steps = self._mission
         self._mission = []
+        self.measured.append(np.array(steps, dtype=float).reshape(-1, 6))
         self.missions += 1
-        entry: dict[str, Any] = {"mission": self.missions, "steps": len(steps)}
-        if steps:
-            arr = np.array(steps, dtype=float)
-            self.belief.add(arr[:, 3].astype(np.int64), arr[:, 5])
+        entry: dict[str, Any] = {"mission": self.missions, "steps": len(steps),
+                                 "replans": self._replans}
+        self._replans = 0
         self._kept = None
+        self.kept_check = None
         if self.cfg.method == "live":
             entry.update(self._learn_live(steps))
         else:
             entry.update(self._learn_model())
+        self._surprise.planned(self._mean_model.rates.expected_sum_rate
+                               if self._mean_model is not None else None, 0)
         self.log.append(entry)
         return entry
+
+    def replay(self, measured: list[np.ndarray]) -> None:
+        """Learn from recorded missions (:attr:`measured` of another learner), in order."""
+        for steps in measured:
+            for row in np.asarray(steps, dtype=float).reshape(-1, 6):
+                self.observe(*(int(v) for v in row[:5]), float(row[5]))
+            self.end_mission()
 
     def network(self) -> QNetwork:
         """The Q-network to keep and save, fitted to the plan of the mean belief (cached).
 
-        A new object after each mission, never modified once returned.
+        A new object after each mission, never modified once returned. After the fit,
+        :attr:`kept_check` says whether its greedy mission on the believed map is within
+        ``keep_tolerance`` of the plan; if it is not, the network is the best one found
+        and must not be presented as adapted.
         """
         if self._kept is None:
-            if self.cfg.method == "live" or self.missions == 0:
+            if self.missions == 0:
                 self._kept = self._network
+            elif self.cfg.method == "live":
+                self._kept = self._network
+                model = model_with_rates(self.nominal, self.belief.rate_map())
+                plan = solve(model)
+                share, data, returned = greedy_share(model, self._kept, self.metadata,
+                                                     plan.optimal_data)
+                self.kept_check = KeptCheck(plan.optimal_data, data, returned,
+                                            self.cfg.keep_tolerance,
+                                            [{"stage": "live", "steps": 0, "share": share}])
             else:
                 start = time.perf_counter()
-                self._network, fitted = self._fit(self._mean_model,
-                                                  copy.deepcopy(self._network))
-                self.log[-1].update({"fit": fitted,
+                self._network, self.kept_check = self._fit(self._mean_model,
+                                                           copy.deepcopy(self._network))
+                self.log[-1].update({"fit": self.kept_check.share,
+                                     "fit_within_tolerance": self.kept_check.within_tolerance,
+                                     "fit_stages": self.kept_check.stages,
                                      "fit_s": round(time.perf_counter() - start, 2)})
                 self._kept = self._network
         return self._kept
@@ -323,55 +414,22 @@ class Learner:
                 "planned_optimistic": bold_plan.optimal_data,
                 "offset_db": self.belief.fit_offset()}
 
-    def _fit(self, model: MissionModel, network: QNetwork) -> tuple[QNetwork, float]:
-        """Fit ``network`` to the optimal plan of ``model``; returns it and its share of it."""
-        plan = solve(model)
-        if self.cfg.method == "dqn":
-            return self._fit_dqn(model, network, plan.optimal_data)
-        return self._fit_values(model, network, plan)
-
-    def _fit_values(self, model: MissionModel, network: QNetwork, plan) -> tuple[QNetwork,
-                                                                                 float]:
-        """Regress Q onto the plan's exact Q-values, weighting the states it flies through."""
+    def _fit(self, model: MissionModel, network: QNetwork) -> tuple[QNetwork, KeptCheck]:
+        """Fit ``network`` to the optimal plan of ``model`` until it flies it (or say not)."""
         cfg = self.cfg
-        q_all = action_values(plan) * reward_scale(model, DEFAULT)   # (levels, points, 9)
-        valid = np.isfinite(q_all)
-        level_idx, point_idx = np.nonzero(valid.any(axis=2))
-        flown = fly(model, plan.best_action)
-        path_points = np.array([model.index_of(p) for p in flown.trajectory[:-1]])
-        path_spent = np.concatenate([[0], np.cumsum(model.step_cost[path_points,
-                                                                    flown.actions])[:-1]])
-        path_level = np.searchsorted(plan.levels, path_spent)
-        optimizer = torch.optim.Adam(network.parameters(), lr=cfg.fit_lr)
-        target_t = torch.from_numpy(np.where(valid, q_all, 0.0).astype(np.float32))
-        valid_t = torch.from_numpy(valid)
-        best, best_share = q_state(network), -math.inf
-        half = cfg.fit_batch // 2
-        for step in range(cfg.fit_steps + 1):
-            if step % 250 == 0:
-                result = fly(model, QPolicy(network, model, self.metadata).act)
-                share = result.collected_data / plan.optimal_data if result.returned else 0.0
-                if share > best_share:
-                    best, best_share = q_state(network), share
-                if share >= cfg.fit_target or step == cfg.fit_steps:
-                    break
-            pick = self.rng.integers(0, len(level_idx), size=half)
-            on_path = self.rng.integers(0, len(path_level), size=cfg.fit_batch - half)
-            levels = np.concatenate([level_idx[pick], path_level[on_path]])
-            points = np.concatenate([point_idx[pick], path_points[on_path]])
-            q = network(self.encode(points, plan.levels[levels]))
-            mask = valid_t[levels, points]
-            err = (q - target_t[levels, points])[mask]
-            loss = (err ** 2).mean()
-            optimizer.zero_grad(set_to_none=True)
-            loss.backward()
-            optimizer.step()
-        network.load_state_dict(best)
-        return network.eval(), float(best_share)
+        plan = solve(model)
+        settings = FitSettings(steps=cfg.fit_steps, batch=cfg.fit_batch, lr=cfg.fit_lr,
+                               stop_share=cfg.fit_target, tolerance=cfg.keep_tolerance,
+                               advantage_weight=cfg.advantage_weight, stages=cfg.fit_stages)
+
+        def trainer(net: QNetwork) -> tuple[QNetwork, str, int]:
+            return self._fit_dqn(model, net, plan.optimal_data)
+        return fit_to_plan(model, network, plan, self.metadata, self.encode, self.rng,
+                           settings, first_stage=trainer if cfg.method == "dqn" else None)
 
     def _fit_dqn(self, model: MissionModel, network: QNetwork,
-                 optimal_data: float) -> tuple[QNetwork, float]:
-        """Fine-tune with the project's trainer on imagined missions in ``model``."""
+                 optimal_data: float) -> tuple[QNetwork, str, int]:
+        """The project's trainer on imagined missions in ``model``, seeded by ``network``."""
         cfg = dataclasses.replace(DEFAULT, eps_start=0.2, eps_decay_episodes=300.0,
                                   learning_starts=1_000, eval_every_episodes=100)
         state = new_state(model, cfg, int(self.rng.integers(2 ** 31)))
@@ -379,8 +437,9 @@ class Learner:
         state.target_network.load_state_dict(q_state(network))
         train(model, cfg, state, optimal_data=optimal_data, episodes=self.cfg.dqn_episodes,
               stop_ratio=self.cfg.fit_target)
-        network.load_state_dict(state.best_state)
-        return network.eval(), float(state.best_ratio)
+        trained = copy.deepcopy(network)
+        trained.load_state_dict(state.best_state or q_state(state.q_network))
+        return trained.eval(), "trainer", int(state.gradient_steps)
 
     def _learn_live(self, steps: list[tuple]) -> dict[str, Any]:
         """Model-free: n-step double DQN on every transition flown so far."""

@@ -53,6 +53,12 @@ MAX_ONEHOT_ENTRIES = 100_000_000
 #: Missions flown at once by ``evaluate --episodes`` and their observation entries.
 MAX_EPISODES = 100_000
 MAX_BATCH_OBS_ENTRIES = 50_000_000
+#: Learning missions of one ``adapt`` run, and the measured steps it may keep (missions x
+#: the longest mission; 48 bytes each in memory and in its checkpoint).
+MAX_ADAPT_MISSIONS = 10_000
+MAX_ADAPT_STEPS = 2_000_000
+#: Seeds: what numpy and torch both accept.
+MAX_SEED = 2 ** 63 - 1
 
 
 def _refuse(key: str, what: str, value: float, limit: float) -> UserError:
@@ -90,7 +96,7 @@ def check_scenario_work(scenario) -> None:
         raise UserError("uav.battery_wh: the battery and the step energies share no unit "
                         "coarse enough to count in (see docs/limits.md)") from None
     top = max(energy.last_spent + energy.flight_units, 0)
-    steps = top // energy.landed_units + 1
+    steps = longest_mission_steps(energy)
     if steps > MAX_MISSION_STEPS:
         raise _refuse("uav.battery_wh", "mission steps", steps, MAX_MISSION_STEPS)
     levels = min(top + 1, (top // energy.flight_units + 1) * steps)
@@ -116,6 +122,27 @@ def check_episodes(episodes: int, obs_size: int, option: str = "--episodes") -> 
     if episodes * obs_size > MAX_BATCH_OBS_ENTRIES:
         raise _refuse(option, "observation entries", episodes * obs_size,
                       MAX_BATCH_OBS_ENTRIES)
+
+
+def check_seed(seed: int, option: str = "--seed") -> None:
+    """Refuse a seed outside ``0..MAX_SEED``."""
+    if not 0 <= seed <= MAX_SEED:
+        raise UserError(f"{option} must be in 0..2**63-1, got {quoted(seed)}")
+
+
+def longest_mission_steps(energy) -> int:
+    """Steps of the longest possible mission (every step a landed rest) of an ``Energy``."""
+    return max(energy.last_spent + energy.flight_units, 0) // energy.landed_units + 1
+
+
+def check_adapt_missions(missions: int, model, option: str = "--missions") -> None:
+    """Refuse more learning missions than :data:`MAX_ADAPT_MISSIONS` or their measurements."""
+    if not 1 <= missions <= MAX_ADAPT_MISSIONS:
+        raise UserError(f"{option} must be in 1..{MAX_ADAPT_MISSIONS:,}, got {quoted(missions)}")
+    steps = missions * longest_mission_steps(model.energy)
+    if steps > MAX_ADAPT_STEPS:
+        raise _refuse(option, "measured steps (missions x the longest mission)", steps,
+                      MAX_ADAPT_STEPS)
 
 
 def quoted(value) -> str:

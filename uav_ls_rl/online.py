@@ -7,7 +7,11 @@ the end of a mission it hands over the measured sum rate of each state and
 :class:`OnlineLearner` learns in a background thread (the same
 :class:`uav_ls_rl.adapt.Learner` as ``uav-ls-rl adapt``), saves the kept weights
 atomically and then swaps the acting policy in one assignment. A decision never waits for
-learning: until the swap, the previous policy answers.
+learning: until the swap, the previous policy answers. The weights are saved only when the
+kept network flies the plan it was fitted to (:attr:`uav_ls_rl.adapt.Learner.kept_check`);
+otherwise one line says so, the file is left as it was and the node keeps flying the plan.
+The node hands the measurements over after the mission, so its learner re-plans between
+missions only.
 """
 
 from __future__ import annotations
@@ -28,7 +32,7 @@ class OnlineLearner:
                  save_weights: str | None = None,
                  report: Callable[[str], None] = print):
         self.learner = Learner(scenario, policy.network, policy.metadata,
-                               AdaptConfig(seed=seed))
+                               AdaptConfig(seed=seed, replan_in_mission=False))
         self.metadata = dict(policy.metadata)
         self.metadata["adapted"] = {"method": "model", "missions": 0, "seed": seed}
         self.save_weights = Path(save_weights) if save_weights else None
@@ -80,9 +84,17 @@ class OnlineLearner:
             self.act = self.learner.policy()   # the plan: before the slower network fit
             saved = ""
             if self.save_weights is not None:
-                self.metadata["adapted"]["missions"] = self.missions
-                save_policy(self.save_weights, self.learner.network(), self.metadata)
-                saved = f", weights saved to {self.save_weights}"
+                network = self.learner.network()
+                check = self.learner.kept_check
+                problem = check.problem() if check is not None else "no kept network"
+                if problem is None:
+                    self.metadata["adapted"]["missions"] = self.missions
+                    self.metadata["adapted"]["kept_share_of_plan"] = check.share
+                    save_policy(self.save_weights, network, self.metadata)
+                    saved = f", weights saved to {self.save_weights}"
+                else:
+                    saved = (f"; NOT ADAPTED: {problem}: weights not saved to "
+                             f"{self.save_weights}, flying the plan")
             self.report(f"adapted after mission {self.missions}: {len(steps)} steps learned, "
                         f"{'exploring' if entry.get('explore') else 'exploiting'} next, "
                         f"planned {entry.get('planned_mean', 0.0):.3f} bit/Hz{saved}")

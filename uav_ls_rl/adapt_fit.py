@@ -1,0 +1,223 @@
+# Copyright 2026 The uav_ls_rl authors
+# SPDX-License-Identifier: Apache-2.0
+"""Fitting the kept Q-network to a plan, and the check that it flies the plan.
+
+The adapted policy a learner keeps (saves, hands to ``policy_node``, flies as ``final``) is
+a Q-network; what it learned is a plan, the exact optimum of its believed map. The network
+is kept as *adapted* only once its greedy mission under the shield, flown on that map,
+collects within ``tolerance`` of the plan (:class:`KeptCheck`). Until then the fit goes on,
+stage after stage (:data:`STAGES`), each with a budget that grows with the grid and the
+horizon (:func:`fit_budget`); when every stage is spent, the check says so and the caller
+must report it. Nothing here falls back to an earlier network without saying so: the
+network returned is the best one found, together with its check.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+import numpy as np
+import torch
+
+from uav_ls_rl.dqn import DEFAULT, q_state, reward_scale
+from uav_ls_rl.mission import MissionModel, fly
+from uav_ls_rl.planner import OptimalPlan, action_values
+from uav_ls_rl.policy import QNetwork, QPolicy
+
+#: Regression stages, in order: warm start from the current weights on the plan's Q-values;
+#: a fresh network seeded from the plan's values alone, free of the route the old weights
+#: encode (twice the budget); the best so far trained on the plan's Q-values plus its
+#: advantages (the ordering of the actions, which is what the greedy mission follows).
+STAGES = ("warm", "fresh", "advantage")
+#: States (battery levels x grid points) at which ``fit_steps`` is the first stage's budget:
+#: the paper's 11 x 11 grid and 31 Wh battery.
+REFERENCE_STATES = 121 * 349
+#: Greedy checks are flown every this many gradient steps.
+CHECK_EVERY = 250
+
+
+@dataclass
+class KeptCheck:
+    """The kept network's greedy mission on the believed mean map against the plan's."""
+
+    plan_data: float
+    kept_data: float
+    returned: bool
+    tolerance: float
+    stages: list[dict[str, Any]] = field(default_factory=list)
+
+    @property
+    def share(self) -> float:
+        """The kept network's share of the plan (0 if its mission does not return)."""
+        if not self.returned or not self.plan_data > 0:
+            return 0.0
+        return self.kept_data / self.plan_data
+
+    @property
+    def within_tolerance(self) -> bool:
+        """Whether the kept network flies what was learned."""
+        return self.share >= 1.0 - self.tolerance
+
+    def to_json(self) -> dict[str, Any]:
+        """The ``kept`` entry of ``uav-ls-rl adapt --json``."""
+        return {"share_of_plan": self.share, "within_tolerance": self.within_tolerance,
+                "tolerance": self.tolerance, "plan_data": self.plan_data,
+                "kept_data": self.kept_data, "returned": self.returned,
+                "stages": list(self.stages)}
+
+    def problem(self) -> str | None:
+        """One line saying why the network is not the adapted policy, or ``None``."""
+        if self.within_tolerance:
+            return None
+        tried = ", ".join(f"{s['stage']} {s['steps']}" for s in self.stages)
+        return (f"the kept Q-network flies {100 * self.share:.1f}% of the plan it was fitted "
+                f"to on the believed map, not within {100 * self.tolerance:g}% "
+                f"(fit stages and steps: {tried or 'none'})")
+
+
+def fit_budget(model: MissionModel, levels: int, base_steps: int) -> int:
+    """Gradient steps of one fit stage, growing with the grid and the horizon.
+
+    ``base_steps`` on the paper's grid and horizon, times the square root of the number of
+    states (battery levels x grid points) over theirs.
+    """
+    scale = max(1.0, math.sqrt(levels * model.num_points / REFERENCE_STATES))
+    return int(math.ceil(base_steps * scale / CHECK_EVERY)) * CHECK_EVERY
+
+
+def greedy_share(model: MissionModel, network: QNetwork, metadata: dict[str, Any],
+                 plan_data: float) -> tuple[float, float, bool]:
+    """The network's greedy mission under the shield on ``model``: share, data, returned."""
+    result = fly(model, QPolicy(network, model, metadata).act)
+    share = result.collected_data / plan_data if result.returned and plan_data > 0 else 0.0
+    return share, float(result.collected_data), bool(result.returned)
+
+
+class PlanTargets:
+    """The plan's exact Q-values as regression targets, and the states the plan flies."""
+
+    def __init__(self, model: MissionModel, plan: OptimalPlan):
+        q_all = action_values(plan) * reward_scale(model, DEFAULT)   # (levels, points, 9)
+        valid = np.isfinite(q_all)
+        self.levels = plan.levels
+        self.level_idx, self.point_idx = np.nonzero(valid.any(axis=2))
+        flown = fly(model, plan.best_action)
+        self.path_points = np.array([model.index_of(p) for p in flown.trajectory[:-1]])
+        path_spent = np.concatenate([[0], np.cumsum(
+            model.step_cost[self.path_points, flown.actions])[:-1]])
+        self.path_level = np.searchsorted(plan.levels, path_spent)
+        self.target = torch.from_numpy(np.where(valid, q_all, 0.0).astype(np.float32))
+        self.valid = torch.from_numpy(valid)
+        self.best = torch.from_numpy(plan.action.astype(np.int64))
+
+    def batch(self, rng: np.random.Generator, size: int) -> tuple[np.ndarray, np.ndarray]:
+        """Half uniform over the feasible states, half on the plan's own path."""
+        half = size // 2
+        pick = rng.integers(0, len(self.level_idx), size=half)
+        on_path = rng.integers(0, len(self.path_level), size=size - half)
+        return (np.concatenate([self.level_idx[pick], self.path_level[on_path]]),
+                np.concatenate([self.point_idx[pick], self.path_points[on_path]]))
+
+
+def regress(network: QNetwork, targets: PlanTargets, encode, rng: np.random.Generator, *,
+            steps: int, lr: float, batch: int, advantage_weight: float,
+            stop: Callable[[QNetwork], float], stop_share: float) -> tuple[dict, float, int]:
+    """Regress ``network`` onto the plan's Q-values (plus advantages if weighted).
+
+    ``stop(network)`` is the greedy share, checked every :data:`CHECK_EVERY` steps; returns
+    the best weights seen, their share and the steps taken.
+    """
+    optimizer = torch.optim.Adam(network.parameters(), lr=lr)
+    best, best_share = q_state(network), -math.inf
+    step = 0
+    for step in range(steps + 1):
+        if step % CHECK_EVERY == 0:
+            share = stop(network)
+            if share > best_share:
+                best, best_share = q_state(network), share
+            if share >= stop_share or step == steps:
+                break
+        levels, points = targets.batch(rng, batch)
+        q = network(encode(points, targets.levels[levels]))
+        mask = targets.valid[levels, points]
+        goal = targets.target[levels, points]
+        loss = ((q - goal)[mask] ** 2).mean()
+        if advantage_weight > 0:
+            # The gap of every action to the plan's own, whose sign the greedy mission uses.
+            best_action = targets.best[levels, points][:, None]
+            gap = q - q.gather(1, best_action)
+            goal_gap = goal - goal.gather(1, best_action)
+            loss = loss + advantage_weight * ((gap - goal_gap)[mask] ** 2).mean()
+        optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        optimizer.step()
+    return best, float(best_share), step
+
+
+@dataclass(frozen=True)
+class FitSettings:
+    """The fit's knobs (from :class:`uav_ls_rl.adapt.AdaptConfig`)."""
+
+    steps: int = 3000
+    batch: int = 1024
+    lr: float = 1e-3
+    stop_share: float = 0.998
+    tolerance: float = 0.01
+    advantage_weight: float = 10.0
+    stages: tuple[str, ...] = STAGES
+
+
+def fit_to_plan(model: MissionModel, network: QNetwork, plan: OptimalPlan,
+                metadata: dict[str, Any], encode, rng: np.random.Generator,
+                settings: FitSettings,
+                first_stage: Callable[[QNetwork], tuple[QNetwork, str, int]] | None = None,
+                ) -> tuple[QNetwork, KeptCheck]:
+    """Fit ``network`` (in place) to ``plan`` until it flies the plan or the stages are spent.
+
+    Returns the best network found and its check.
+
+    ``first_stage(network) -> (network, name, steps)`` runs before the regression stages
+    (``method="dqn"``: the trainer seeded by the kept weights).
+    """
+    plan_data = plan.optimal_data
+
+    def share_of(net: QNetwork) -> float:
+        return greedy_share(model, net, metadata, plan_data)[0]
+
+    stages: list[dict[str, Any]] = []
+    best_state, best_share = q_state(network), share_of(network)
+    stages.append({"stage": "start", "steps": 0, "share": best_share})
+    if first_stage is not None and best_share < 1.0 - settings.tolerance:
+        trained, name, steps = first_stage(network)
+        share = share_of(trained)
+        stages.append({"stage": name, "steps": steps, "share": share})
+        if share > best_share:
+            best_state, best_share = q_state(trained), share
+        network.load_state_dict(best_state)
+    budget = fit_budget(model, len(plan.levels), settings.steps)
+    targets = None
+    for name in settings.stages:
+        if best_share >= 1.0 - settings.tolerance:
+            break
+        targets = targets or PlanTargets(model, plan)
+        if name == "fresh":
+            with torch.random.fork_rng():
+                torch.manual_seed(int(rng.integers(2 ** 31)))
+                trainee = QNetwork(network.obs_size, network.hidden, dueling=network.dueling)
+        else:
+            trainee = network
+            trainee.load_state_dict(best_state)
+        state, share, steps = regress(
+            trainee, targets, encode, rng, steps=budget * (2 if name == "fresh" else 1),
+            lr=settings.lr, batch=settings.batch,
+            advantage_weight=settings.advantage_weight if name == "advantage" else 0.0,
+            stop=share_of, stop_share=settings.stop_share)
+        stages.append({"stage": name, "steps": steps, "share": share})
+        if share > best_share:
+            best_state, best_share = state, share
+    network.load_state_dict(best_state)
+    network.eval()
+    share, kept_data, returned = greedy_share(model, network, metadata, plan_data)
+    return network, KeptCheck(plan_data, kept_data, returned, settings.tolerance, stages)
