@@ -299,7 +299,7 @@ class Learner:
         self.belief.add(np.array([step[3]]), np.array([step[5]]))
         if (self.cfg.method != "live" and self.cfg.replan_in_mission
                 and self._surprise.add(step[3], step[5], len(self._mission))):
-            self._learn_model()
+            self._learn_model(explore=False)
             self._surprise.planned(self._mean_model.rates.expected_sum_rate,
                                    len(self._mission))
             self._replans += 1
@@ -403,11 +403,15 @@ class Learner:
         """``act(point, spent)`` of the kept network, greedy under the shield."""
         return QPolicy(self.network(), self.nominal, self.metadata).act
 
-    def _learn_model(self) -> dict[str, Any]:
+    def _learn_model(self, explore: bool = True) -> dict[str, Any]:
+        """Plan on the belief: optimistic if that promises more, else on the mean map.
+
+        Only between missions (``explore``): within a mission exploring costs the mission.
+        """
         self._mean_model = model_with_rates(self.nominal, self.belief.rate_map())
         bold_model = model_with_rates(self.nominal, self.belief.rate_map(self.cfg.beta))
         mean_plan, bold_plan = solve(self._mean_model), solve(bold_model)
-        explore = bold_plan.optimal_data > (1.0 + self.cfg.explore_margin) * \
+        explore = explore and bold_plan.optimal_data > (1.0 + self.cfg.explore_margin) * \
             mean_plan.optimal_data
         self._plan = bold_plan if explore else mean_plan
         return {"explore": bool(explore), "planned_mean": mean_plan.optimal_data,

@@ -65,12 +65,20 @@ def run_learning(args, nominal_path: Path) -> int:
         print(f"demo: node logs kept in {log_dir}", file=sys.stderr)
         raise
     shutil.rmtree(log_dir, ignore_errors=True)
-    final = fly_mission(world, QPolicy.load(save, nominal).act)
+    from uav_ls_rl.policy import read_metadata
+    saved_missions = (read_metadata(save).get("adapted", {}).get("missions")
+                      if save.is_file() else None)
+    if saved_missions != args.missions:   # the node kept its rule: no unadapted weights
+        print(f"demo: policy_node saved no weights adapted after mission {args.missions} "
+              f"(saved: {saved_missions or 'none'}); see its 'NOT ADAPTED' line",
+              file=sys.stderr)
+    final = fly_mission(world, QPolicy.load(save, nominal).act) if save.is_file() else None
     out = {"scenario": nominal.name, "world": true.name, "seed": args.seed,
            "optimal": world.optimal_data,
            "missions": [{"mission": k + 1, **f.to_json(), "policy_node": line}
                         for k, (f, line) in enumerate(zip(flown, policy_lines))],
-           "final": final.to_json(), "weights": str(save)}
+           "final": final.to_json() if final is not None else None,
+           "final_adapted": saved_missions == args.missions, "weights": str(save)}
     if args.json:
         print(json.dumps(out))
     else:
@@ -78,6 +86,8 @@ def run_learning(args, nominal_path: Path) -> int:
             print(f"mission {k + 1}: {f.result.collected_data:.1f} bit/Hz expected, "
                   f"{100 * f.ratio:.1f}% of the optimum, "
                   f"{'returned' if f.result.returned else 'DID NOT RETURN'}")
-        print(f"final greedy mission with the saved weights: {100 * final.ratio:.1f}% of the "
-              f"optimum {world.optimal_data:.1f} bit/Hz ({save})")
-    return 0 if all(f.result.returned for f in flown) else 1
+        if final is not None:
+            print(f"final greedy mission with the saved weights: {100 * final.ratio:.1f}% of "
+                  f"the optimum {world.optimal_data:.1f} bit/Hz ({save})")
+    returned = all(f.result.returned for f in flown)
+    return 0 if returned and saved_missions == args.missions else 1
