@@ -260,6 +260,9 @@ def main() -> int:
     parser.add_argument("--family", type=int, default=12, metavar="N",
                         help="pairs drawn at random from the family (0: none)")
     parser.add_argument("--family-seed", type=int, default=2026)
+    parser.add_argument("--family-pick", type=int, nargs="+", metavar="I",
+                        help="run only these pairs of the family (1-based), e.g. to split "
+                             "the bench over processes")
     parser.add_argument("--methods", nargs="+", default=["model"],
                         choices=("model", "dqn", "live"))
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
@@ -277,7 +280,9 @@ def main() -> int:
     args = parser.parse_args()
     torch.set_num_threads(1)
     pairs = {name: PAIRS[name] for name in args.pairs}
-    pairs.update(draw_family(args.family, args.family_seed) if args.family else {})
+    family = list(draw_family(args.family, args.family_seed).items()) if args.family else []
+    pairs.update(family if not args.family_pick else
+                 [family[i - 1] for i in args.family_pick if 1 <= i <= len(family)])
     if args.write_pairs:
         args.write_pairs.mkdir(parents=True, exist_ok=True)
         for name, (nominal, true) in pairs.items():

@@ -71,7 +71,8 @@ class KeptCheck:
         """One line saying why the network is not the adapted policy, or ``None``."""
         if self.within_tolerance:
             return None
-        tried = ", ".join(f"{s['stage']} {s['steps']}" for s in self.stages)
+        tried = ", ".join(f"{s['stage']} {s['steps']}" for s in self.stages
+                          if s["stage"] != "start")
         return (f"the kept Q-network flies {100 * self.share:.1f}% of the plan it was fitted "
                 f"to on the believed map, not within {100 * self.tolerance:g}% "
                 f"(fit stages and steps: {tried or 'none'})")
