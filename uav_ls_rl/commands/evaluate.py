@@ -52,11 +52,10 @@ def sampled_missions(policy, episodes: int, seed: int, shield: bool):
 def run(args: argparse.Namespace) -> int:
     """Load, fly, print."""
     from uav_ls_rl.files import check_writable
-    from uav_ls_rl.limits import MAX_EPISODES, check_episodes
+    from uav_ls_rl.limits import MAX_EPISODES, check_episodes, check_seed
     if args.episodes is not None and not 1 <= args.episodes <= MAX_EPISODES:
         raise UserError(f"--episodes must be in 1..{MAX_EPISODES:,}, got {args.episodes}")
-    if not 0 <= args.seed < 2 ** 63:
-        raise UserError(f"--seed must be in 0..2**63-1, got {args.seed}")
+    check_seed(args.seed)
     if args.plot:
         check_writable(args.plot, "--plot file")
     from uav_ls_rl.commands.optimal import describe

@@ -64,6 +64,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _check_args(args: argparse.Namespace) -> None:
+    from uav_ls_rl.limits import check_seed
+
     if args.out is None and args.resume is None:
         raise UserError("--out DIR is required (or --resume DIR)")
     if args.episodes is not None and args.episodes < 1:
@@ -72,8 +74,7 @@ def _check_args(args: argparse.Namespace) -> None:
         raise UserError(f"--time-limit must be positive, got {args.time_limit:g}")
     if args.stop_ratio is not None and not 0 < args.stop_ratio <= 1:
         raise UserError(f"--stop-ratio must be in (0, 1], got {args.stop_ratio:g}")
-    if not 0 <= args.seed < 2 ** 63:
-        raise UserError(f"--seed must be in 0..2**63-1, got {args.seed}")
+    check_seed(args.seed)
     if not 0 < args.checkpoint_every <= 86_400:
         raise UserError(f"--checkpoint-every must be in (0, 86400] s, got "
                         f"{args.checkpoint_every:g}")
