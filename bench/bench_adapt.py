@@ -2,17 +2,19 @@
 # SPDX-License-Identifier: Apache-2.0
 """Benchmark of ``uav-ls-rl adapt``: learning a true world the nominal scenario got wrong.
 
-Three (nominal, true) pairs on the paper's 11 x 11 grid and UAV, each built so that the
-nominal optimal plan flown in the true world collects 40-60% of the true optimum:
-unmapped buildings around the spot the nominal plan rests on, a user cluster moved by
-450 m, a different cell-edge SNR. For each pair it trains weights on the nominal scenario
-(once, cached in ``--cache``), then runs the adaptation for every method and seed and
-prints the per-mission share of the true optimum, the missions needed to pass 90% and 95%
-and the final greedy mission.
+Pairs (nominal, true) on the paper's 11 x 11 grid and UAV: by default 12 drawn at random
+from a family (:func:`draw_family`: clusters moved, users added or removed, unmapped
+buildings, SNR shifts, a landing spot's link blocked; seeded, none hand-made), plus any
+named pairs of :data:`PAIRS` (``--pairs``). For each pair it trains weights on the nominal
+scenario with ``uav-ls-rl train`` (once, cached in ``--cache``), then adapts for every
+method and seed and prints one row per run: the nominal plan and the nominal weights'
+mission in the true world, mission 1 (with in-mission re-planning), the first mission at
+95%, every mission, the final kept network, its difference to the last mission and its
+check against the plan it was fitted to.
 
-    python bench/bench_adapt.py                                  # all pairs, model, 3 seeds
-    python bench/bench_adapt.py --pairs buildings --methods model dqn live --seeds 0
-    python bench/bench_adapt.py --json bench/results_adapt.json --plot-dir docs/img
+    python bench/bench_adapt.py                                  # 12 drawn pairs, 3 seeds
+    python bench/bench_adapt.py --family 0 --pairs buildings --methods model live --seeds 0
+    python bench/bench_adapt.py --family 12 --family-pick 1 2 3 --json runs.jsonl
 """
 
 from __future__ import annotations
