@@ -158,3 +158,17 @@ def test_policy_node_learner_does_not_save_a_network_that_does_not_fly_the_plan(
     plan = fly_mission(World(scenario_from_dict(TRUE), seed=1), online.act)
     kept = fly_mission(World(scenario_from_dict(TRUE), seed=1), online.learner.final_policy())
     assert plan.result.returned and plan.ratio > kept.ratio
+
+
+def test_plan_first_mission_flies_the_nominal_plan_from_the_start(tmp_path):
+    nominal = scenario_from_dict(NOMINAL)
+    policy = QPolicy.load(untrained_weights(tmp_path / "w.pt", nominal), nominal)
+    flights = {}
+    for plan_first in (False, True):
+        learner = Learner(nominal, policy.network, policy.metadata,
+                          AdaptConfig(seed=0, plan_first_mission=plan_first,
+                                      replan_in_mission=False))
+        flights[plan_first] = fly_mission(World(nominal, seed=0), learner.policy(),
+                                          learner.observe).ratio
+    assert flights[True] == pytest.approx(1.0)       # the nominal world: its plan is optimal
+    assert flights[False] < 0.9                      # the untrained weights are not

@@ -87,6 +87,7 @@ class AdaptConfig:
     replan_in_mission: bool = True   # re-plan mid-mission on measurements the belief denies
     replan_z: float = 3.0            # ... beyond this many fading deviations (log rate)
     replan_gap_steps: int = 5        # ... at most once per this many steps
+    plan_first_mission: bool = False  # fly the prior's plan in mission 1, not the weights
     dqn_episodes: int = 2000         # "dqn": most imagined episodes per fit
     live_epsilon: float = 0.1        # "live": exploration on real missions
     live_updates: int = 400          # "live": gradient steps after each mission
@@ -278,6 +279,8 @@ class Learner:
         self._surprise = InMissionSurprise(self.belief, self.nominal.rates.expected_sum_rate,
                                            cfg)
         self._replans = 0
+        if cfg.plan_first_mission and cfg.method != "live":
+            self._learn_model(explore=False)    # the nominal map: the nominal plan
         if cfg.method == "live":
             self.buffer = ReplayBuffer(200_000)
             self.trainee = copy.deepcopy(self._network).train()

@@ -146,6 +146,8 @@ def _fly(args: argparse.Namespace, adapt_run, missions: int, out: Path | None, s
     if out is not None:
         with atomic_path(out / CHECKPOINT_NAME) as tmp:
             torch.save(checkpoint, tmp)
+    if not args.json and adapt_run.flown:
+        print("fitting the kept Q-network to the learned plan ...", flush=True)
     final = fly_expected(world, learner.final_policy())
     check = learner.kept_check
     _, nominal_plan = optimal_mission(MissionModel(nominal))
