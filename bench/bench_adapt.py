@@ -179,7 +179,7 @@ def draw_family(count: int, seed: int, max_nominal_ratio: float = 0.97) -> dict:
     return pairs
 
 
-def nominal_weights(name: str, nominal: dict, cache: Path, time_limit_s: float) -> Path:
+def nominal_weights(name: str, nominal: dict, cache: Path, time_limit_s: float = 600.0) -> Path:
     """Weights trained on the nominal scenario (the trainer, stopped at 99%), cached."""
     folder = cache / name
     if not (folder / "policy.pt").is_file():
@@ -201,10 +201,14 @@ def first_mission_at(ratios, level: float):
     return None
 
 
-def run_one(pair: str, nominal_dict: dict, true_dict: dict, method: str, seed: int,
-            missions: int, weights: Path, beta: float | None = None,
-            replan: bool = True) -> dict:
-    """One adaptation run, scored like ``uav-ls-rl adapt --json``."""
+def run_one(pair: str, method: str, seed: int, missions: int, weights: Path,
+            beta: float | None = None, replan: bool = True,
+            dicts: tuple[dict, dict] | None = None) -> dict:
+    """One adaptation run, scored like ``uav-ls-rl adapt --json``.
+
+    ``dicts``: the (nominal, true) scenario dictionaries (default: ``PAIRS[pair]``).
+    """
+    nominal_dict, true_dict = dicts if dicts is not None else PAIRS[pair]
     nominal, true = scenario_from_dict(nominal_dict), scenario_from_dict(true_dict)
     check_compatible(nominal, true)
     policy = QPolicy.load(weights, nominal)
@@ -287,6 +291,8 @@ def main() -> int:
                  [family[i - 1] for i in args.family_pick if 1 <= i <= len(family)])
     if args.write_pairs:
         args.write_pairs.mkdir(parents=True, exist_ok=True)
+        if not args.pairs:   # every named pair with the family
+            pairs = {**PAIRS, **pairs}
         for name, (nominal, true) in pairs.items():
             (args.write_pairs / f"{name}_nominal.yaml").write_text(yaml.safe_dump(nominal))
             (args.write_pairs / f"{name}_true.yaml").write_text(yaml.safe_dump(true))
@@ -300,8 +306,8 @@ def main() -> int:
         weights = nominal_weights(pair, nominal, args.cache, args.train_time)
         for method in args.methods:
             for seed in args.seeds:
-                run = run_one(pair, nominal, true, method, seed, args.missions, weights,
-                              args.beta, replan=not args.no_replan)
+                run = run_one(pair, method, seed, args.missions, weights, args.beta,
+                              replan=not args.no_replan, dicts=(nominal, true))
                 runs.append(run)
                 print(_row(run), flush=True)
                 if args.json:
