@@ -35,13 +35,13 @@ INPUTS = {("optimal", "--scenario"): None, ("plot", "--scenario"): None,
           ("demo", "--scenario"): None, ("demo", "--weights"): "policy.pt",
           ("demo", "--world"): None,
           ("adapt", "--scenario"): None, ("adapt", "--world"): None,
-          ("adapt", "--weights"): "policy.pt"}
+          ("adapt", "--weights"): "policy.pt", ("adapt", "--resume"): "adapt_checkpoint.pt"}
 OUTPUT_FILES = {("optimal", "--plot"), ("plan", "--plot"), ("evaluate", "--plot"),
                 ("plot", "--out"),
                 ("demo", "--out"), ("demo", "--record"), ("demo", "--save-weights")}
 OUTPUT_FOLDERS = {("train", "--out"), ("adapt", "--out"), ("sweep", "--out")}
-#: Outputs whose command checks them itself, after its missions.
-CHECKED_BY_THEIR_COMMAND = {("adapt", "--out")}
+#: Outputs whose command checks them itself, after its missions (none left).
+CHECKED_BY_THEIR_COMMAND: set = set()
 VALUES = {"--episodes", "--time-limit", "--stop-ratio", "--seed", "--preset", "--set",
           "--checkpoint-every", "--namespace", "--step-period", "--domain-id", "--timeout",
           "--missions", "--method", "--address", "--num-cpus"}
