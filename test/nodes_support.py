@@ -31,6 +31,7 @@ CONTRACT = {
     "/uav/waypoint": "geometry_msgs/msg/PoseStamped",
     "/user_rates": "std_msgs/msg/Float64MultiArray",
     "/sum_rate": "std_msgs/msg/Float64",
+    "/step_sum_rate": "std_msgs/msg/Float64MultiArray",
     "/uav/path": "nav_msgs/msg/Path",
     "/scenario/markers": "visualization_msgs/msg/MarkerArray",
 }
@@ -126,14 +127,15 @@ def read_recording(path) -> list[tuple[str, object]]:
 
 
 def retally(path, namespace: str, model) -> tuple[float, int, set]:
-    """Collected data, states and topics of a recording, from its uav/state and sum_rate."""
-    from uav_ls_rl.nodes.messages import DataTally, state_from_msg
-    tally, topics = DataTally(model.step_s), set()
+    """Collected data, states and topics of a recording, from its uav/state and step_sum_rate."""
+    from uav_ls_rl.nodes.messages import answer_from_msg, DataTally, state_from_msg
+    tally, topics, states = DataTally.of(model), set(), 0
     for topic, msg in read_recording(path):
         topics.add(topic)
         if topic == f"{namespace}/uav/state":
-            state_from_msg(msg)
-            tally.add_state(collecting=tally.states > 0)
-        elif topic == f"{namespace}/sum_rate":
-            tally.add_rate(msg.data)
-    return tally.collected, tally.states, topics
+            tally.add_state(state_from_msg(msg).step)
+            states += 1
+        elif topic == f"{namespace}/step_sum_rate":
+            assert not tally.add_rate(answer_from_msg(msg))
+    assert tally.complete
+    return tally.collected, states, topics

@@ -34,7 +34,7 @@ def test_sigint_closes_the_file_with_what_was_recorded(tmp_path):
     domain = free_domain()
     with Observing(domain, MODEL) as (observer, _), NodeGroup(domain, tmp_path) as group:
         recorder = group.start("mission_recorder", {"output": output})
-        wait_for(lambda: "recording 10 topics" in recorder.output(), 30, "the recorder")
+        wait_for(lambda: "recording 11 topics" in recorder.output(), 30, "the recorder")
         assert not output.exists()   # written under a temporary name until closed
         states = observer.create_publisher(Float64MultiArray, "uav/state", LATCHED)
         wait_for(lambda: states.get_subscription_count() >= 2, 20, "the recorder's match")
@@ -63,6 +63,21 @@ def test_output_that_is_not_mcap_is_refused(tmp_path):
     assert run.returncode == 2, run.stdout + run.stderr
     assert "must end in .mcap" in run.stderr and "Traceback" not in run.stderr
     assert not list(tmp_path.iterdir())
+
+
+def test_output_that_cannot_be_written_is_refused_at_start(tmp_path):
+    """A folder where the file should go, or a file where a folder should: one line, exit 2."""
+    (tmp_path / "folder.mcap").mkdir()
+    (tmp_path / "plain").write_text("a file")
+    domain = free_domain()
+    for output, text in ((tmp_path / "folder.mcap", "is a folder, not a file"),
+                         (tmp_path / "plain" / "x.mcap", "is not a folder")):
+        run = run_node(node_command("mission_recorder", f"output:={output}"), domain)
+        lines = [line for line in (run.stdout + run.stderr).splitlines() if line.strip()]
+        assert run.returncode == 2 and len(lines) == 1, lines
+        assert lines[0].startswith("[FATAL]") and text in lines[0]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["folder.mcap", "plain"]
+    assert not list((tmp_path / "folder.mcap").iterdir())
 
 
 def test_message_definition_has_each_dependency_once():

@@ -15,13 +15,14 @@ import subprocess
 import numpy as np
 import pytest
 import yaml
-from std_msgs.msg import Float64, Float64MultiArray, UInt8
+from std_msgs.msg import Float64MultiArray, UInt8
 
 from nodes_support import free_domain, group_alive, make_weights, node_command, wait_for
 from uav_ls_rl.nodes.harness import NodeGroup, Observing, ros_env
 from uav_ls_rl.mission import MissionModel
 from uav_ls_rl.nodes.common import LATCHED, RELIABLE
-from uav_ls_rl.nodes.messages import state_to_msg, UavState
+from uav_ls_rl.nodes.messages import (Answer, answer_from_msg, answer_to_msg, state_to_msg,
+                                      UavState)
 from uav_ls_rl.scenario import load_scenario, resolve_scenario_path
 
 SCENARIO = "paper_fig3_snr10"
@@ -35,11 +36,16 @@ def raw_state(*values) -> Float64MultiArray:
     return Float64MultiArray(data=[float(v) for v in values])
 
 
-def good_state(x, y, battery_wh, landed=False, done=False) -> Float64MultiArray:
+def good_state(x, y, battery_wh, landed=False, done=False, step=0) -> Float64MultiArray:
     """A well-formed state."""
     point = MODEL.index_of((x, y))
     return state_to_msg(UavState(x, y, battery_wh, landed, bool(MODEL.is_landing_spot[point]),
-                                 done))
+                                 done, step))
+
+
+def answer(step, sum_rate, channel=1) -> Float64MultiArray:
+    """A channel's answer for ``step``."""
+    return answer_to_msg(Answer(step, sum_rate, channel))
 
 
 @pytest.fixture
@@ -124,23 +130,30 @@ def test_channel_answers_each_good_state_once(peer, expected):
                                            "seed": 11})
     states = observer.create_publisher(Float64MultiArray, "/uav/state", LATCHED)
     wait_for(lambda: states.get_subscription_count() and observer.matched("/sum_rate")
-             and observer.matched("/user_rates"), 10, "the channel node")
-    bad = [raw_state(0, 0, 31), raw_state(0, math.nan, 31, 0, 0, 0),
-           raw_state(50, 0, 31, 0, 0, 0), raw_state(1100, 0, 31, 0, 0, 0),
-           raw_state(0, 0, 31, 0.5, 0, 0)]
+             and observer.matched("/user_rates") and observer.matched("/step_sum_rate"), 10,
+             "the channel node")
+    bad = [raw_state(0, 0, 31), raw_state(0, math.nan, 31, 0, 0, 0, 0),
+           raw_state(50, 0, 31, 0, 0, 0, 0), raw_state(1100, 0, 31, 0, 0, 0, 0),
+           raw_state(0, 0, 31, 0.5, 0, 0, 0), raw_state(0, 0, 31, 0, 0, 0, 1.5),
+           raw_state(0, 0, 31, 0, 0, 0, -1), raw_state(0, 0, 31, 0, 0, 0)]
     for msg in bad:
         states.publish(msg)
-    wait_for(lambda: count(channel, "dropped /uav/state") == len(bad), 5, "five warnings")
+    wait_for(lambda: count(channel, "dropped /uav/state") == len(bad), 5, "a warning each")
     points = [(800, 100), (0, 0), (500, 600), (800, 100), (1000, 1000)]
-    for x, y in points:
-        states.publish(good_state(x, y, 20.0))
+    for step, (x, y) in enumerate(points, 3):
+        states.publish(good_state(x, y, 20.0, step=step))
     sentinel = (300, 900)   # answered after everything before it (one reliable stream)
-    states.publish(good_state(*sentinel, 20.0))
+    states.publish(good_state(*sentinel, 20.0, step=40))
     wait_for(lambda: len(observer.received["/sum_rate"]) >= len(points) + 1
-             and len(observer.received["/user_rates"]) >= len(points) + 1, 5, "the answers")
+             and len(observer.received["/user_rates"]) >= len(points) + 1
+             and len(observer.received["/step_sum_rate"]) >= len(points) + 1, 5, "the answers")
     rates = [np.array(m.data) for m in observer.received["/user_rates"]]
     sums = [m.data for m in observer.received["/sum_rate"]]
-    assert len(rates) == len(sums) == len(points) + 1   # nothing for the bad states
+    answers = [answer_from_msg(m) for m in observer.received["/step_sum_rate"]]
+    assert len(rates) == len(sums) == len(answers) == len(points) + 1   # none for bad states
+    assert [a.step for a in answers] == [*range(3, 3 + len(points)), 40]
+    assert [a.sum_rate for a in answers] == sums
+    assert len({a.channel for a in answers}) == 1
     if expected:
         assert sums[-1] == MODEL.rates.expected_sum_rate[MODEL.index_of(sentinel)]
     rates, sums = rates[:-1], sums[:-1]
@@ -169,25 +182,25 @@ def test_policy_drops_bad_states_warns_when_states_stop_and_tallies(peer, tmp_pa
     node = group.start("policy_node", {"scenario": SCENARIO, "weights": weights,
                                        "state_timeout_s": 0.6, "channel_wait_s": 0.0})
     states = observer.create_publisher(Float64MultiArray, "/uav/state", LATCHED)
-    rates = observer.create_publisher(Float64, "/sum_rate", RELIABLE)
-    bad_rates = observer.create_publisher(Float64, "/sum_rate", RELIABLE)
+    rates = observer.create_publisher(Float64MultiArray, "/step_sum_rate", RELIABLE)
+    bad_rates = observer.create_publisher(Float64MultiArray, "/step_sum_rate", RELIABLE)
     waypoints = []
     observer.create_subscription(PoseStamped, "/uav/waypoint", waypoints.append, RELIABLE)
     wait_for(lambda: states.get_subscription_count() and rates.get_subscription_count()
              and observer.matched("/uav/cmd"), 20, "the policy node")
     wait_for(lambda: count(node, "stopped commanding"), 5, "the watchdog's first warning")
-    bad = [raw_state(0, 0, 31, 0, 0), raw_state(0, 0, math.nan, 0, 0, 0),
-           raw_state(150, 0, 31, 0, 0, 0), raw_state(0, 0, 40, 0, 0, 0),
-           raw_state(0, 0, 31, 0, 0, 2)]
+    bad = [raw_state(0, 0, 31, 0, 0, 0), raw_state(0, 0, math.nan, 0, 0, 0, 0),
+           raw_state(150, 0, 31, 0, 0, 0, 0), raw_state(0, 0, 40, 0, 0, 0, 0),
+           raw_state(0, 0, 31, 0, 0, 2, 0)]
     for i, msg in enumerate(bad, 1):
         states.publish(msg)
         wait_for(lambda: count(node, "dropped /uav/state") == i, 5, f"dropped state {i}")
-    wait_for(lambda: bad_rates.get_subscription_count(), 20, "the policy's /sum_rate")
-    bad_rates.publish(Float64(data=math.nan))
-    wait_for(lambda: count(node, "dropped /sum_rate") == 1, 5, "the dropped rate")
+    wait_for(lambda: bad_rates.get_subscription_count(), 20, "the policy's step_sum_rate")
+    bad_rates.publish(answer(1, math.nan))
+    wait_for(lambda: count(node, "dropped step_sum_rate") == 1, 5, "the dropped rate")
     assert not observer.commands
 
-    rates.publish(Float64(data=1.0))   # the initial state's rate: not collected
+    rates.publish(answer(0, 1.0))   # the initial state's rate: not collected
     states.publish(good_state(0, 0, FULL_WH))
     wait_for(lambda: len(observer.commands) == 1 and waypoints, 5, "the first command")
     action = observer.commands[0][1]
@@ -200,12 +213,13 @@ def test_policy_drops_bad_states_warns_when_states_stop_and_tallies(peer, tmp_pa
     wait_for(lambda: count(node, "stopped commanding") > warnings, 3, "the watchdog")
     assert len(observer.commands) == 1
     x, y = target
-    rates.publish(Float64(data=2.0))
-    states.publish(good_state(x, y, FULL_WH - FLIGHT_WH))
+    rates.publish(answer(1, 2.0))
+    states.publish(good_state(x, y, FULL_WH - FLIGHT_WH, step=1))
     wait_for(lambda: len(observer.commands) == 2, 5, "the command after the pause")
     assert count(node, "is back") == 2
-    rates.publish(Float64(data=4.0))
-    states.publish(good_state(x, y, 0.5, done=True))
+    rates.publish(answer(1, 2.0))   # a duplicate: counted once
+    rates.publish(answer(2, 4.0))
+    states.publish(good_state(x, y, 0.5, done=True, step=2))
     wait_for(lambda: count(node, "mission done:"), 5, "the tally")
     assert f"collected {MODEL.step_s * 6.0:.6f} bit/Hz over 2 steps" in node.output()
     assert len(observer.commands) == 2
@@ -229,6 +243,9 @@ def test_nodes_refuse_bad_weights_and_parameters_with_one_line(tmp_path):
         "no shipped weights": node_command("policy_node", f"scenario:={custom}"),
         "no such scenario file": node_command("channel_node", "scenario:=/nonexistent.yaml"),
         "out of range": node_command("uav_sim_node", "step_period_s:=-1.0"),
+        "save_weights file is a folder, not a file": node_command(
+            "policy_node", f"scenario:={SCENARIO}", "learn:=true",
+            f"weights:={make_weights(tmp_path / 'ok.pt', SCENARIO)}", f"save_weights:={tmp_path}"),
     }
     env = ros_env(free_domain())
     running = {text: subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE,

@@ -24,6 +24,7 @@ from std_msgs.msg import UInt8
 from nodes_support import CONTRACT, free_domain, group_alive, make_weights, retally, wait_for
 from uav_ls_rl.nodes.harness import NodeGroup, Observing, start_mission
 from uav_ls_rl.mission import fly, MissionModel
+from uav_ls_rl.nodes.messages import answer_from_msg
 from uav_ls_rl.scenario import load_scenario, resolve_scenario_path
 
 SCENARIO = "paper_fig3_snr10"
@@ -90,7 +91,8 @@ def test_outside_subscriber_sees_every_topic_with_its_type(mission):
         assert types.get(topic) == [msg_type], topic
         assert observer.received[topic], f"nothing received on {topic}"
     state = observer.received["/uav/state"][0]
-    assert state.layout.dim[0].label == "x_m,y_m,battery_wh,landed,ls_available,done"
+    assert state.layout.dim[0].label == "x_m,y_m,battery_wh,landed,ls_available,done,step"
+    assert [s.step for _, s in observer.states] == list(range(len(observer.states)))
     assert len(observer.states) == mission.reference.steps + 1   # initial state + one per step
     altitude = model.scenario.altitude_m
     poses = observer.received["/uav/pose"]
@@ -113,6 +115,10 @@ def test_outside_subscriber_sees_every_topic_with_its_type(mission):
     for r, s in zip(rates, sums):
         assert len(r.data) == len(model.scenario.users_m)
         assert math.isclose(sum(r.data), s.data, rel_tol=1e-12)
+    answers = [answer_from_msg(m) for m in observer.received["/step_sum_rate"]]
+    assert [a.sum_rate for a in answers] == [s.data for s in sums]
+    assert [a.step for a in answers] == list(range(len(observer.states) - len(answers),
+                                                   len(observer.states)))
     assert len(observer.received["/uav/path"][-1].poses) == len(observer.states)
     namespaces = {m.ns for m in observer.received["/scenario/markers"][0].markers}
     assert {"users", "landing_spots", "start", "final"} <= namespaces
@@ -170,7 +176,7 @@ def test_two_namespaced_missions_fly_at_once_on_one_domain(tmp_path):
             (tmp_path / ns[1:]).mkdir()
             m.group = stack.enter_context(NodeGroup(domain, tmp_path / ns[1:], namespace=ns))
         recorder = missions["/uav2"].group.start("mission_recorder", {"output": recording})
-        wait_for(lambda: "recording 10 topics of namespace /uav2" in recorder.output(), 30,
+        wait_for(lambda: "recording 11 topics of namespace /uav2" in recorder.output(), 30,
                  "the recorder")
         for ns, m in missions.items():
             path = str(resolve_scenario_path(m.scenario))

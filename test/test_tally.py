@@ -1,6 +1,6 @@
 # Copyright 2026 The uav_ls_rl authors
 # SPDX-License-Identifier: Apache-2.0
-"""The policy's data tally: right, or saying it is incomplete, whatever the channel does."""
+"""The data tally keyed by step: exact, or saying it is incomplete or a conflict."""
 
 from __future__ import annotations
 
@@ -9,103 +9,154 @@ import math
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from uav_ls_rl.nodes.messages import DataTally
+from uav_ls_rl.nodes.messages import (Answer, answer_from_msg, answer_to_msg, DataTally,
+                                      MAX_CHANNELS, state_from_msg, state_to_msg, UavState)
 
 #: Depth of the simulator's latched ``/uav/state`` history (``LATCHED`` in nodes.common).
 HISTORY = 10
 
 
-def _fly(rates, missed_at_start, restarts, interleave, lost=(), history_lost=False):
+def _tally(max_steps: int = 1000) -> DataTally:
+    return DataTally(step_s=2.0, max_steps=max_steps)
+
+
+def _fly(rates, restarts, delays, lost=(), duplicated=()):
     """Replay one mission into a tally as the policy receives it.
 
-    ``rates[i]`` is the rate of state ``i`` (state 0 the initial one). The first channel
-    answers from state 0 (the policy misses its first ``missed_at_start`` answers); at
-    each ``(state, delay)`` of ``restarts`` it dies before answering ``state`` and a new one
-    starts ``delay`` states later, answering the latched history first. The answers
-    numbered ``lost`` (over the whole mission) never arrive; the node tells which of
-    states 0 and 1 the first rate it receives answers, so those two are never lost here
-    (reliable delivery loses nothing once matched).
+    ``rates[i]`` is the rate of state ``i`` (0 the initial one). The channel answers each
+    state; at each ``(state, gap)`` of ``restarts`` it dies before answering ``state`` and a
+    new run (a new channel number) starts ``gap`` states later, answering the latched
+    history first. Answer ``i`` arrives ``delays[i % len(delays)]`` states after its state
+    (-1: just before it), never before an answer sent earlier; the answers numbered ``lost``
+    never arrive, those numbered ``duplicated`` arrive twice.
     """
-    tally = DataTally(step_s=2.0)
-    answers = []              # (after which state it arrives, sequence, rate, source)
-    sequence, source, dead = 0, 0, dict(restarts)
-    state = 0
+    answers, channel, dead, state = [], 100, dict(restarts), 0
     while state < len(rates):
         if state in dead:
             back = min(state + dead.pop(state), len(rates) - 1)
-            sequence, source = 1000 * (source + 1), source + 1   # numbers start anywhere
-            for old in range(max(0, back - HISTORY + 1), back):   # the latched history
-                sequence += 1
-                if not history_lost:   # else: sent before the policy matched the new node
-                    answers.append((back, sequence, rates[old], source))
+            channel += 1
+            answers += [(back, old, channel) for old in range(max(0, back - HISTORY + 1), back)]
             state = back
             continue
-        sequence += 1
-        answers.append((state + interleave, sequence, rates[state], source))
+        answers.append((state, state, channel))
         state += 1
-    last = len(answers) - 1   # the final state's answer arrives: the tally waits for it
-    answers = [a for i, a in enumerate(answers)
-               if i >= missed_at_start and (i not in lost or i == last)]
-    answers.sort(key=lambda a: a[0])   # stable: each stream stays in order
-    pending = iter(answers)
+    arrivals, at = [], -1
+    for i, (sent_at, step, run) in enumerate(answers):
+        at = max(at, sent_at + delays[i % len(delays)])   # in the order they were sent
+        if i not in lost:
+            arrivals += [(at, i, Answer(step, rates[step], run))] * (
+                2 if i in duplicated else 1)
+    arrivals.sort(key=lambda a: a[:2])
+    tally, pending = _tally(), iter(arrivals)
     upcoming = next(pending, None)
     for state in range(len(rates)):
-        tally.add_state(collecting=state > 0)
-        while upcoming is not None and upcoming[0] <= state:
-            tally.add_rate(upcoming[2], upcoming[1], upcoming[3])
+        while upcoming is not None and upcoming[0] < state:
+            tally.add_rate(upcoming[2])
             upcoming = next(pending, None)
+        tally.add_state(state)
     while upcoming is not None:
-        tally.add_rate(upcoming[2], upcoming[1], upcoming[3])
+        tally.add_rate(upcoming[2])
         upcoming = next(pending, None)
-    if tally.streams and tally.streams[0][0][2] == 0:   # as policy_node: the channel of
-        tally.first_stream_start = missed_at_start      # the first command, state 0 or 1
     return tally
 
 
 @settings(max_examples=300, deadline=None)
 @given(rates=st.lists(st.floats(0.0, 100.0), min_size=2, max_size=60),
-       missed=st.integers(0, 1), interleave=st.integers(0, 2),
        restarts=st.lists(st.tuples(st.integers(1, 59), st.integers(0, 15)), max_size=3,
                          unique_by=lambda r: r[0]),
-       lost=st.sets(st.integers(2, 80), max_size=3), history_lost=st.booleans())
-def test_tally_is_right_or_incomplete_and_never_above_the_truth(rates, missed, interleave,
-                                                                restarts, lost, history_lost):
-    tally = _fly(rates, missed, restarts, interleave, lost, history_lost)
+       delays=st.lists(st.integers(-1, 2), min_size=1, max_size=5),
+       lost=st.sets(st.integers(0, 80), max_size=3),
+       duplicated=st.sets(st.integers(0, 80), max_size=5))
+def test_tally_is_exact_or_incomplete_and_never_above_the_truth(rates, restarts, delays, lost,
+                                                                duplicated):
+    tally = _fly(rates, restarts, delays, lost, duplicated)
     truth = 2.0 * sum(rates[1:])
+    assert not tally.conflict and tally.dropped == 0   # restarts never interleave
     assert tally.collected <= truth * (1 + 1e-12) + 1e-9
-    if not tally.incomplete:
+    assert tally.paired_steps <= len(rates) - 1 == tally.steps
+    if tally.complete:
         assert math.isclose(tally.collected, truth, rel_tol=1e-12, abs_tol=1e-9)
-    assert tally.paired_steps <= len(rates) - 1
+    if not lost and not restarts:
+        assert tally.complete
 
 
 def test_a_restart_that_replays_the_history_counts_each_step_once():
     rates = [float(i + 1) for i in range(40)]
-    tally = _fly(rates, 1, [(20, 3)], 0)
-    assert tally.restarted and not tally.incomplete
+    tally = _fly(rates, [(20, 3)], [0])
+    assert len(tally.answers) == 2 and not tally.conflict and tally.complete
     assert tally.collected == 2.0 * sum(rates[1:])
-    assert len(tally.rates) > len(rates)   # the replayed answers did arrive
 
 
 def test_a_restart_after_a_long_gap_is_incomplete_and_counts_only_what_is_sure():
     rates = [1.0] * 60
-    tally = _fly(rates, 1, [(10, 30)], 0)
-    assert tally.restarted and tally.incomplete
-    assert tally.paired_steps < 59 and tally.collected == 2.0 * tally.paired_steps
+    tally = _fly(rates, [(10, 30)], [0])
+    assert not tally.complete and tally.paired_steps < 59
+    assert tally.collected == 2.0 * tally.paired_steps
 
 
-def test_without_a_known_start_a_restart_counts_the_last_run_only():
-    rates = [float(i) for i in range(30)]
-    tally = _fly(rates, 0, [(15, 2)], 0)
-    tally.first_stream_start = None
-    assert tally.incomplete and tally.collected <= 2.0 * sum(rates[1:])
+def _mission(tally, rates, channel, intruder=None, join_at=0):
+    """States and the channel's answers; from ``join_at`` ``intruder(step)`` answers too."""
+    for step, rate in enumerate(rates):
+        tally.add_state(step)
+        tally.add_rate(Answer(step, rate, channel))
+        if intruder is not None and step >= join_at:
+            tally.add_rate(intruder(step))
 
 
-def test_one_channel_run_pairs_as_before():
-    tally = DataTally(step_s=1.0)
-    for i in range(5):
-        tally.add_state(collecting=i > 0)
-    for rate in (2.0, 3.0, 4.0, 5.0):   # the initial state's rate was missed
-        tally.add_rate(rate)
-    assert tally.complete is False and tally.collected == 14.0 and not tally.incomplete
-    tally.add_rate(6.0, None)
-    assert tally.complete and tally.collected == 18.0
+def test_a_second_channel_answering_at_once_is_a_conflict_never_above_either():
+    rates = [float(i % 7) for i in range(50)]
+    truth = 2.0 * sum(rates[1:])
+    for join_at in (0, 10, 30):   # 73 times the rates, as a channel of a louder scenario
+        for factor in (73.0, 1.0, 0.5):   # louder, identical, quieter
+            tally = _tally()
+            _mission(tally, rates, 1, lambda s: Answer(s, factor * rates[s], 2), join_at)
+            assert tally.conflict and tally.complete
+            assert tally.collected == min(factor, 1.0) * truth + (factor < 1) * (
+                (1 - factor) * 2.0 * sum(rates[1:join_at]))
+    tally = _tally()   # a second run that answers steps the first never did: not counted
+    _mission(tally, rates[:20], 1, lambda s: Answer(s, rates[s], 2), 5)
+    tally.add_state(20)
+    tally.add_rate(Answer(20, 1.0, 2))
+    assert tally.conflict and not tally.complete and tally.collected == 2.0 * sum(rates[1:20])
+
+
+def test_a_flood_before_the_mission_is_dropped_and_memory_stays_bounded():
+    tally = _tally(max_steps=300)
+    tally.add_state(0)
+    for i in range(10_000):   # a foreign publisher numbering answers as it likes
+        tally.add_rate(Answer(i % 5000, 50.0, 9))
+    assert tally.dropped == 10_000 - 4   # only steps 0 and 1 may come before state 1
+    assert sum(map(len, tally.answers.values())) == 2
+    rates = [3.0] * 20
+    _mission(tally, rates, 1)
+    assert not tally.conflict and tally.complete and tally.collected == 2.0 * 3.0 * 19
+    for channel in range(10, 10 + 2 * MAX_CHANNELS):   # a new channel number every message
+        tally.add_rate(Answer(5, 1.0, channel))
+    assert len(tally.answers) == MAX_CHANNELS
+    tally.add_state(10 ** 9)   # a state beyond any mission counts up to max_steps only
+    assert tally.steps == 300
+    tally.add_rate(Answer(299, 1.0, 1))
+    tally.add_rate(Answer(301, 1.0, 1))
+    assert len(tally.answers[1]) == 21
+
+
+def test_the_wire_carries_the_step_and_refuses_what_is_not_a_state_or_answer():
+    state = UavState(100.0, 0.0, 30.5, False, True, False, 12)
+    msg = state_to_msg(state)
+    assert msg.layout.dim[0].label == "x_m,y_m,battery_wh,landed,ls_available,done,step"
+    assert state_from_msg(msg) == state
+    answer = Answer(12, 3.25, 2 ** 52 - 1)
+    assert answer_from_msg(answer_to_msg(answer)) == answer
+    bad_step = state_to_msg(state)
+    bad_step.data = list(bad_step.data[:6]) + [1.5]
+    relabelled = answer_to_msg(answer)
+    relabelled.layout.dim[0].label = "a,b,c"
+    for bad, text in ((bad_step, "step must be a whole number"),
+                      (relabelled, "layout is labelled"),
+                      (answer_to_msg(Answer(1, -1.0, 1)), "negative")):
+        try:
+            (state_from_msg if bad is bad_step else answer_from_msg)(bad)
+        except ValueError as exc:
+            assert text in str(exc)
+        else:
+            raise AssertionError(f"accepted: {text}")

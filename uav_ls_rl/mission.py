@@ -198,6 +198,7 @@ class UavState:
     landed: bool
     ls_available: bool
     done: bool
+    step: int = 0   # the mission's state number: 0 the initial state, then one per step
 
 
 @dataclass

@@ -2,15 +2,19 @@
 # SPDX-License-Identifier: Apache-2.0
 """``channel_node``: the users' rates at the UAV's position, one answer per ``uav/state``.
 
-For every state received it publishes the K rates on ``user_rates`` and their sum on
-``sum_rate`` (relative names: the node's namespace): under freshly drawn fading
-(``RateMaps.sample_rates``, seeded) or, with ``expected:=true``, the exact expected
-rates that evaluation uses. A malformed or off-grid state is logged and dropped, so it
-gets no answer.
+For every state received it publishes the K rates on ``user_rates``, their sum on
+``sum_rate`` and the answer on ``step_sum_rate``: ``[step, sum_rate, channel]``, naming
+the state's ``step`` and this run (relative names: the node's namespace). The rates come
+from freshly drawn fading (``RateMaps.sample_rates``, seeded) or, with ``expected:=true``,
+are the exact expected rates that evaluation uses. A malformed or off-grid state is
+logged (throttled, with a count) and dropped, so it gets no answer. Only one channel may
+answer a mission: it warns while another run answers on ``step_sum_rate`` or something
+else publishes on ``sum_rate``.
 """
 
 from __future__ import annotations
 
+import secrets
 import sys
 
 import numpy as np
@@ -18,8 +22,11 @@ from rclpy.node import Node
 from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
 
 from uav_ls_rl.mission import MissionModel
-from uav_ls_rl.nodes.common import DEFAULT_SCENARIO, declare, LATCHED_QUEUE, RELIABLE, run
-from uav_ls_rl.nodes.messages import grid_point, state_from_msg
+from uav_ls_rl.nodes.common import (DEFAULT_SCENARIO, declare, LATCHED_QUEUE, RELIABLE,
+                                    RELIABLE_QUEUE, RepeatedWarning, run,
+                                    SumRateIntruders)
+from uav_ls_rl.nodes.messages import (Answer, answer_from_msg, answer_to_msg,
+                                      EXACT_INTEGERS, grid_point, state_from_msg)
 from uav_ls_rl.scenario import load_scenario
 
 
@@ -35,12 +42,21 @@ class ChannelNode(Node):
         seed = declare(self, "seed", 0, "seed of the fading generator", 0, 2 ** 31 - 1)
         self.model = MissionModel(scenario)
         self.rng = np.random.default_rng(seed)
+        self.channel = 1 + secrets.randbelow(EXACT_INTEGERS - 1)   # this run, on the wire
+        self.dropped, self.others, self.foreign_sum_rate = (RepeatedWarning(self)
+                                                            for _ in range(3))
         self.rates_pub = self.create_publisher(Float64MultiArray, "user_rates", RELIABLE)
         self.sum_pub = self.create_publisher(Float64, "sum_rate", RELIABLE)
+        self.answer_pub = self.create_publisher(Float64MultiArray, "step_sum_rate", RELIABLE)
         self.create_subscription(Float64MultiArray, "uav/state", self.on_state, LATCHED_QUEUE)
+        self.create_subscription(Float64MultiArray, "step_sum_rate", self.on_answer,
+                                 RELIABLE_QUEUE)
+        self.intruders = SumRateIntruders(self)
+        self.create_timer(0.5, self.check_sum_rate)
         self.get_logger().info(
             f"scenario {scenario.name}: {len(scenario.users_m)} users, "
-            f"{'expected rates' if self.expected else f'{scenario.fading} fading, seed {seed}'}")
+            f"{'expected rates' if self.expected else f'{scenario.fading} fading, seed {seed}'}"
+            f", answering as channel {self.channel}")
 
     def on_state(self, msg: Float64MultiArray) -> None:
         """Answer one state with its rates; drop what is malformed."""
@@ -48,7 +64,7 @@ class ChannelNode(Node):
             state = state_from_msg(msg)
             point = grid_point(self.model, state.x_m, state.y_m)
         except ValueError as exc:
-            self.get_logger().warn(f"dropped /uav/state: {exc}")
+            self.dropped(f"dropped /uav/state: {exc}")
             return
         if self.expected:
             rates = self.model.rates.expected_rates[point]
@@ -61,6 +77,28 @@ class ChannelNode(Node):
         out.data = rates.tolist()
         self.rates_pub.publish(out)
         self.sum_pub.publish(Float64(data=total))
+        self.answer_pub.publish(answer_to_msg(Answer(state.step, total, self.channel)))
+
+    def on_answer(self, msg: Float64MultiArray) -> None:
+        """Warn while another channel run answers this mission's states."""
+        try:
+            answer = answer_from_msg(msg)
+        except ValueError:
+            answer = None
+        if answer is not None and answer.channel == self.channel:
+            return
+        whose = "malformed" if answer is None else f"channel {answer.channel}"
+        self.others(f"another publisher answers on {self.answer_pub.topic_name} ({whose}): "
+                    f"only one channel may answer a mission; its tally is CONFLICT")
+
+    def check_sum_rate(self) -> None:
+        """Warn while ``sum_rate`` has a publisher that is not a channel."""
+        extra = self.intruders.count()
+        if extra:
+            self.foreign_sum_rate(
+                f"{extra} other publisher(s) on {self.sum_pub.topic_name}: subscribers of "
+                f"plain sum_rate get their messages mixed with this channel's (the policy "
+                f"tallies step_sum_rate only)")
 
 
 def main(args: list[str] | None = None) -> int:

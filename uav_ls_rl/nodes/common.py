@@ -7,6 +7,7 @@ from __future__ import annotations
 import os
 import re
 import sys
+import time
 from typing import Any, Callable
 
 import rclpy
@@ -26,6 +27,10 @@ LATCHED = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 DEFAULT_SCENARIO = "paper_fig3_snr10"
+#: A repeated warning (a flood of bad messages) is logged for its first ``WARN_FIRST``
+#: occurrences, then at most every ``WARN_EVERY_S``, each line with the count so far.
+WARN_FIRST = 10
+WARN_EVERY_S = 5.0
 
 
 def declare(node: Node, name: str, default: Any, description: str,
@@ -42,6 +47,50 @@ def declare(node: Node, name: str, default: Any, description: str,
             descriptor.floating_point_range = [FloatingPointRange(
                 from_value=float(low), to_value=float(high), step=float(step))]
     return node.declare_parameter(name, default, descriptor).value
+
+
+class RepeatedWarning:
+    """A node's warning that may repeat without end: logged with a count, then throttled.
+
+    Each has its own logger object (of the node's name), so that the throttle of one
+    (``throttle_duration_sec``, kept per logger and call site by rclpy) never hides another.
+    """
+
+    def __init__(self, node: Node):
+        self.count = 0
+        self._logger = rclpy.logging.get_logger(node.get_logger().name)
+
+    def __call__(self, text: str) -> None:
+        """Count one occurrence and log it, unless the throttle holds it back."""
+        self.count += 1
+        line = f"{text} ({self.count} so far)"
+        if self.count <= WARN_FIRST:
+            self._logger.warning(line)
+        else:
+            self._logger.warning(line, throttle_duration_sec=WARN_EVERY_S)
+
+
+class SumRateIntruders:
+    """Publishers on ``sum_rate`` that are not channels, seen for at least ``settle_s``.
+
+    A channel publishes ``sum_rate`` and ``step_sum_rate`` (a killed one stays listed on
+    both for a while), so a surplus on ``sum_rate`` is foreign once it lasts: a new
+    channel's two publishers are discovered a moment apart.
+    """
+
+    def __init__(self, node: Node, settle_s: float = 1.0):
+        self.node, self.settle_s = node, settle_s
+        self.sum_rate = node.resolve_topic_name("sum_rate")
+        self.answers = node.resolve_topic_name("step_sum_rate")
+        self.since: float | None = None
+
+    def count(self) -> int:
+        """How many foreign ``sum_rate`` publishers there are now (0 until settled)."""
+        extra = self.node.count_publishers(self.sum_rate) - self.node.count_publishers(
+            self.answers)
+        now = time.monotonic()
+        self.since = (self.since or now) if extra > 0 else None
+        return extra if self.since is not None and now - self.since >= self.settle_s else 0
 
 
 def run(make_node: Callable[[], Node], args: list[str] | None = None) -> int:

@@ -32,7 +32,7 @@ from uav_ls_rl.share import find_share_file
 #: The nodes of a simulated mission, in the order they start.
 NODES = ("uav_sim_node", "channel_node", "policy_node")
 #: What the demo needs to follow a mission; tests observe every topic of the contract.
-FOLLOWED_TOPICS = ("uav/state", "uav/cmd", "sum_rate", "user_rates")
+FOLLOWED_TOPICS = ("uav/state", "uav/cmd", "step_sum_rate", "sum_rate", "user_rates")
 _DDS_KEYS = ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "RMW_IMPLEMENTATION",
              "FASTRTPS_DEFAULT_PROFILES_FILE", "ROS_LOCALHOST_ONLY")
 
@@ -248,8 +248,8 @@ def start_mission(group: NodeGroup, observer, node_params: dict, deadline: float
 
     One at a time because Fast DDS participants that start in the same instant can miss
     each other's first announcements and only meet at the next one, 3 s later. The
-    observer (and each of ``also``, e.g. a recorder) matches ``sum_rate`` before the first
-    step, so its tally is complete; the policy sends its first command only once the
+    observer (and each of ``also``, e.g. a recorder) matches the channel's topics before the
+    first step, so its tally is complete; the policy sends its first command only once the
     simulator, the observer and ``also`` all subscribe to ``uav/cmd`` (unless
     ``node_params["policy_node"]`` sets its own ``min_subscribers``).
     """
@@ -259,8 +259,8 @@ def start_mission(group: NodeGroup, observer, node_params: dict, deadline: float
                lambda: observer.states and all(w.matched("uav/state") for w in watchers))
     group.start("channel_node", node_params["channel_node"], params_file())
     wait_until(group, deadline, "channel_node did not come up",
-               lambda: all(w.matched("sum_rate") and w.matched("user_rates")
-                           for w in watchers))
+               lambda: all(w.matched("step_sum_rate") and w.matched("sum_rate")
+                           and w.matched("user_rates") for w in watchers))
     group.start("policy_node", {"min_subscribers": 2 + len(also),
                                 **node_params["policy_node"]}, params_file())
 

@@ -12,6 +12,7 @@ counts it (:class:`~uav_ls_rl.mavlink.MissionEnergy`), so it replaces ``uav_sim_
 from __future__ import annotations
 
 import sys
+from dataclasses import replace
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped
@@ -214,8 +215,8 @@ class MavlinkBridgeNode(Node):
         if state is None:
             self._log("warn", "no position telemetry yet: uav/state not published")
             return
-        if self.state_pub is not None:
-            self._publish(self.state_pub, state_to_msg(state))
+        if self.state_pub is not None:   # step: the completed steps, 0 for the initial state
+            self._publish(self.state_pub, state_to_msg(replace(state, step=self.energy.steps)))
         if state.done:
             self._finish((state.x_m, state.y_m), drain)
 

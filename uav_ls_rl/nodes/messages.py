@@ -1,14 +1,20 @@
 # Copyright 2026 The uav_ls_rl authors
 # SPDX-License-Identifier: Apache-2.0
-"""The ``/uav/state`` message: ``[x_m, y_m, battery_wh, landed, ls_available, done]``.
+"""The wire of a mission: the ``uav/state`` message, the channel's answer, the data tally.
 
-Published by ``uav_sim_node`` (or by ``mavlink_bridge_node`` on a real flight) and read
-by ``policy_node`` and ``channel_node``; one encoder and one validating decoder serve all.
+``uav/state`` is ``[x_m, y_m, battery_wh, landed, ls_available, done, step]``: ``step``
+numbers the mission's states (0 = the initial state, then one per step). Published by
+``uav_sim_node`` (or by ``mavlink_bridge_node`` on a real flight) and read by
+``policy_node`` and ``channel_node``. ``channel_node`` answers each state on
+``step_sum_rate`` with ``[step, sum_rate, channel]``: the step it answers, the sum rate
+there and which channel run sent it. One encoder and one validating decoder per message
+serve every node.
 """
 
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
@@ -16,33 +22,78 @@ from uav_ls_rl.grid import checked_point_index
 from uav_ls_rl.mission import UavState
 from uav_ls_rl.units import j_to_wh, wh_to_j
 
-STATE_LABELS = ("x_m", "y_m", "battery_wh", "landed", "ls_available", "done")
+STATE_LABELS = ("x_m", "y_m", "battery_wh", "landed", "ls_available", "done", "step")
+ANSWER_LABELS = ("step", "sum_rate", "channel")
+#: Integers a float64 carries exactly: steps and channel numbers stay below.
+EXACT_INTEGERS = 2 ** 52
+
+
+def _labelled(labels: tuple[str, ...], values: list[float]) -> Float64MultiArray:
+    msg = Float64MultiArray()
+    msg.layout.dim = [MultiArrayDimension(label=",".join(labels), size=len(labels),
+                                          stride=len(labels))]
+    msg.data = [float(v) for v in values]
+    return msg
+
+
+def _values(msg: Float64MultiArray, labels: tuple[str, ...], topic: str) -> list[float]:
+    """The values of a labelled array, checked: length, labels (if any), finite."""
+    data = list(msg.data)
+    if len(data) != len(labels):
+        raise ValueError(f"{topic} must have {len(labels)} values {list(labels)}, "
+                         f"got {len(data)}")
+    if msg.layout.dim and msg.layout.dim[0].label != ",".join(labels):
+        raise ValueError(f"{topic} layout is labelled {msg.layout.dim[0].label[:80]!r}, "
+                         f"not {','.join(labels)!r}")
+    for label, value in zip(labels, data):
+        if not math.isfinite(value):
+            raise ValueError(f"{topic} {label} is not finite ({value})")
+    return data
+
+
+def _count(topic: str, label: str, value: float) -> int:
+    if not (0 <= value < EXACT_INTEGERS and value == int(value)):
+        raise ValueError(f"{topic} {label} must be a whole number in [0, 2^52), got {value}")
+    return int(value)
 
 
 def state_to_msg(state: UavState) -> Float64MultiArray:
     """Encode a state, with its layout dimension labelled by the field names."""
-    msg = Float64MultiArray()
-    msg.layout.dim = [MultiArrayDimension(label=",".join(STATE_LABELS),
-                                          size=len(STATE_LABELS), stride=len(STATE_LABELS))]
-    msg.data = [float(state.x_m), float(state.y_m), float(state.battery_wh),
-                float(state.landed), float(state.ls_available), float(state.done)]
-    return msg
+    return _labelled(STATE_LABELS, [state.x_m, state.y_m, state.battery_wh, state.landed,
+                                    state.ls_available, state.done, state.step])
 
 
 def state_from_msg(msg: Float64MultiArray) -> UavState:
     """Decode and validate a state; ``ValueError`` names what is wrong with a bad message."""
-    data = list(msg.data)
-    if len(data) != len(STATE_LABELS):
-        raise ValueError(f"/uav/state must have {len(STATE_LABELS)} values "
-                         f"{list(STATE_LABELS)}, got {len(data)}")
-    for label, value in zip(STATE_LABELS, data):
-        if not math.isfinite(value):
-            raise ValueError(f"/uav/state {label} is not finite ({value})")
-    for label, value in zip(STATE_LABELS[3:], data[3:]):
+    data = _values(msg, STATE_LABELS, "/uav/state")
+    for label, value in zip(STATE_LABELS[3:6], data[3:6]):
         if value not in (0.0, 1.0):
             raise ValueError(f"/uav/state {label} must be 0 or 1, got {value}")
-    x, y, battery, landed, ls_available, done = data
-    return UavState(x, y, battery, bool(landed), bool(ls_available), bool(done))
+    x, y, battery, landed, ls_available, done, step = data
+    return UavState(x, y, battery, bool(landed), bool(ls_available), bool(done),
+                    _count("/uav/state", "step", step))
+
+
+class Answer(NamedTuple):
+    """One ``step_sum_rate`` message: the channel's answer to the state of ``step``."""
+
+    step: int
+    sum_rate: float
+    channel: int    # drawn by each channel run at start: two runs never share it
+
+
+def answer_to_msg(answer: Answer) -> Float64MultiArray:
+    """Encode an answer, its layout dimension labelled by the field names."""
+    return _labelled(ANSWER_LABELS, list(answer))
+
+
+def answer_from_msg(msg: Float64MultiArray) -> Answer:
+    """Decode and validate an answer; ``ValueError`` names what is wrong."""
+    step, rate, channel = _values(msg, ANSWER_LABELS, "step_sum_rate")
+    if rate < 0:
+        raise ValueError(f"step_sum_rate sum_rate {rate} is negative")
+    return Answer(_count("step_sum_rate", "step", step), rate,
+                  _count("step_sum_rate", "channel", channel))
 
 
 def grid_point(model, x_m: float, y_m: float, tolerance_m: float = 1e-3) -> int:
@@ -63,114 +114,85 @@ def spent_of(model, state: UavState) -> int:
     return int(model.energy.spent_from_remaining_j(wh_to_j(state.battery_wh)))
 
 
-def mission_state(model, point: int, spent: int, landed: bool) -> UavState:
+def mission_state(model, point: int, spent: int, landed: bool, step: int) -> UavState:
     """The ``/uav/state`` content of a core state (``done`` once the battery is exhausted)."""
     x, y = model.points_m[point]
     return UavState(float(x), float(y), j_to_wh(float(model.energy.remaining_j(spent))),
                     bool(landed), bool(model.is_landing_spot[point]),
-                    bool(model.energy.exhausted(spent)))
+                    bool(model.energy.exhausted(spent)), int(step))
+
+
+def longest_mission(model) -> int:
+    """An upper bound on a mission's steps: each step spends at least one energy unit."""
+    return int(model.energy.last_spent) + 1
+
+
+#: Channel runs one tally keeps answers from; answers from more are dropped and counted.
+MAX_CHANNELS = 8
 
 
 class DataTally:
-    """Collected data from ``/sum_rate``, each rate paired with the state it answers.
+    """Collected data of one mission: ``step_s`` times the sum rate of each step, by step.
 
-    ``channel_node`` answers every state with one ``/sum_rate``, in order, and a step
-    collects ``dt * sum_rate`` of the state it ends in: the initial state's rate is not
-    collected. The rates of one ``channel_node`` form a *stream*, numbered one by one by
-    their publication sequence number (where the numbers start depends on the
-    middleware: only their differences count). A new
-    stream (a new publisher, or a number that does not follow: the node was restarted, or
-    answers were lost) may answer the latched history of states once more, so pairing by
-    order alone would count steps twice. Pairing:
-
-    * One stream of unknown start: rates published before this subscriber matched are
-      missed at the *start* of the stream (reliable delivery loses nothing later), so the
-      tally is ``dt`` times the sum of the last ``min(rates received, steps)`` rates.
-    * When it is known which state the first stream's first rate answers
-      (``first_stream_start``: the caller can tell in a fresh mission), each of its rates
-      is paired by its number, whatever was missed at the end.
-    * Several streams: the newest stream's rates answer the last states, once rates have
-      stopped coming (the caller waits for that). Each state counts once; a state that no
-      stream answers for sure makes the tally :attr:`incomplete`, and the figure covers
-      :attr:`paired_steps` only: it never counts a step twice.
+    Step ``s`` collects the sum rate of the state it ends in, the state numbered ``s``
+    (step 0, the initial state, collects nothing). Answers are keyed by channel run and
+    step, so a duplicate, or a restarted channel replaying the latched history, sets a
+    step once: the figure is exact by construction, and after a restart the newest run's
+    rate counts. Two runs whose answers interleave answered at once: a :attr:`conflict`;
+    then a step counts only if the mission's first run answered it, at the lowest rate any
+    run gave it, so the figure is never above any one channel's. Dropped and counted, so
+    that memory stays bounded: an answer more than a step beyond the newest state (no
+    channel can answer a state not yet sent) or past ``max_steps``, and one from a run
+    past :data:`MAX_CHANNELS`.
     """
 
-    def __init__(self, step_s: float):
-        self.step_s = step_s
-        self.rates: list[float] = []
-        self.states = 0            # states received, the initial one included
-        self.collecting_states = 0  # states that end a step (battery below full)
-        self.streams: list[list[tuple[int, float, int]]] = []   # [(number, rate, source)]
-        self.first_stream_start: int | None = None   # state its first rate answers
+    def __init__(self, step_s: float, max_steps: int):
+        self.step_s, self.max_steps = step_s, max_steps
+        self.steps = self.dropped = 0   # steps: the newest state's number, the steps flown
+        self.conflict, self._last = False, None
+        self.answers: dict[int, dict[int, float]] = {}   # channel run -> step -> sum rate
 
-    def add_state(self, collecting: bool) -> None:
-        """Count a received state; ``collecting`` is false for the initial (full) state."""
-        self.states += 1
-        self.collecting_states += bool(collecting)
+    @classmethod
+    def of(cls, model) -> "DataTally":
+        """The tally of a mission of ``model`` (a :class:`MissionModel`)."""
+        return cls(model.step_s, longest_mission(model))
 
-    def add_rate(self, sum_rate: float, sequence: int | None = None, source: int = 0) -> None:
-        """Count a received ``/sum_rate``.
+    def add_state(self, step: int) -> None:
+        """Count a received state by its ``step``."""
+        self.steps = max(self.steps, min(step, self.max_steps))
 
-        ``sequence`` is its publication sequence number, ``source`` a number that changes
-        whenever a new ``/sum_rate`` publisher appeared. A new source, or a number that
-        does not follow the last one, starts a new stream.
-        """
-        self.rates.append(float(sum_rate))
-        last = self.streams[-1][-1] if self.streams else None
-        if sequence is None:   # the middleware does not number messages
-            sequence = last[0] + 1 if last is not None and last[2] == source else 1
-        if last is None or source != last[2] or sequence != last[0] + 1:
-            self.streams.append([])
-        self.streams[-1].append((int(sequence), float(sum_rate), source))
+    def add_rate(self, answer: Answer) -> bool:
+        """Tally an answer; false if it was dropped."""
+        if (answer.step > min(self.steps + 1, self.max_steps) or answer.channel not in
+                self.answers and len(self.answers) >= MAX_CHANNELS):
+            self.dropped += 1
+            return False
+        self.conflict |= answer.channel != self._last and answer.channel in self.answers
+        self._last = answer.channel
+        self.answers.setdefault(answer.channel, {}).setdefault(answer.step, answer.sum_rate)
+        return True
 
-    @property
-    def restarted(self) -> bool:
-        """Whether rates came from more than one ``channel_node`` run."""
-        return len(self.streams) > 1
-
-    @property
-    def complete(self) -> bool:
-        """Whether a rate has arrived for every state received.
-
-        After a restart no count tells; the caller waits until rates stop coming.
-        """
-        return not self.restarted and len(self.rates) >= self.states
-
-    def _paired(self) -> dict[int, float]:
-        """State index -> its rate, for the states whose rate is known for sure."""
-        first = self.states - self.collecting_states   # index of the first collecting state
-        if not self.restarted and self.first_stream_start is None:
-            count = min(len(self.rates), self.collecting_states)
-            return dict(zip(range(self.states - count, self.states),
-                            self.rates[len(self.rates) - count:]))
-        paired: dict[int, float] = {}
-        if self.first_stream_start is not None:
-            start = self.first_stream_start - self.streams[0][0][0]
-            for sequence, rate, _ in self.streams[0]:
-                paired.setdefault(start + sequence, rate)
-            if not self.restarted:
-                return {i: r for i, r in paired.items() if first <= i < self.states}
-        newest = self.streams[-1]
-        for index, (_, rate, _) in zip(range(self.states - len(newest), self.states), newest):
-            paired.setdefault(index, rate)
-        return {i: r for i, r in paired.items() if first <= i < self.states}
-
-    def rates_by_state(self) -> dict[int, float]:
-        """State index (0 = the initial state) -> its rate, where that is known for sure."""
-        return dict(self._paired())
+    def rates_by_step(self) -> dict[int, float]:
+        """Step -> its sum rate, for the steps the tally covers."""
+        runs = list(self.answers.values())
+        if self.conflict:
+            rates = {s: min(run.get(s, rate) for run in runs) for s, rate in runs[0].items()}
+        else:
+            rates = {step: rate for run in runs for step, rate in run.items()}
+        return {step: rate for step, rate in rates.items() if 1 <= step <= self.steps}
 
     @property
     def paired_steps(self) -> int:
-        """How many steps the tally covers."""
-        return len(self._paired())
+        """How many of the :attr:`steps` flown the tally covers."""
+        return len(self.rates_by_step())
 
     @property
-    def incomplete(self) -> bool:
-        """Whether some step's rate is missing from the tally."""
-        return self.paired_steps < self.collecting_states
+    def complete(self) -> bool:
+        """Whether every step flown so far has its rate."""
+        return self.paired_steps == self.steps
 
     @property
     def collected(self) -> float:
         """Collected data so far, bit/Hz."""
-        paired = self._paired()
-        return self.step_s * float(sum(paired[i] for i in sorted(paired))) if paired else 0.0
+        rates = self.rates_by_step()
+        return self.step_s * float(sum(rates[step] for step in sorted(rates)))

@@ -7,8 +7,10 @@ namespace) and ``/diagnostics``, keeps each message as it came off the wire (CDR
 a raw subscription: the bytes ``serialize_message`` would make, without decoding and
 encoding each message) with its ROS 2 message definition (``ros2msg`` schemas), in the
 layout rosbag2's MCAP storage and Foxglove read. It stops at the mission's ``done`` state
-once the last ``sum_rate`` is in (or ``done_wait_s`` later), or at SIGINT; either way the
-file is closed and only then renamed into place. ``uav-ls-rl demo --record`` runs it in process.
+once the channel's answer to it is in (``step_sum_rate`` names the step it answers), or
+``done_wait_s`` later, or at SIGINT; either way the file is closed and only then renamed
+into place. An ``output`` that cannot be written is refused at start. ``uav-ls-rl demo
+--record`` runs it in process.
 """
 
 from __future__ import annotations
@@ -27,9 +29,9 @@ from std_msgs.msg import Float64MultiArray
 
 from uav_ls_rl import __version__
 from uav_ls_rl.errors import UserError
-from uav_ls_rl.files import atomic_path
+from uav_ls_rl.files import atomic_path, check_writable
 from uav_ls_rl.nodes.common import declare, LATCHED_QUEUE, RELIABLE_QUEUE, run
-from uav_ls_rl.nodes.messages import DataTally, state_from_msg
+from uav_ls_rl.nodes.messages import answer_from_msg, state_from_msg
 from uav_ls_rl.nodes.topics import DIAGNOSTICS, message_class, TOPICS
 from uav_ls_rl.share import find_share_file
 
@@ -127,13 +129,16 @@ class MissionRecorder(Node):
         self.stop_at_done = declare(self, "stop_at_done", True,
                                     "stop at the mission's done state; false: at SIGINT only")
         self.done_wait_s = declare(self, "done_wait_s", 2.0, "at done, how long to wait for "
-                                   "the last sum_rate before closing the file", 0.0, 60.0)
+                                   "the channel's last answer before closing the file",
+                                   0.0, 60.0)
         if not output:
             output = time.strftime("mission_%Y%m%d_%H%M%S.mcap")
         if not output.endswith(".mcap"):
             raise UserError(f"output {output!r}: must end in .mcap")
+        check_writable(output, "output file")
         self.output = Path(output)
-        self.tally = DataTally(1.0)   # only to know when the last rate is in
+        self.done_step: int | None = None     # the step of the mission's done state
+        self.answered = -1                    # the highest step the channel has answered
         self.done_at: float | None = None
         self.finished = False
         self.lock = threading.Lock()   # the demo closes the file from another thread
@@ -163,16 +168,16 @@ class MissionRecorder(Node):
                     return
                 self.recording.write(self.subscriptions_by_topic[topic].topic_name, data,
                                      received, info.get("source_timestamp") or received)
-            if topic == "uav/state":
-                try:
+            try:
+                if topic == "uav/state":
                     state = state_from_msg(deserialize_message(data, Float64MultiArray))
-                except ValueError:
-                    return   # recorded as it came; it is not a mission state
-                self.tally.add_state(collecting=False)
-                if state.done and self.done_at is None:
-                    self.done_at = time.monotonic()
-            elif topic == "sum_rate":
-                self.tally.add_rate(0.0)
+                    if state.done and self.done_at is None:
+                        self.done_at, self.done_step = time.monotonic(), state.step
+                elif topic == "step_sum_rate":
+                    answer = answer_from_msg(deserialize_message(data, Float64MultiArray))
+                    self.answered = max(self.answered, answer.step)
+            except ValueError:
+                return   # recorded as it came; it is not a mission state or an answer
             self.check_done()
         return write
 
@@ -181,10 +186,11 @@ class MissionRecorder(Node):
         return self.subscriptions_by_topic[topic].get_publisher_count()
 
     def check_done(self) -> None:
-        """At done: close once every state has its rate, or ``done_wait_s`` after done."""
+        """At done: close once the done state is answered, or ``done_wait_s`` after done."""
         if self.finished or not self.stop_at_done or self.done_at is None:
             return
-        if self.tally.complete or time.monotonic() - self.done_at >= self.done_wait_s:
+        if (self.answered >= self.done_step
+                or time.monotonic() - self.done_at >= self.done_wait_s):
             self.finish()
 
     def finish(self, commit: bool = True) -> None:

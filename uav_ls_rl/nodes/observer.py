@@ -3,7 +3,8 @@
 """An outside subscriber to a mission's topics, in one namespace: the demo's and tests' eyes.
 
 It keeps every message by topic, decodes the states and commands with their arrival
-times and tallies collected data as ``policy_node`` does (:class:`DataTally`).
+times and tallies collected data from ``step_sum_rate`` as ``policy_node`` does
+(:class:`DataTally`).
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ import time
 from rclpy.node import Node
 
 from uav_ls_rl.nodes.common import LATCHED_QUEUE, RELIABLE_QUEUE
-from uav_ls_rl.nodes.messages import DataTally, grid_point, state_from_msg
+from uav_ls_rl.nodes.messages import answer_from_msg, DataTally, grid_point, state_from_msg
 from uav_ls_rl.nodes.topics import message_class, TOPICS
 
 
@@ -37,7 +38,7 @@ class MissionObserver(Node):
                  namespace: str = ""):
         super().__init__(name, context=context, namespace=namespace or None)
         self.model = model
-        self.tally = DataTally(model.step_s)
+        self.tally = DataTally.of(model)
         self.states = []          # (arrival perf_counter, UavState)
         self.commands = []        # (arrival perf_counter, action)
         self.received = TopicLog()
@@ -61,11 +62,14 @@ class MissionObserver(Node):
                 except ValueError:
                     return   # not a mission state: the nodes drop it as well
                 self.states.append((now, state))
-                self.tally.add_state(collecting=len(self.states) > 1)
+                self.tally.add_state(state.step)
             elif topic == "uav/cmd":
                 self.commands.append((now, int(msg.data)))
-            elif topic == "sum_rate":
-                self.tally.add_rate(msg.data)
+            elif topic == "step_sum_rate":
+                try:
+                    self.tally.add_rate(answer_from_msg(msg))
+                except ValueError:
+                    pass   # not an answer: the nodes drop it as well
         return record
 
     def matched(self, topic: str) -> int:

@@ -4,12 +4,14 @@
 
 On every state that is not ``done`` it publishes the action on ``/uav/cmd`` and the grid
 point it leads to on ``/uav/waypoint`` (z = altitude, 0 for a landed stay). It tallies
-collected data from ``/sum_rate`` (see :class:`DataTally` for how rates pair with states,
-also across a ``channel_node`` restart) and logs it, with its decision latency, when the
-mission is done. Without a state for ``state_timeout_s`` it warns and stops commanding
-until states come back. Exactly one commander may drive a mission: while another node
-publishes on ``/uav/cmd`` it logs an error and sends nothing (the other one, if it is a
-``policy_node``, does the same), until it is gone.
+collected data from the channel's answers on ``step_sum_rate``, keyed by the step each
+answers (:class:`DataTally`: exact across duplicates and a ``channel_node`` restart; a
+second channel answering at once, or a foreign ``sum_rate`` publisher, makes the mission
+CONFLICT) and logs it, with its decision latency, when the mission is done. Without a
+state for ``state_timeout_s`` it warns and stops commanding until states come back.
+Exactly one commander may drive a mission: while another node publishes on ``/uav/cmd``
+it logs an error and sends nothing (the other one, if it is a ``policy_node``, does the
+same), until it is gone.
 
 With ``learn`` it adapts its policy to the world it flies in from the rates it measures
 (:class:`uav_ls_rl.online.OnlineLearner`): after each mission it learns in the background,
@@ -25,12 +27,15 @@ import time
 import numpy as np
 from geometry_msgs.msg import PoseStamped
 from rclpy.node import Node
-from std_msgs.msg import Float64, Float64MultiArray, UInt8
+from std_msgs.msg import Float64MultiArray, UInt8
 
+from uav_ls_rl.files import check_writable
 from uav_ls_rl.mission import ACTION_NAMES
 from uav_ls_rl.nodes.common import (DEFAULT_SCENARIO, declare, LATCHED_QUEUE, RELIABLE,
-                                    RELIABLE_QUEUE, run)
-from uav_ls_rl.nodes.messages import DataTally, grid_point, spent_of, state_from_msg
+                                    RELIABLE_QUEUE, RepeatedWarning, run,
+                                    SumRateIntruders)
+from uav_ls_rl.nodes.messages import (answer_from_msg, DataTally, grid_point, spent_of,
+                                      state_from_msg)
 from uav_ls_rl.scenario import load_scenario
 
 #: Before the first command, ``/uav/state`` must have been quiet this long (s), so that the
@@ -53,13 +58,14 @@ class PolicyNode(Node):
                                  "warn and stop commanding after this long without /uav/state",
                                  0.05, 3600.0)
         self.tally_wait_s = declare(self, "tally_wait_s", 1.0,
-                                    "at done, how long to wait for the last /sum_rate", 0.0, 60.0)
+                                    "at done, how long to wait for the last answer on "
+                                    "step_sum_rate", 0.0, 60.0)
         self.min_subscribers = declare(
             self, "min_subscribers", 1, "send the first command once /uav/cmd has this many "
             "subscribers (the simulator; more to let observers see every command)", 1, 100)
         self.channel_wait_s = declare(
             self, "channel_wait_s", 2.0, "before the first command, wait this long for a "
-            "/sum_rate publisher so that the tally is complete", 0.0, 60.0)
+            "step_sum_rate publisher (the channel) so that the tally is complete", 0.0, 60.0)
         self.frame_id = declare(self, "frame_id", "map",
                                 "frame of the published poses, paths and markers")
         learn = declare(self, "learn", False, "adapt the policy from the measured /sum_rate "
@@ -68,6 +74,8 @@ class PolicyNode(Node):
                                "weights here (atomically) after each mission; empty: do not")
         learn_seed = declare(self, "learn_seed", 0, "with learn: seed of the learner",
                              0, 2 ** 31 - 1)
+        if save_weights:
+            check_writable(save_weights, "save_weights file")
         import torch
 
         from uav_ls_rl.policy import QPolicy  # torch is heavy: only the policy node needs it
@@ -81,7 +89,8 @@ class PolicyNode(Node):
                                          self.get_logger().info)
             self.shield = True
         self.pending_index = 0
-        self.tally = DataTally(self.model.step_s)
+        self.learned_index: dict[int, int] = {}   # step -> the learner's index of its state
+        self.tally = DataTally.of(self.model)
         self.latency_s: list[float] = []
         self.last_state = time.monotonic()
         self.stale = self.finished = False
@@ -89,18 +98,18 @@ class PolicyNode(Node):
         self.pending: tuple[int, int, float] | None = None
         self.first_state: float | None = None
         self.last_rate = 0.0
-        self.rate_sources: set[bytes] = set()   # /sum_rate publishers seen (endpoint GIDs)
-        self.rate_source = 0
-        self.first_command_ns: int | None = None   # wall clock of a fresh mission's first
-        self.first_rate_ns: int | None = None      # publication time of the first rate
-        self.gate_source: int | None = None        # rate source at the first command
         self.blocked = False   # another commander is on /uav/cmd
+        self.sum_rate_intruders = 0   # publishers on sum_rate that are not channels
+        self.conflict_warned = False
+        self.bad_state, self.bad_answer, self.untallied = (RepeatedWarning(self)
+                                                           for _ in range(3))
 
         self.cmd_pub = self.create_publisher(UInt8, "uav/cmd", RELIABLE)
         self.waypoint_pub = self.create_publisher(PoseStamped, "uav/waypoint", RELIABLE)
         self.create_subscription(Float64MultiArray, "uav/state", self.on_state, LATCHED_QUEUE)
-        self.sum_sub = self.create_subscription(Float64, "sum_rate", self.on_sum_rate,
-                                                RELIABLE_QUEUE)
+        self.answer_sub = self.create_subscription(Float64MultiArray, "step_sum_rate",
+                                                   self.on_answer, RELIABLE_QUEUE)
+        self.intruders = SumRateIntruders(self)
         self.gate = self.create_timer(0.01, self.open_gate)
         self.create_timer(min(0.1, self.timeout_s / 2), self.on_timer)
         self.get_logger().info(
@@ -115,7 +124,7 @@ class PolicyNode(Node):
             point = grid_point(self.model, state.x_m, state.y_m)
             spent = spent_of(self.model, state)
         except ValueError as exc:
-            self.get_logger().warn(f"dropped /uav/state: {exc}")
+            self.bad_state(f"dropped /uav/state: {exc}")
             return
         self.last_state = time.monotonic()
         if self.stale:
@@ -125,9 +134,10 @@ class PolicyNode(Node):
             self.next_mission()
         if self.finished or self.done_at is not None:
             return
-        self.tally.add_state(collecting=spent > 0)
+        self.tally.add_state(state.step)
         if self.learner is not None:
             self.pending_index = self.learner.record_state(point, spent)
+            self.learned_index[state.step] = self.pending_index
         if state.done:
             self.pending = None
             self.done_at = time.monotonic()
@@ -164,7 +174,7 @@ class PolicyNode(Node):
         """Before the first command: wait until it cannot be lost and rates can be tallied.
 
         A command published before ``/uav/cmd`` matches the simulator's subscription is lost
-        (the topic is volatile) and the mission would stall; a ``/sum_rate`` answer sent
+        (the topic is volatile) and the mission would stall; a ``step_sum_rate`` answer sent
         before ours matches would be missing from the tally. States arriving meanwhile
         replace each other: a policy that joins a running mission gets the simulator's
         latched history and must answer only the newest state, or several commands would
@@ -177,16 +187,11 @@ class PolicyNode(Node):
             return
         if self.cmd_pub.get_subscription_count() < self.min_subscribers:
             return
-        if self.sum_sub.get_publisher_count() == 0:
+        if self.answer_sub.get_publisher_count() == 0:
             if time.monotonic() - self.first_state < self.channel_wait_s:
                 return
-            self.get_logger().warn("no /sum_rate publisher: collected data is not tallied")
-        point, spent, _ = self.pending
-        # A fresh mission with the channel matched: its first rate here answers state 0 if
-        # published before our first command, else state 1 (the first the command causes).
-        if self.tally.states == 1 and spent == 0 and self.sum_sub.get_publisher_count() > 0:
-            self.first_command_ns = time.time_ns()
-            self.gate_source = self.current_rate_source()
+            self.get_logger().warn("no channel answers on step_sum_rate: collected data is "
+                                   "not tallied")
         self.gate.cancel()
         self.destroy_timer(self.gate)
         self.gate = None
@@ -219,37 +224,43 @@ class PolicyNode(Node):
         self.get_logger().debug(f"point {point}, spent {spent} -> {action} "
                                 f"{ACTION_NAMES[action]}")
 
-    def on_sum_rate(self, msg: Float64, info=None) -> None:
-        """Add a rate to the tally (finite ones only), with its publication number."""
-        if not np.isfinite(msg.data) or msg.data < 0:
-            self.get_logger().warn(f"dropped /sum_rate {msg.data}: not a finite rate >= 0")
+    def on_answer(self, msg: Float64MultiArray) -> None:
+        """Tally the channel's answer for one step; drop what is malformed or not ours."""
+        try:
+            answer = answer_from_msg(msg)
+        except ValueError as exc:
+            self.bad_answer(f"dropped step_sum_rate: {exc}")
             return
-        if not self.finished:
-            self.last_rate = time.monotonic()
-            sequence = info.get("publication_sequence_number") if info else None
-            if self.first_rate_ns is None and info:
-                self.first_rate_ns = info.get("source_timestamp")
-            self.tally.add_rate(msg.data, sequence, self.current_rate_source())
-            if self.done_at is not None and self.tally.complete:
-                self.finish()
+        if self.finished:
+            return
+        if not self.tally.add_rate(answer):
+            self.untallied(f"dropped step_sum_rate: channel {answer.channel} answers step "
+                           f"{answer.step}, beyond the states received (or too many channels)")
+            return
+        self.last_rate = time.monotonic()
+        if self.tally.conflict and not self.conflict_warned:
+            self.conflict_warned = True
+            self.get_logger().warn(
+                f"{len(self.tally.answers)} channel runs answer this mission at once on "
+                f"{self.answer_sub.topic_name}: only one may; only the one with the most "
+                f"answers is tallied: CONFLICT")
+        if self.done_at is not None and self.tally.complete:
+            self.finish()
 
-    def current_rate_source(self) -> int:
-        """A number that changes whenever a new ``/sum_rate`` publisher has appeared.
-
-        A rate is received only after its publisher is in the graph, so the first rate of
-        a restarted ``channel_node`` already sees the new number.
-        """
-        gids = {bytes(info.endpoint_gid) for info in
-                self.get_publishers_info_by_topic(self.sum_sub.topic_name)}
-        if gids - self.rate_sources:
-            if self.rate_sources:
-                self.rate_source += 1
-            self.rate_sources |= gids
-        return self.rate_source
+    def check_sum_rate(self) -> None:
+        """Note, and warn once, a ``sum_rate`` publisher that is not a channel."""
+        extra = self.intruders.count()
+        if extra > self.sum_rate_intruders:
+            self.get_logger().warn(
+                f"{extra} publisher(s) on {self.intruders.sum_rate} that are not channels: "
+                f"their rates are not tallied (only step_sum_rate is): CONFLICT")
+        self.sum_rate_intruders = max(self.sum_rate_intruders, extra)
 
     def on_timer(self) -> None:
         """Watchdog for ``/uav/state``; at done, log the tally once the last rate is in."""
         now = time.monotonic()
+        if not self.finished:
+            self.check_sum_rate()
         if self.done_at is not None and not self.finished:
             if self.tally.complete or now - max(self.done_at, self.last_rate) >= self.tally_wait_s:
                 self.finish()
@@ -264,36 +275,44 @@ class PolicyNode(Node):
     def finish(self) -> None:
         """Log the mission's collected data and the decision latency, then stop."""
         self.finished = True
-        tally = self.tally
-        if (self.first_command_ns is not None and self.first_rate_ns is not None
-                and tally.streams and tally.streams[0][0][2] == self.gate_source):
-            # (a channel started later may replay old states: then nothing is anchored)
-            tally.first_stream_start = int(self.first_rate_ns >= self.first_command_ns)
-        if tally.restarted:
-            self.get_logger().warn(
-                f"/sum_rate: channel_node restarted during the mission ({len(tally.streams)} "
-                f"runs answered): each step is counted once, by the state its rate answers")
-        if tally.incomplete:
-            self.get_logger().warn(f"/sum_rate: got {len(tally.rates)} rates for {tally.states} "
-                                   f"states; the tally covers {tally.paired_steps} of "
-                                   f"{tally.collecting_states} steps: INCOMPLETE")
-        gap = (f" (INCOMPLETE: {tally.collecting_states} steps flown)" if tally.incomplete
-               else "")
+        tally, warn = self.tally, self.get_logger().warn
+        runs = len(tally.answers)
+        if runs > 1 and not tally.conflict:
+            warn(f"step_sum_rate: channel_node restarted during the mission ({runs} runs "
+                 f"answered): each step is counted once, by the newest run's answer")
+        conflicts = [f"{runs} channel runs answered at once"] if tally.conflict else []
+        if self.sum_rate_intruders:
+            conflicts.append(f"{self.sum_rate_intruders} foreign sum_rate publisher(s)")
+        if tally.dropped:
+            warn(f"step_sum_rate: {tally.dropped} answers dropped: for no state received "
+                 f"or from too many channels")
+        if conflicts:
+            warn(f"step_sum_rate: {', '.join(conflicts)}: CONFLICT")
+        gap = ""
+        if not tally.complete:
+            warn(f"step_sum_rate: the tally covers {tally.paired_steps} of {tally.steps} "
+                 f"steps: INCOMPLETE")
+            gap = f" (INCOMPLETE: {tally.steps} steps flown)"
+        if conflicts:
+            gap += f" (CONFLICT: {', '.join(conflicts)})"
         lat = np.array(self.latency_s or [float("nan")]) * 1e3
         self.get_logger().info(
             f"mission done: collected {tally.collected:.6f} bit/Hz over "
             f"{tally.paired_steps} steps{gap}; decision latency p50 {np.percentile(lat, 50):.3f} "
             f"ms p99 {np.percentile(lat, 99):.3f} ms over {len(self.latency_s)} decisions")
         if self.learner is not None:
-            self.learner.end_mission(tally.rates_by_state())
+            self.learner.end_mission({self.learned_index[step]: rate for step, rate
+                                      in tally.rates_by_step().items()
+                                      if step in self.learned_index})
 
     def next_mission(self) -> None:
         """A fresh start state after a finished mission: fly it with the latest policy."""
         self.finished = False
         self.done_at = None
-        self.tally = DataTally(self.model.step_s)
+        self.tally = DataTally.of(self.model)
         self.latency_s = []
-        self.first_command_ns = self.first_rate_ns = self.gate_source = None
+        self.learned_index = {}
+        self.sum_rate_intruders, self.conflict_warned = 0, False
         self.learner.new_mission()
         self.get_logger().info("next mission: "
                                + ("still learning, flying the previous policy"

@@ -22,6 +22,7 @@ TOPICS = {
     "uav/waypoint": ("geometry_msgs/msg/PoseStamped", False),
     "user_rates": ("std_msgs/msg/Float64MultiArray", False),
     "sum_rate": ("std_msgs/msg/Float64", False),
+    "step_sum_rate": ("std_msgs/msg/Float64MultiArray", False),
     "uav/path": ("nav_msgs/msg/Path", True),
     "scenario/markers": ("visualization_msgs/msg/MarkerArray", True),
 }

@@ -2,14 +2,15 @@
 # SPDX-License-Identifier: Apache-2.0
 """``uav_sim_node``: the simulated UAV; owns the mission state and steps it on ``uav/cmd``.
 
-It publishes the initial state (latched), then steps once per valid command through
-:meth:`MissionModel.step` (the rules live there only) and publishes the new state, pose,
-battery and path. Once the battery is exhausted it publishes ``done = 1`` and ignores
-further commands. ``step_period_s > 0`` applies the latest command at that pace instead
-of at once, for a real-time view in RViz. Topic names are relative (the node's namespace);
-poses, path and markers are stamped with ``frame_id``. Once a mission is over, the
-``~/start_mission`` service (``std_srvs/Trigger``) starts the next one from the start with
-a full battery, so that a learning policy can fly missions one after the other.
+It publishes the initial state (latched, ``step`` 0), then steps once per valid command
+through :meth:`MissionModel.step` (the rules live there only) and publishes the new state
+(the next ``step``), pose, battery and path. Once the battery is exhausted it publishes
+``done = 1`` and ignores further commands. ``step_period_s > 0`` applies the latest
+command at that pace instead of at once, for a real-time view in RViz. Topic names are
+relative (the node's namespace); poses, path and markers are stamped with ``frame_id``.
+Once a mission is over, the ``~/start_mission`` service (``std_srvs/Trigger``) starts the
+next one from the start with a full battery, so that a learning policy can fly missions
+one after the other.
 """
 
 from __future__ import annotations
@@ -27,7 +28,8 @@ from std_srvs.srv import Trigger
 from visualization_msgs.msg import Marker, MarkerArray
 
 from uav_ls_rl.mission import MissionModel, NUM_ACTIONS
-from uav_ls_rl.nodes.common import DEFAULT_SCENARIO, declare, LATCHED, RELIABLE, run
+from uav_ls_rl.nodes.common import (DEFAULT_SCENARIO, declare, LATCHED, RELIABLE,
+                                    RepeatedWarning, run)
 from uav_ls_rl.nodes.messages import mission_state, state_to_msg
 from uav_ls_rl.scenario import load_scenario
 from uav_ls_rl.units import j_to_wh
@@ -52,8 +54,10 @@ class UavSimNode(Node):
                                 "frame of the published poses, paths and markers")
         self.model = MissionModel(scenario)
         self.point, self.spent, self.landed = self.model.start, 0, False
+        self.steps = 0   # steps flown in this mission: the ``step`` of the state published
         self.pending: int | None = None
         self.first_step_s = 0.0
+        self.bad_command = RepeatedWarning(self)
 
         self.state_pub = self.create_publisher(Float64MultiArray, "uav/state", LATCHED)
         self.pose_pub = self.create_publisher(PoseStamped, "uav/pose", RELIABLE)
@@ -88,7 +92,7 @@ class UavSimNode(Node):
     def on_cmd(self, msg: UInt8) -> None:
         """Validate a command, then step now or at the next tick."""
         if msg.data >= NUM_ACTIONS:
-            self.get_logger().warn(f"dropped /uav/cmd {msg.data}: actions are 0..8")
+            self.bad_command(f"dropped /uav/cmd {msg.data}: actions are 0..8")
             return
         if self.done:
             self.get_logger().warn(f"ignored /uav/cmd {msg.data}: the mission is over",
@@ -106,6 +110,7 @@ class UavSimNode(Node):
             response.message = f"mission {self.missions} is still being flown"
             return response
         self.point, self.spent, self.landed = self.model.start, 0, False
+        self.steps = 0
         self.pending = None
         self.missions += 1
         self.path = Path()
@@ -126,6 +131,7 @@ class UavSimNode(Node):
         """One step through the core rules, then publish."""
         point, spent, landed, off_grid = self.model.step(self.point, self.spent, action)
         self.point, self.spent, self.landed = int(point), int(spent), bool(landed)
+        self.steps += 1
         if off_grid:
             self.get_logger().warn(f"action {action} leaves the grid: stayed, flying cost")
         self.publish_state()
@@ -141,7 +147,7 @@ class UavSimNode(Node):
 
     def publish_state(self) -> None:
         """``/uav/state`` first (it drives the loop), then pose, battery and path."""
-        state = mission_state(self.model, self.point, self.spent, self.landed)
+        state = mission_state(self.model, self.point, self.spent, self.landed, self.steps)
         self.state_pub.publish(state_to_msg(state))
         stamp = self.get_clock().now().to_msg()
         pose = PoseStamped()
