@@ -105,16 +105,15 @@ def _mission(tally, rates, channel, intruder=None, join_at=0):
 
 def test_a_second_channel_answering_at_once_is_a_conflict_never_above_either():
     rates = [float(i % 7) for i in range(50)]
-    truth = 2.0 * sum(rates[1:])
     for join_at in (0, 10, 30):   # 73 times the rates, as a channel of a louder scenario
         for factor in (73.0, 1.0, 0.5):   # louder, identical, quieter
             tally = _tally()
             _mission(tally, rates, 1, lambda s: Answer(s, factor * rates[s], 2), join_at)
-            assert tally.conflict and tally.complete
-            assert tally.collected == min(factor, 1.0) * truth + (factor < 1) * (
-                (1 - factor) * 2.0 * sum(rates[1:join_at]))
-    tally = _tally()   # a second run that answers steps the first never did: not counted
-    _mission(tally, rates[:20], 1, lambda s: Answer(s, rates[s], 2), 5)
+            assert tally.conflict and tally.complete == (join_at <= 1)
+            both = 2.0 * sum(rates[max(join_at, 1):])   # only the steps both answered
+            assert tally.collected == min(factor, 1.0) * both
+    tally = _tally()   # answers only one of the two runs gave do not count
+    _mission(tally, rates[:20], 1, lambda s: Answer(s, rates[s], 2), 0)
     tally.add_state(20)
     tally.add_rate(Answer(20, 1.0, 2))
     assert tally.conflict and not tally.complete and tally.collected == 2.0 * sum(rates[1:20])

@@ -84,13 +84,18 @@ class SumRateIntruders:
         self.answers = node.resolve_topic_name("step_sum_rate")
         self.since: float | None = None
 
-    def count(self) -> int:
-        """How many foreign ``sum_rate`` publishers there are now (0 until settled)."""
+    def count(self, settled: bool = False) -> int:
+        """How many foreign ``sum_rate`` publishers there are (0 until settled).
+
+        ``settled``: the channels have long been discovered (at the end of a mission).
+        """
         extra = self.node.count_publishers(self.sum_rate) - self.node.count_publishers(
             self.answers)
         now = time.monotonic()
         self.since = (self.since or now) if extra > 0 else None
-        return extra if self.since is not None and now - self.since >= self.settle_s else 0
+        if self.since is None or not settled and now - self.since < self.settle_s:
+            return 0
+        return extra
 
 
 def run(make_node: Callable[[], Node], args: list[str] | None = None) -> int:

@@ -139,8 +139,8 @@ class DataTally:
     step, so a duplicate, or a restarted channel replaying the latched history, sets a
     step once: the figure is exact by construction, and after a restart the newest run's
     rate counts. Two runs whose answers interleave answered at once: a :attr:`conflict`;
-    then a step counts only if the mission's first run answered it, at the lowest rate any
-    run gave it, so the figure is never above any one channel's. Dropped and counted, so
+    then a step counts only if every run answered it, at the lowest of their rates, so the
+    figure is never above the one any of them would give alone. Dropped and counted, so
     that memory stays bounded: an answer more than a step beyond the newest state (no
     channel can answer a state not yet sent) or past ``max_steps``, and one from a run
     past :data:`MAX_CHANNELS`.
@@ -176,7 +176,8 @@ class DataTally:
         """Step -> its sum rate, for the steps the tally covers."""
         runs = list(self.answers.values())
         if self.conflict:
-            rates = {s: min(run.get(s, rate) for run in runs) for s, rate in runs[0].items()}
+            rates = {s: min(run[s] for run in runs) for s in runs[0]
+                     if all(s in run for run in runs)}
         else:
             rates = {step: rate for run in runs for step, rate in run.items()}
         return {step: rate for step, rate in rates.items() if 1 <= step <= self.steps}

@@ -187,11 +187,13 @@ class PolicyNode(Node):
             return
         if self.cmd_pub.get_subscription_count() < self.min_subscribers:
             return
-        if self.answer_sub.get_publisher_count() == 0:
+        matched = self.answer_sub.get_publisher_count()
+        if matched == 0 or matched < self.count_publishers(self.answer_sub.topic_name):
             if time.monotonic() - self.first_state < self.channel_wait_s:
-                return
-            self.get_logger().warn("no channel answers on step_sum_rate: collected data is "
-                                   "not tallied")
+                return   # every answerer the graph lists must be heard from the first step
+            if matched == 0:
+                self.get_logger().warn("no channel answers on step_sum_rate: collected data "
+                                       "is not tallied")
         self.gate.cancel()
         self.destroy_timer(self.gate)
         self.gate = None
@@ -242,14 +244,14 @@ class PolicyNode(Node):
             self.conflict_warned = True
             self.get_logger().warn(
                 f"{len(self.tally.answers)} channel runs answer this mission at once on "
-                f"{self.answer_sub.topic_name}: only one may; only the one with the most "
-                f"answers is tallied: CONFLICT")
+                f"{self.answer_sub.topic_name}: only one may; a step counts only if every "
+                f"run answered it, at the lowest of their rates: CONFLICT")
         if self.done_at is not None and self.tally.complete:
             self.finish()
 
-    def check_sum_rate(self) -> None:
+    def check_sum_rate(self, settled: bool = False) -> None:
         """Note, and warn once, a ``sum_rate`` publisher that is not a channel."""
-        extra = self.intruders.count()
+        extra = self.intruders.count(settled)
         if extra > self.sum_rate_intruders:
             self.get_logger().warn(
                 f"{extra} publisher(s) on {self.intruders.sum_rate} that are not channels: "
@@ -274,12 +276,14 @@ class PolicyNode(Node):
 
     def finish(self) -> None:
         """Log the mission's collected data and the decision latency, then stop."""
+        self.check_sum_rate(settled=True)
         self.finished = True
         tally, warn = self.tally, self.get_logger().warn
         runs = len(tally.answers)
         if runs > 1 and not tally.conflict:
-            warn(f"step_sum_rate: channel_node restarted during the mission ({runs} runs "
-                 f"answered): each step is counted once, by the newest run's answer")
+            warn(f"step_sum_rate: {runs} channel runs answered one after the other "
+                 f"(channel_node restarted during the mission?): each step is counted once, "
+                 f"by the newest run's answer")
         conflicts = [f"{runs} channel runs answered at once"] if tally.conflict else []
         if self.sum_rate_intruders:
             conflicts.append(f"{self.sum_rate_intruders} foreign sum_rate publisher(s)")
