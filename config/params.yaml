@@ -17,18 +17,18 @@ policy_node:
     weights: ""                # empty: the shipped weights trained for the scenario
     shield: true               # only actions after which the final point stays reachable
     state_timeout_s: 5.0       # warn and stop commanding after this long without /uav/state
-    tally_wait_s: 1.0          # at done, wait this long for the last /sum_rate
+    tally_wait_s: 1.0          # at done, wait this long for the last step_sum_rate answer
     min_subscribers: 1         # first command once /uav/cmd has this many subscribers
-    channel_wait_s: 2.0        # before the first command, wait this long for /sum_rate
+    channel_wait_s: 2.0        # before the first command, wait this long for the channel
     frame_id: map              # frame of the published waypoints
-    learn: false               # true: adapt from the measured sum_rate after each mission
+    learn: false               # true: adapt from the measured rates after each mission
     save_weights: ""           # with learn: adapted weights written here after each mission
     learn_seed: 0              # with learn: seed of the learner
 mission_recorder:
   ros__parameters:
     output: ""                 # MCAP file; empty: mission_<date>_<time>.mcap in the working dir
     stop_at_done: true         # stop at the mission's done state; false: at SIGINT only
-    done_wait_s: 2.0           # at done, wait this long for the last sum_rate
+    done_wait_s: 2.0           # at done, wait this long for the channel's last answer
 mavlink_bridge_node:
   ros__parameters:   # every parameter is described in docs/mavlink.md
     scenario: "paper_fig3_snr10"

@@ -136,6 +136,6 @@ def retally(path, namespace: str, model) -> tuple[float, int, set]:
             tally.add_state(state_from_msg(msg).step)
             states += 1
         elif topic == f"{namespace}/step_sum_rate":
-            assert not tally.add_rate(answer_from_msg(msg))
+            assert tally.add_rate(answer_from_msg(msg))
     assert tally.complete
     return tally.collected, states, topics

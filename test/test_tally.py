@@ -9,8 +9,9 @@ import math
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from uav_ls_rl.nodes.messages import (Answer, answer_from_msg, answer_to_msg, DataTally,
-                                      MAX_CHANNELS, state_from_msg, state_to_msg, UavState)
+from uav_ls_rl.nodes.messages import (AHEAD_STEPS, Answer, answer_from_msg, answer_to_msg,
+                                      DataTally, MAX_CHANNELS, state_from_msg, state_to_msg,
+                                      tally_report, UavState)
 
 #: Depth of the simulator's latched ``/uav/state`` history (``LATCHED`` in nodes.common).
 HISTORY = 10
@@ -124,8 +125,9 @@ def test_a_flood_before_the_mission_is_dropped_and_memory_stays_bounded():
     tally.add_state(0)
     for i in range(10_000):   # a foreign publisher numbering answers as it likes
         tally.add_rate(Answer(i % 5000, 50.0, 9))
-    assert tally.dropped == 10_000 - 4   # only steps 0 and 1 may come before state 1
-    assert sum(map(len, tally.answers.values())) == 2
+    ahead = AHEAD_STEPS + 1   # steps 0..AHEAD_STEPS may come before state 1
+    assert tally.dropped == 10_000 - 2 * ahead
+    assert sum(map(len, tally.answers.values())) == ahead
     rates = [3.0] * 20
     _mission(tally, rates, 1)
     assert not tally.conflict and tally.complete and tally.collected == 2.0 * 3.0 * 19
@@ -159,3 +161,17 @@ def test_the_wire_carries_the_step_and_refuses_what_is_not_a_state_or_answer():
             assert text in str(exc)
         else:
             raise AssertionError(f"accepted: {text}")
+
+
+def test_the_report_names_restarts_gaps_conflicts_and_drops():
+    tally = _fly([1.0] * 60, [(10, 30)], [0])
+    warnings, note = tally_report(tally)
+    assert note == " (INCOMPLETE: 59 steps flown)"
+    assert any("2 channel runs answered one after the other" in w for w in warnings)
+    tally = _tally()
+    _mission(tally, [1.0] * 5, 1, lambda s: Answer(s, 1.0, 2))
+    tally.add_rate(Answer(400, 1.0, 1))
+    warnings, note = tally_report(tally, sum_rate_intruders=1)
+    assert note == " (CONFLICT: 2 channel runs answered at once, 1 foreign sum_rate publisher(s))"
+    assert any("1 answers dropped" in w for w in warnings)
+    assert tally_report(_fly([1.0] * 5, [], [0])) == ([], "")

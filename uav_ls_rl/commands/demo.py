@@ -145,7 +145,7 @@ def run(args: argparse.Namespace) -> int:
     rel = abs(result.collected_data - reference.collected_data) / max(
         abs(reference.collected_data), 1e-12)
     print(describe(scenario.name, result))
-    print(f"  collected data  {result.collected_data:.3f} bit/Hz, tallied from sum_rate "
+    print(f"  collected data  {result.collected_data:.3f} bit/Hz, tallied from step_sum_rate "
           f"({'sampled fading' if args.sampled else 'expected rates'})")
     print(f"  expected data   {expected:.3f} bit/Hz of this trajectory = "
           f"{100 * replace(result, collected_data=expected).ratio_to(optimum):.1f} % of the "

@@ -129,21 +129,20 @@ def longest_mission(model) -> int:
 
 #: Channel runs one tally keeps answers from; answers from more are dropped and counted.
 MAX_CHANNELS = 8
+#: How far beyond the newest state an answer may be: a commanding policy sees at most one
+#: step (the next state exists only after its command), an observer more when the states
+#: reach it late. Further ones answer no state received and are dropped and counted.
+AHEAD_STEPS = 100
 
 
 class DataTally:
-    """Collected data of one mission: ``step_s`` times the sum rate of each step, by step.
+    """Collected data of one mission, ``step_s`` times the sum rate of each step, by step.
 
-    Step ``s`` collects the sum rate of the state it ends in, the state numbered ``s``
-    (step 0, the initial state, collects nothing). Answers are keyed by channel run and
-    step, so a duplicate, or a restarted channel replaying the latched history, sets a
-    step once: the figure is exact by construction, and after a restart the newest run's
-    rate counts. Two runs whose answers interleave answered at once: a :attr:`conflict`;
-    then a step counts only if every run answered it, at the lowest of their rates, so the
-    figure is never above the one any of them would give alone. Dropped and counted, so
-    that memory stays bounded: an answer more than a step beyond the newest state (no
-    channel can answer a state not yet sent) or past ``max_steps``, and one from a run
-    past :data:`MAX_CHANNELS`.
+    Keyed by channel run and step: duplicates and a restarted channel's replay set a step
+    once (after a restart the newest run's rate counts). Runs whose answers interleave are
+    a :attr:`conflict`: a step then counts only if every run answered it, at the lowest
+    rate. Answers beyond the newest state + :data:`AHEAD_STEPS`, ``max_steps`` or
+    :data:`MAX_CHANNELS` runs are dropped and counted. Rules: docs/ros.md, "The wire".
     """
 
     def __init__(self, step_s: float, max_steps: int):
@@ -163,7 +162,7 @@ class DataTally:
 
     def add_rate(self, answer: Answer) -> bool:
         """Tally an answer; false if it was dropped."""
-        if (answer.step > min(self.steps + 1, self.max_steps) or answer.channel not in
+        if (answer.step > min(self.steps + AHEAD_STEPS, self.max_steps) or answer.channel not in
                 self.answers and len(self.answers) >= MAX_CHANNELS):
             self.dropped += 1
             return False
@@ -197,3 +196,29 @@ class DataTally:
         """Collected data so far, bit/Hz."""
         rates = self.rates_by_step()
         return self.step_s * float(sum(rates[step] for step in sorted(rates)))
+
+
+def tally_report(tally: DataTally, sum_rate_intruders: int = 0) -> tuple[list[str], str]:
+    """The warnings of a finished mission's tally, and the note of its ``mission done`` line.
+
+    ``sum_rate_intruders``: publishers on ``sum_rate`` that are not channels.
+    """
+    warnings, notes, runs = [], [], len(tally.answers)
+    if runs > 1 and not tally.conflict:
+        warnings.append(f"step_sum_rate: {runs} channel runs answered one after the other "
+                        f"(channel_node restarted during the mission?): each step is counted "
+                        f"once, by the newest run's answer")
+    conflicts = [f"{runs} channel runs answered at once"] if tally.conflict else []
+    if sum_rate_intruders:
+        conflicts.append(f"{sum_rate_intruders} foreign sum_rate publisher(s)")
+    if tally.dropped:
+        warnings.append(f"step_sum_rate: {tally.dropped} answers dropped: for no state "
+                        f"received or from too many channels")
+    if not tally.complete:
+        warnings.append(f"step_sum_rate: the tally covers {tally.paired_steps} of "
+                        f"{tally.steps} steps: INCOMPLETE")
+        notes.append(f" (INCOMPLETE: {tally.steps} steps flown)")
+    if conflicts:
+        warnings.append(f"step_sum_rate: {', '.join(conflicts)}: CONFLICT")
+        notes.append(f" (CONFLICT: {', '.join(conflicts)})")
+    return warnings, "".join(notes)

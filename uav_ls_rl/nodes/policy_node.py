@@ -35,7 +35,7 @@ from uav_ls_rl.nodes.common import (DEFAULT_SCENARIO, declare, LATCHED_QUEUE, RE
                                     RELIABLE_QUEUE, RepeatedWarning, run,
                                     SumRateIntruders)
 from uav_ls_rl.nodes.messages import (answer_from_msg, DataTally, grid_point, spent_of,
-                                      state_from_msg)
+                                      state_from_msg, tally_report)
 from uav_ls_rl.scenario import load_scenario
 
 #: Before the first command, ``/uav/state`` must have been quiet this long (s), so that the
@@ -278,27 +278,10 @@ class PolicyNode(Node):
         """Log the mission's collected data and the decision latency, then stop."""
         self.check_sum_rate(settled=True)
         self.finished = True
-        tally, warn = self.tally, self.get_logger().warn
-        runs = len(tally.answers)
-        if runs > 1 and not tally.conflict:
-            warn(f"step_sum_rate: {runs} channel runs answered one after the other "
-                 f"(channel_node restarted during the mission?): each step is counted once, "
-                 f"by the newest run's answer")
-        conflicts = [f"{runs} channel runs answered at once"] if tally.conflict else []
-        if self.sum_rate_intruders:
-            conflicts.append(f"{self.sum_rate_intruders} foreign sum_rate publisher(s)")
-        if tally.dropped:
-            warn(f"step_sum_rate: {tally.dropped} answers dropped: for no state received "
-                 f"or from too many channels")
-        if conflicts:
-            warn(f"step_sum_rate: {', '.join(conflicts)}: CONFLICT")
-        gap = ""
-        if not tally.complete:
-            warn(f"step_sum_rate: the tally covers {tally.paired_steps} of {tally.steps} "
-                 f"steps: INCOMPLETE")
-            gap = f" (INCOMPLETE: {tally.steps} steps flown)"
-        if conflicts:
-            gap += f" (CONFLICT: {', '.join(conflicts)})"
+        tally = self.tally
+        warnings, gap = tally_report(tally, self.sum_rate_intruders)
+        for warning in warnings:
+            self.get_logger().warn(warning)
         lat = np.array(self.latency_s or [float("nan")]) * 1e3
         self.get_logger().info(
             f"mission done: collected {tally.collected:.6f} bit/Hz over "
