@@ -125,14 +125,12 @@ def test_a_flood_before_the_mission_is_dropped_and_counted(mission):
              and flood.get_subscription_count() >= 3, TIMEOUT_S, "the policy")
     for i in range(FLOOD):
         flood.publish(answer_to_msg(Answer(i % 5000, 50.0, 12345)))
-        bad_states.publish(Float64MultiArray(data=[0.0] * 3))
     sentinel = answer_to_msg(Answer(0, 1.0, 12345))
     sentinel.data[1] = float("nan")   # malformed: logged at once, after the whole flood
     flood.publish(sentinel)
     wait_for(lambda: "sum_rate is not finite" in policy.output(), TIMEOUT_S,
              "the end of the flood at the policy")
     m.observer.destroy_publisher(flood)
-    m.observer.destroy_publisher(bad_states)
     m.observer.create_subscription(UInt8, "/uav/cmd", lambda msg: None, RELIABLE)  # release
     wait_for(lambda: m.observer.done and _tally_line(policy), TIMEOUT_S, "the tally")
     collected, steps, note = _tally_line(policy)
@@ -140,6 +138,9 @@ def test_a_flood_before_the_mission_is_dropped_and_counted(mission):
     assert abs(collected - flown) <= 1e-6 * flown and "INCOMPLETE" not in note
     dropped = int(re.search(r"step_sum_rate: (\d+) answers dropped", policy.output()).group(1))
     assert dropped >= FLOOD // 10   # those DDS delivered: all but steps 0 and 1, counted
+    for _ in range(FLOOD):   # after the mission: they would push the latched state out
+        bad_states.publish(Float64MultiArray(data=[0.0] * 3))
+    wait_for(lambda: "dropped /uav/state" in m.channel.output(), TIMEOUT_S, "the bad states")
     # Throttled: the first few lines, then one per period, each with its count so far.
     for node, text in ((policy, "dropped step_sum_rate: channel 12345"),
                        (m.channel, "dropped /uav/state"),

@@ -141,20 +141,20 @@ class DataTally:
     Keyed by channel run and step: duplicates and a restarted channel's replay set a step
     once (after a restart the newest run's rate counts). Runs whose answers interleave are
     a :attr:`conflict`: a step then counts only if every run answered it, at the lowest
-    rate. Answers beyond the newest state + :data:`AHEAD_STEPS`, ``max_steps`` or
+    rate. Answers beyond the newest state + ``ahead_steps``, ``max_steps`` or
     :data:`MAX_CHANNELS` runs are dropped and counted. Rules: docs/ros.md, "The wire".
     """
 
-    def __init__(self, step_s: float, max_steps: int):
-        self.step_s, self.max_steps = step_s, max_steps
+    def __init__(self, step_s: float, max_steps: int, ahead_steps: int = AHEAD_STEPS):
+        self.step_s, self.max_steps, self.ahead_steps = step_s, max_steps, ahead_steps
         self.steps = self.dropped = 0   # steps: the newest state's number, the steps flown
         self.conflict, self._last = False, None
         self.answers: dict[int, dict[int, float]] = {}   # channel run -> step -> sum rate
 
     @classmethod
-    def of(cls, model) -> "DataTally":
+    def of(cls, model, ahead_steps: int = AHEAD_STEPS) -> "DataTally":
         """The tally of a mission of ``model`` (a :class:`MissionModel`)."""
-        return cls(model.step_s, longest_mission(model))
+        return cls(model.step_s, longest_mission(model), ahead_steps)
 
     def add_state(self, step: int) -> None:
         """Count a received state by its ``step``."""
@@ -162,8 +162,8 @@ class DataTally:
 
     def add_rate(self, answer: Answer) -> bool:
         """Tally an answer; false if it was dropped."""
-        if (answer.step > min(self.steps + AHEAD_STEPS, self.max_steps) or answer.channel not in
-                self.answers and len(self.answers) >= MAX_CHANNELS):
+        if (answer.step > min(self.steps + self.ahead_steps, self.max_steps)
+                or answer.channel not in self.answers and len(self.answers) >= MAX_CHANNELS):
             self.dropped += 1
             return False
         self.conflict |= answer.channel != self._last and answer.channel in self.answers

@@ -90,7 +90,8 @@ class PolicyNode(Node):
             self.shield = True
         self.pending_index = 0
         self.learned_index: dict[int, int] = {}   # step -> the learner's index of its state
-        self.tally = DataTally.of(self.model)
+        # (ahead_steps=1: the next state exists only once this node has commanded)
+        self.tally = DataTally.of(self.model, ahead_steps=1)
         self.latency_s: list[float] = []
         self.last_state = time.monotonic()
         self.stale = self.finished = False
@@ -296,7 +297,7 @@ class PolicyNode(Node):
         """A fresh start state after a finished mission: fly it with the latest policy."""
         self.finished = False
         self.done_at = None
-        self.tally = DataTally.of(self.model)
+        self.tally = DataTally.of(self.model, ahead_steps=1)
         self.latency_s = []
         self.learned_index = {}
         self.sum_rate_intruders, self.conflict_warned = 0, False
