@@ -4,12 +4,14 @@
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
+import time
 
 import pytest
 
-from uav_ls_rl.domains import claim_domain, try_claim
+from uav_ls_rl.domains import LOCK_DIR, QUIET_S, claim_domain, try_claim
 from uav_ls_rl.errors import UserError
 
 DOMAIN = 230   # outside every range the suite and the demo draw from
@@ -45,3 +47,14 @@ def test_a_killed_holder_frees_its_domain():
     claim = try_claim(DOMAIN)
     assert claim is not None
     claim.release()
+
+
+def test_a_just_released_domain_is_handed_out_last():
+    for domain_id in (DOMAIN, DOMAIN + 1):
+        try_claim(domain_id).release()
+    long_ago = time.time() - 2 * QUIET_S
+    os.utime(LOCK_DIR / f"{DOMAIN + 1}.lock", (long_ago, long_ago))
+    for _ in range(5):   # the random order never puts the resting domain first
+        with claim_domain(range(DOMAIN, DOMAIN + 2)) as claim:
+            assert claim.domain_id == DOMAIN + 1
+        os.utime(LOCK_DIR / f"{DOMAIN + 1}.lock", (long_ago, long_ago))

@@ -14,6 +14,7 @@ import fcntl
 import os
 import random
 import tempfile
+import time
 from pathlib import Path
 
 from uav_ls_rl.errors import UserError
@@ -22,6 +23,9 @@ from uav_ls_rl.errors import UserError
 DEMO_DOMAINS = range(1, 40)
 #: Where the lock files live: one folder per machine user, beside other temporary files.
 LOCK_DIR = Path(tempfile.gettempdir()) / "uav_ls_rl-domains"
+#: Seconds a released domain rests before it is handed out first again: a node killed on
+#: it stays on the DDS graph until its lease runs out (about 20 s with Fast DDS).
+QUIET_S = 30.0
 
 
 class DomainClaim:
@@ -32,7 +36,9 @@ class DomainClaim:
         self._fd: int | None = fd
 
     def release(self) -> None:
+        """Free the domain; its lock file's time says when, for :data:`QUIET_S`."""
         if self._fd is not None:
+            os.utime(self._fd)
             os.close(self._fd)   # closing the descriptor drops the flock
             self._fd = None
 
@@ -55,10 +61,23 @@ def try_claim(domain_id: int) -> DomainClaim | None:
     return DomainClaim(domain_id, fd)
 
 
+def _released_at(domain_id: int) -> float:
+    try:
+        return (LOCK_DIR / f"{domain_id}.lock").stat().st_mtime
+    except OSError:
+        return 0.0
+
+
 def claim_domain(domains: range, rng: random.Random | None = None) -> DomainClaim:
-    """Claim a free domain of ``domains``, tried in random order; UserError if all are held."""
+    """Claim a free domain of ``domains``; UserError if all are held.
+
+    Domains are tried in random order, those released in the last :data:`QUIET_S` seconds
+    last, so that a test rarely meets the nodes another one left on the graph.
+    """
     order = list(domains)
     (rng or random).shuffle(order)
+    now = time.time()
+    order.sort(key=lambda d: now - _released_at(d) < QUIET_S)
     for domain_id in order:
         claim = try_claim(domain_id)
         if claim is not None:
