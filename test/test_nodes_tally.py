@@ -25,7 +25,7 @@ from uav_ls_rl.nodes.messages import Answer, answer_from_msg, answer_to_msg
 from uav_ls_rl.scenario import load_scenario, resolve_scenario_path
 
 TIMEOUT_S = 90.0
-QUIET, LOUD = "paper_fig3_snr-15", "paper_fig3_snr10"   # the same grid, rates 73x apart
+QUIET, LOUD = "paper_fig3_snr-15", "paper_fig3_snr10"   # one grid, rates 8-79 x apart
 FLOOD = 10_000
 
 
@@ -80,7 +80,7 @@ def _fly(m, channels: int = 1):
 
 @pytest.mark.parametrize("scenario", [QUIET, LOUD])
 def test_a_second_channel_answering_the_mission_is_a_conflict(mission, scenario):
-    """An identical second channel, or one of a scenario with 73x the rates: not added up."""
+    """An identical second channel, or one of a scenario with 8-79x the rates: not added up."""
     m = mission
     (m.tmp_path / "second").mkdir()
     with NodeGroup(m.group.domain_id, m.tmp_path / "second") as group:
