@@ -24,6 +24,8 @@ from typing import Any
 from uav_ls_rl.errors import UserError
 from uav_ls_rl.files import load_user_yaml, shown_path
 from uav_ls_rl.scenario import FADING_MODELS, Scenario, scenario_from_dict
+from uav_ls_rl.schema import checked_mapping
+from uav_ls_rl.schema import refusal as _fail
 from uav_ls_rl.share import shipped_yaml_files
 
 #: Largest index of a family (``count`` in a sweep is at most this plus one).
@@ -60,22 +62,8 @@ class Family:
         return family_scenario(self, index)
 
 
-def _fail(key: str, reason: str) -> UserError:
-    return UserError(f"{key}: {reason}")
-
-
 def _section(value: Any, key: str) -> dict:
-    label = key or "family"
-    if not isinstance(value, dict):
-        raise _fail(label, f"must be a mapping, got {type(value).__name__}")
-    schema = _SCHEMA[key]
-    for k in value:
-        if k not in schema:
-            raise _fail(f"{key}.{k}" if key else str(k)[:40], "unknown key")
-    for k, required in schema.items():
-        if required and k not in value:
-            raise _fail(f"{key}.{k}" if key else k, "missing required key")
-    return value
+    return checked_mapping(value, key, _SCHEMA[key], "family")
 
 
 def _is_number(value: Any) -> bool:

@@ -24,6 +24,8 @@ from uav_ls_rl.errors import UserError
 from uav_ls_rl.files import load_user_yaml, shown_path
 from uav_ls_rl.grid import grid_steps, on_grid, snap_m
 from uav_ls_rl.limits import quoted
+from uav_ls_rl.schema import checked_mapping
+from uav_ls_rl.schema import refusal as _fail
 from uav_ls_rl.share import share_paths, shipped_yaml_files
 
 FADING_MODELS = ("rayleigh_db", "rayleigh", "none")
@@ -162,24 +164,8 @@ _CHANNEL_DEFAULTS = {"path_loss_exponent": 2.0, "fading": "rayleigh_db",
                      "rayleigh_sigma": 1.0, "nlos_factor": 0.01}
 
 
-def _fail(key: str, reason: str) -> UserError:
-    return UserError(f"{key}: {reason}")
-
-
 def _mapping(value: Any, key: str, section: str) -> dict:
-    label = key or "scenario"
-    if not isinstance(value, dict):
-        raise _fail(label, f"must be a mapping, got {type(value).__name__}")
-    schema = _SCHEMA[section]
-    for k in value:
-        if k not in schema:
-            name = k if isinstance(k, str) and len(k) <= 40 else quoted(k)
-            raise _fail(f"{key}.{name}" if key else name, "unknown key")
-    for k, required in schema.items():
-        if required and k not in value:
-            where = f"{key}.{k}" if key else k
-            raise _fail(where, "missing required key")
-    return value
+    return checked_mapping(value, key, _SCHEMA[section], "scenario")
 
 
 def _number(value: Any, key: str, kind: str | None = None) -> float:

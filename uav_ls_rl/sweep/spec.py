@@ -22,6 +22,7 @@ from typing import Any
 from uav_ls_rl.errors import UserError
 from uav_ls_rl.families import MAX_INDEX, Family, load_family
 from uav_ls_rl.files import load_user_yaml
+from uav_ls_rl.schema import refusal as _fail
 
 #: Every method a sweep names; those in :data:`SUPPORTED` run.
 METHODS = ("optimal", "train", "evaluate", "adapt", "sb3")
@@ -78,10 +79,6 @@ class SweepSpec:
     methods: list[Method]
     seeds: list[int]
     source: str = "sweep"
-
-
-def _fail(key: str, reason: str) -> UserError:
-    return UserError(f"{key}: {reason}")
 
 
 def _positive(value: Any, key: str, integer: bool = False) -> float:
