@@ -1,6 +1,6 @@
 # Copyright 2026 The uav_ls_rl authors
 # SPDX-License-Identifier: Apache-2.0
-"""The ``uav-ls-rl`` command: optimal, plan, train, evaluate, plot, demo and adapt.
+"""The ``uav-ls-rl`` command: optimal, plan, train, evaluate, plot, demo, adapt and sweep.
 
 Each subcommand lives in ``uav_ls_rl.commands.<name>`` with ``add_arguments(parser)`` and
 ``run(args) -> int``; heavy imports (torch, matplotlib, rclpy) happen inside ``run``.

@@ -140,6 +140,22 @@ def _plain(value: Any, key: str = "metadata") -> Any:
     raise TypeError(f"{key}: {type(value).__name__} cannot be stored in a weights file")
 
 
+#: The weights file in a ``train`` or ``adapt`` output folder.
+POLICY_FILE = "policy.pt"
+
+
+def resolve_weights(path: str | os.PathLike | None) -> Path | None:
+    """A ``--weights`` value as every command reads it: a file, or an output folder's file.
+
+    A folder (what ``train --out`` or ``adapt --out`` wrote) means its :data:`POLICY_FILE`;
+    None stays None (the shipped weights of the scenario).
+    """
+    if path is None:
+        return None
+    path = Path(path)
+    return path / POLICY_FILE if path.is_dir() else path
+
+
 def save_policy(path: str | os.PathLike, network: QNetwork, metadata: dict) -> None:
     """Write weights plus metadata atomically, in the layout :meth:`QPolicy.load` reads.
 

@@ -69,7 +69,7 @@ def _start(args: argparse.Namespace):
     from uav_ls_rl.files import load_torch_file
     from uav_ls_rl.limits import MAX_CHECKPOINT_BYTES, check_adapt_missions
     from uav_ls_rl.mission import MissionModel
-    from uav_ls_rl.policy import QPolicy
+    from uav_ls_rl.policy import QPolicy, resolve_weights
     from uav_ls_rl.scenario import load_scenario
 
     nominal = load_scenario(args.scenario)
@@ -79,10 +79,7 @@ def _start(args: argparse.Namespace):
     if args.resume is None:
         from uav_ls_rl.adapt import check_compatible
         check_compatible(nominal, true)
-        weights = args.weights
-        if weights is not None and Path(weights).is_dir():
-            weights = Path(weights) / "policy.pt"
-        policy = QPolicy.load(weights, nominal)
+        policy = QPolicy.load(resolve_weights(args.weights), nominal)
         seed = 0 if args.seed is None else args.seed
         return AdaptRun(nominal, true, policy, args.method or "model", seed), args.missions
     path = Path(args.resume) / CHECKPOINT_NAME

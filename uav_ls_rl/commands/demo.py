@@ -119,7 +119,7 @@ def run(args: argparse.Namespace) -> int:
     """Fly the mission, print the figures, draw the PNG; always tear the nodes down."""
     from uav_ls_rl.mission import MissionModel, fly
     from uav_ls_rl.planner import optimal_mission
-    from uav_ls_rl.policy import QPolicy
+    from uav_ls_rl.policy import QPolicy, resolve_weights
     from uav_ls_rl.scenario import load_scenario, resolve_scenario_path
 
     _check(args)
@@ -128,10 +128,8 @@ def run(args: argparse.Namespace) -> int:
         from uav_ls_rl.commands.demo_learn import run_learning
         return run_learning(args, scenario_path)
     scenario = load_scenario(scenario_path)
-    weights = args.weights
-    if weights is not None and Path(weights).is_dir():   # a train output folder, as evaluate
-        weights = Path(weights) / "policy.pt"
-    policy = QPolicy.load(weights, scenario)   # refuse bad weights before any node starts
+    # refuse bad weights before any node starts
+    policy = QPolicy.load(resolve_weights(args.weights), scenario)
     model = MissionModel(scenario)
     shield = not args.no_shield
     optimum = optimal_mission(model)[0].collected_data

@@ -26,7 +26,7 @@ def run_learning(args, nominal_path: Path) -> int:
     import json
 
     from uav_ls_rl.adapt import check_compatible
-    from uav_ls_rl.policy import QPolicy
+    from uav_ls_rl.policy import QPolicy, resolve_weights
     from uav_ls_rl.scenario import load_scenario, resolve_scenario_path
     from uav_ls_rl.world import World, fly_mission
 
@@ -34,10 +34,7 @@ def run_learning(args, nominal_path: Path) -> int:
     world_path = resolve_scenario_path(args.world or nominal_path).resolve()
     true = load_scenario(world_path)
     check_compatible(nominal, true)
-    weights = args.weights
-    if weights is not None and Path(weights).is_dir():
-        weights = Path(weights) / "policy.pt"
-    policy = QPolicy.load(weights, nominal)
+    policy = QPolicy.load(resolve_weights(args.weights), nominal)
     world = World(true)
     save = Path(args.save_weights or Path(tempfile.mkdtemp(prefix="uav_ls_rl_learn_"))
                 / "policy.pt").resolve()

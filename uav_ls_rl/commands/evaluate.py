@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import argparse
 import json
-from pathlib import Path
 
 from uav_ls_rl.errors import UserError
 
@@ -61,14 +60,11 @@ def run(args: argparse.Namespace) -> int:
     from uav_ls_rl.commands.optimal import describe, share_of_optimum
     from uav_ls_rl.mission import fly
     from uav_ls_rl.planner import optimal_mission
-    from uav_ls_rl.policy import QPolicy
+    from uav_ls_rl.policy import QPolicy, resolve_weights
     from uav_ls_rl.scenario import load_scenario
 
     scenario = load_scenario(args.scenario)
-    weights = args.weights
-    if weights is not None and Path(weights).is_dir():
-        weights = Path(weights) / "policy.pt"
-    policy = QPolicy.load(weights, scenario)
+    policy = QPolicy.load(resolve_weights(args.weights), scenario)
     if args.episodes is not None:
         check_episodes(args.episodes, policy.network.obs_size)
     shield = policy.metadata.get("shield", True) if args.shield is None else args.shield

@@ -67,7 +67,7 @@ class PolicyNode(Node):
             self, "channel_wait_s", 2.0, "before the first command, wait this long for a "
             "step_sum_rate publisher (the channel) so that the tally is complete", 0.0, 60.0)
         self.frame_id = declare(self, "frame_id", "map",
-                                "frame of the published poses, paths and markers")
+                                "frame of the published waypoints")
         learn = declare(self, "learn", False, "adapt the policy from the measured /sum_rate "
                         "after each mission and fly the next mission with it")
         save_weights = declare(self, "save_weights", "", "with learn: write the adapted "
