@@ -33,11 +33,11 @@ from typing import Any
 
 import numpy as np
 import torch
-from torch import nn
 
 from uav_ls_rl.adapt_fit import STAGES, FitSettings, KeptCheck, fit_to_plan, greedy_share
 from uav_ls_rl.channel import expected_rate
-from uav_ls_rl.dqn import DEFAULT, new_state, q_state, reward_scale, torch_observation, train
+from uav_ls_rl.dqn import (DEFAULT, new_state, q_state, reward_scale, td_update,
+                           torch_observation, train)
 from uav_ls_rl.errors import UserError
 from uav_ls_rl.mission import MissionModel
 from uav_ls_rl.planner import solve
@@ -468,22 +468,10 @@ class Learner:
         for update in range(self.cfg.live_updates if self.buffer.size else 0):
             batch = self.buffer.sample(self.rng, 256)
             next_obs = self.encode(batch["next_point"], batch["next_spent"])
-            safe = model.safe_actions(batch["next_point"], batch["next_spent"])
-            safe |= ~safe.any(axis=1, keepdims=True)
-            mask = torch.from_numpy(safe)
-            with torch.no_grad():
-                pick = net(next_obs).masked_fill(~mask, -math.inf).argmax(1)
-                value = target(next_obs).gather(1, pick[:, None])[:, 0]
-                discount = torch.from_numpy(batch["discount"])
-                goal = torch.from_numpy(batch["ret"]) + discount * torch.where(
-                    discount > 0, value, 0.0)
-            taken = net(self.encode(batch["point"], batch["spent"])).gather(
-                1, torch.from_numpy(batch["action"])[:, None])[:, 0]
-            loss = nn.functional.huber_loss(taken, goal)
-            self.optimizer.zero_grad(set_to_none=True)
-            loss.backward()
-            self.optimizer.step()
-            losses.append(float(loss.detach()))
+            mask = torch.from_numpy(model.shield_mask(batch["next_point"], batch["next_spent"]))
+            obs = self.encode(batch["point"], batch["spent"])
+            loss = td_update(net, target, self.optimizer, batch, obs, next_obs, mask)
+            losses.append(float(loss))
             if (update + 1) % 100 == 0:
                 target.load_state_dict(net.state_dict())
         self._network = copy.deepcopy(net).eval()

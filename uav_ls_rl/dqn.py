@@ -356,25 +356,12 @@ def train(model: MissionModel, cfg: DqnConfig, state: TrainState, *, optimal_dat
                             model.shield_mask(batch["next_point"], batch["next_spent"]))
                     else:
                         next_mask = torch.ones(cfg.batch_size, NUM_ACTIONS, dtype=torch.bool)
-                    with torch.no_grad():
-                        next_target = target_net(next_obs).masked_fill(~next_mask, -math.inf)
-                        if cfg.double_dqn:
-                            pick = q_net(next_obs).masked_fill(~next_mask, -math.inf).argmax(1)
-                            next_value = next_target.gather(1, pick[:, None])[:, 0]
-                        else:
-                            next_value = next_target.max(1).values
-                        discount = torch.from_numpy(batch["discount"])
-                        next_value = torch.where(discount > 0, next_value, 0.0)
-                        target = torch.from_numpy(batch["ret"]) + discount * next_value
-                    taken = q_net(obs).gather(
-                        1, torch.from_numpy(batch["action"])[:, None])[:, 0]
-                    loss = nn.functional.huber_loss(taken, target, delta=cfg.huber_delta)
-                    optimizer.zero_grad(set_to_none=True)
-                    loss.backward()
-                    nn.utils.clip_grad_norm_(q_net.parameters(), cfg.max_grad_norm)
-                    optimizer.step()
+                    loss = td_update(q_net, target_net, optimizer, batch, obs, next_obs,
+                                     next_mask, double_dqn=cfg.double_dqn,
+                                     huber_delta=cfg.huber_delta,
+                                     max_grad_norm=cfg.max_grad_norm)
                     state.gradient_steps += 1
-                    last_loss = float(loss.detach())
+                    last_loss = float(loss)
                     if not math.isfinite(last_loss):
                         raise TrainingDiverged(
                             f"training diverged after {state.episodes} missions (the loss "
@@ -410,6 +397,37 @@ def train(model: MissionModel, cfg: DqnConfig, state: TrainState, *, optimal_dat
     if not checked_now(state):
         greedy_check(model, cfg, state, optimal_data, state.wall_s)
     return reason
+
+
+def td_update(q_net: nn.Module, target_net: nn.Module, optimizer: torch.optim.Optimizer,
+              batch: dict[str, np.ndarray], obs: torch.Tensor, next_obs: torch.Tensor,
+              next_mask: torch.Tensor, *, double_dqn: bool = True, huber_delta: float = 1.0,
+              max_grad_norm: float | None = None) -> torch.Tensor:
+    """One gradient step of (double) DQN on a batch of n-step transitions; returns the loss.
+
+    The target is ``ret + discount * Q_target(next, a*)`` with ``a*`` the best of the
+    allowed actions ``next_mask`` (chosen by ``q_net`` for double DQN); a transition that
+    ended the mission (discount 0) has no bootstrap. The trainer and the live learner of
+    :mod:`uav_ls_rl.adapt` both learn through it.
+    """
+    with torch.no_grad():
+        next_target = target_net(next_obs).masked_fill(~next_mask, -math.inf)
+        if double_dqn:
+            pick = q_net(next_obs).masked_fill(~next_mask, -math.inf).argmax(1)
+            next_value = next_target.gather(1, pick[:, None])[:, 0]
+        else:
+            next_value = next_target.max(1).values
+        discount = torch.from_numpy(batch["discount"])
+        next_value = torch.where(discount > 0, next_value, 0.0)
+        target = torch.from_numpy(batch["ret"]) + discount * next_value
+    taken = q_net(obs).gather(1, torch.from_numpy(batch["action"])[:, None])[:, 0]
+    loss = nn.functional.huber_loss(taken, target, delta=huber_delta)
+    optimizer.zero_grad(set_to_none=True)
+    loss.backward()
+    if max_grad_norm is not None:
+        nn.utils.clip_grad_norm_(q_net.parameters(), max_grad_norm)
+    optimizer.step()
+    return loss.detach()
 
 
 def checked_now(state: TrainState) -> bool:
