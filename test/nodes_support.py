@@ -85,6 +85,20 @@ def make_weights(path: Path, scenario_name: str, seed: int = 0,
     return path
 
 
+def interrupt_when(proc: subprocess.Popen, ready, signum: int, timeout: float):
+    """Run ``ready()`` (it asserts the event), then send ``signum``; ``(stdout, stderr)``.
+
+    The process is killed if the test fails before it has ended.
+    """
+    try:
+        ready()
+        proc.send_signal(signum)
+        return proc.communicate(timeout=timeout)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+
+
 def wait_for(condition, timeout: float, what: str, step: float = 0.01):
     """Poll until ``condition()`` is truthy; fail the test after ``timeout`` seconds."""
     deadline = time.monotonic() + timeout

@@ -13,6 +13,7 @@ from pathlib import Path
 import pytest
 import torch
 from conftest import write_scenario
+from nodes_support import interrupt_when
 from test_adapt import NOMINAL, TRUE, untrained_weights
 
 from uav_ls_rl.cli import main
@@ -83,14 +84,12 @@ def test_a_stop_signal_saves_the_learner_and_resume_flies_what_an_uninterrupted_
     out = tmp_path / "out"
     missions = 5000        # far more than fly before the signal lands
     proc = _start(pair, out, missions)
-    try:
-        line = proc.stdout.readline()      # the event: the first mission is flown
+
+    def first_mission_flown():
+        line = proc.stdout.readline()
         assert line.startswith(f"mission 1/{missions}"), proc.communicate()[1][-2000:]
-        proc.send_signal(signum)
-        stdout, stderr = proc.communicate(timeout=EVENT_TIMEOUT_S)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
+
+    stdout, stderr = interrupt_when(proc, first_mission_flown, signum, EVENT_TIMEOUT_S)
     assert proc.returncode == code, stderr
     assert "Traceback" not in stderr and "--resume" in stderr
     saved = torch.load(out / "adapt_checkpoint.pt", weights_only=True)

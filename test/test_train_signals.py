@@ -20,7 +20,7 @@ import pytest
 import torch
 import yaml
 from conftest import TINY
-from nodes_support import wait_for
+from nodes_support import interrupt_when, wait_for
 
 from uav_ls_rl.cli import main
 from uav_ls_rl.policy import read_metadata
@@ -90,13 +90,11 @@ def test_a_stop_signal_saves_everything_and_exits_128_plus_signal(
         tiny, tmp_path, signum, code):
     out = tmp_path / "run"
     proc = _train(tiny, out)
-    try:
+
+    def training():
         assert _wait_training(out, proc) > 0
-        proc.send_signal(signum)
-        stdout, stderr = proc.communicate(timeout=EVENT_TIMEOUT_S)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
+
+    stdout, stderr = interrupt_when(proc, training, signum, EVENT_TIMEOUT_S)
     assert proc.returncode == code, stderr
     assert "interrupted: continue with" in stdout and "Traceback" not in stderr
     _assert_consistent_and_resumable(tiny, out)
