@@ -4,7 +4,8 @@
 
 The mission is flown with expected rates (as docs/model.md evaluates); ``--episodes N`` adds
 the mean and standard deviation of the collected data over N missions under sampled fading.
-Without ``--weights`` the shipped weights whose scenario hash matches are used.
+Without ``--weights`` the shipped weights whose scenario hash matches are used. A fleet
+scenario (``uavs:``) flies fleet weights (:mod:`uav_ls_rl.commands.evaluate_fleet`).
 """
 
 from __future__ import annotations
@@ -61,9 +62,15 @@ def run(args: argparse.Namespace) -> int:
     from uav_ls_rl.mission import fly
     from uav_ls_rl.planner import optimal_mission
     from uav_ls_rl.policy import QPolicy, resolve_weights
-    from uav_ls_rl.scenario import load_scenario
+    from uav_ls_rl.scenario import load_fleet
 
-    scenario = load_scenario(args.scenario)
+    fleet = load_fleet(args.scenario)
+    if fleet.size > 1:
+        from uav_ls_rl.commands.evaluate_fleet import run_fleet
+        return run_fleet(args, fleet)
+    scenario = fleet.members[0]
+    from uav_ls_rl.commands.evaluate_fleet import refuse_fleet_weights
+    refuse_fleet_weights(resolve_weights(args.weights), scenario)
     policy = QPolicy.load(resolve_weights(args.weights), scenario)
     if args.episodes is not None:
         check_episodes(args.episodes, policy.network.obs_size)

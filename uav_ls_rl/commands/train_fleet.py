@@ -1,0 +1,125 @@
+# Copyright 2026 The uav_ls_rl authors
+# SPDX-License-Identifier: Apache-2.0
+"""``uav-ls-rl train`` on a fleet scenario: the fleet learner of :mod:`uav_ls_rl.fleet_learn`.
+
+Writes, each atomically, ``DIR/policy.pt`` (fleet weights, ``kind: fleet``, with the best
+greedy fleet mission), ``DIR/metrics.csv``, ``DIR/greedy.csv``, ``DIR/learning_curve.png``
+and ``DIR/trajectory.png`` (every UAV's greedy path in its own colour). Greedy missions are
+scored against the exact joint optimum where it fits its limit, else against the
+prioritised planner. Fleet runs take the fleet learner's configuration: ``--preset``,
+``--config``, ``--set``, ``--print-config`` and ``--resume`` are single-UAV options and are
+refused in one line. Ctrl-C or SIGTERM stops training at the next consistent point, writes
+the outputs and exits 130 or 143.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from uav_ls_rl.errors import UserError
+
+#: The files a fleet run writes into its folder, in writing order.
+FLEET_OUTPUTS = ("policy.pt", "metrics.csv", "greedy.csv", "learning_curve.png",
+                 "trajectory.png")
+#: Options of ``train`` that a fleet run does not take, with their flag.
+SINGLE_UAV_OPTIONS = (("preset", "--preset"), ("resume", "--resume"), ("config", "--config"),
+                      ("assignments", "--set"), ("print_config", "--print-config"))
+
+
+def refuse_single_uav_options(args: argparse.Namespace, fleet) -> None:
+    """One line naming the first single-UAV option given for a fleet."""
+    for name, flag in SINGLE_UAV_OPTIONS:
+        if getattr(args, name, None):
+            raise UserError(f"{flag} is a single-UAV option; scenario '{fleet.name}' is a fleet "
+                            f"of {fleet.size}, trained with the fleet learner's configuration "
+                            "(docs/fleet.md)")
+
+
+def run_fleet(args: argparse.Namespace, fleet) -> int:
+    """Check options and outputs, lock the folder, train the fleet, write."""
+    from uav_ls_rl.files import check_writable, folder_lock
+    from uav_ls_rl.fleet import FleetModel
+    from uav_ls_rl.fleet_learn import check_learnable
+    from uav_ls_rl.interrupts import StopRequests
+
+    refuse_single_uav_options(args, fleet)
+    model = FleetModel(fleet)
+    check_learnable(model)
+    out = Path(args.out)
+    check_writable(out, "--out folder", folder=True)
+    for name in FLEET_OUTPUTS:
+        check_writable(out / name, f"--out file {name}")
+    with folder_lock(out, "the --out folder"), StopRequests("uav-ls-rl train") as stops:
+        return _train(args, out, stops, model)
+
+
+def _train(args: argparse.Namespace, out: Path, stops, model) -> int:
+    from tqdm import tqdm
+
+    from uav_ls_rl.commands.train import DEFAULT_TIME_LIMIT_S
+    from uav_ls_rl.errors import RunFailed
+    from uav_ls_rl.fleet_env import mission_states
+    from uav_ls_rl.fleet_learn import (FLEET_DEFAULT, GREEDY_COLUMNS, METRIC_COLUMNS,
+                                       FleetPolicy, TrainingDiverged, new_fleet_state,
+                                       reference_mission, save_fleet_policy, train_fleet)
+    from uav_ls_rl.plots import plot_fleet_mission, plot_learning_curve
+    from uav_ls_rl.training_log import write_csv
+
+    fleet = model.fleet
+    cfg = FLEET_DEFAULT
+    kind, reference = reference_mission(model)
+    label = "the optimum" if kind == "optimal" else "the planner"
+    state = new_fleet_state(model, cfg, args.seed)
+    time_limit = args.time_limit
+    if time_limit is None and args.episodes is None:
+        time_limit = DEFAULT_TIME_LIMIT_S
+    bar = tqdm(total=args.episodes, unit="ep", dynamic_ncols=True, disable=args.no_progress,
+               desc=f"train fleet of {fleet.size}")
+
+    def progress(st, epsilon, ratio):
+        bar.update(st.episodes - bar.n)
+        bar.set_postfix_str(f"eps={epsilon:.3f} greedy={100 * ratio:.1f}% of {label} "
+                            f"best={100 * st.best_ratio:.1f}%")
+
+    try:
+        reason = "interrupted" if stops.reason else train_fleet(
+            model, cfg, state, reference_data=reference.collected_data,
+            reference_states=mission_states(model, reference), episodes=args.episodes,
+            time_limit_s=time_limit, stop_ratio=args.stop_ratio, progress=progress,
+            between_steps=lambda st: stops.reason)
+    except TrainingDiverged as exc:
+        bar.close()
+        raise RunFailed(f"{exc}; nothing was written") from None
+    bar.update(state.episodes - bar.n)
+    bar.close()
+
+    network = state.q_network
+    network.load_state_dict(state.best_state)
+    result = FleetPolicy(network, model, {}).mission()
+    ratio = result.ratio_to(reference.collected_data)
+    save_fleet_policy(out / "policy.pt", network, fleet, cfg, {
+        "seed": int(args.seed), "episodes": state.episodes, "env_steps": state.env_steps,
+        "gradient_steps": state.gradient_steps, "wall_s": state.wall_s, "stopped": reason,
+        "greedy_collected_data": result.collected_data, "greedy_returned": result.returned,
+        "reference": kind, "reference_data": reference.collected_data, "ratio": ratio})
+    write_csv(out / "metrics.csv", METRIC_COLUMNS, state.metrics)
+    write_csv(out / "greedy.csv", GREEDY_COLUMNS, state.greedy)
+    from_start = [row for row in state.metrics if row[3] == "start"]
+    plot_learning_curve([r[0] for r in from_start], [r[4] for r in from_start],
+                        reference.collected_data, out / "learning_curve.png",
+                        title=f"{fleet.name}: fleet learner (missions from the starts, "
+                              f"{cfg.rates} fading; dashed: {label})",
+                        greedy_episodes=[g[0] for g in state.greedy],
+                        greedy_collected=[g[3] for g in state.greedy])
+    plot_fleet_mission(model.models, result, out / "trajectory.png",
+                       title=f"{fleet.name}: greedy fleet policy, {100 * ratio:.1f}% of {label}")
+    status = "every UAV returned" if result.returned else "NOT EVERY UAV RETURNED"
+    print(f"{fleet.name}: a fleet of {fleet.size}, {state.episodes} episodes, "
+          f"{state.env_steps} env steps in {state.wall_s:.1f} s (stopped: {reason}); greedy "
+          f"fleet mission collects {result.collected_data:.1f} bit/Hz, {100 * ratio:.2f}% of "
+          f"{label} {reference.collected_data:.3f} bit/Hz, {status}")
+    print(f"wrote {out}/{', '.join(FLEET_OUTPUTS)}")
+    if reason == "interrupted" or stops.exit_code is not None:
+        return stops.exit_code or 130
+    return 0
