@@ -20,7 +20,6 @@ from pathlib import Path
 
 from uav_ls_rl import limits
 from uav_ls_rl.fleet import FleetModel
-from uav_ls_rl.fleet_env import mission_states
 from uav_ls_rl.fleet_learn import (FLEET_DEFAULT, FleetPolicy, new_fleet_state,
                                    save_fleet_policy, train_fleet)
 from uav_ls_rl.fleet_planner import joint_plan_states, optimal_fleet_mission
@@ -44,7 +43,7 @@ def run_one(path: Path, time_limit_s: float, stop_ratio: float, seed: int,
     planner = planned.result.collected_data
     state = new_fleet_state(model, FLEET_DEFAULT, seed)
     reason = train_fleet(model, FLEET_DEFAULT, state, reference_data=planner,
-                         reference_states=mission_states(model, planned.result),
+                         reference=planned.result,
                          time_limit_s=time_limit_s, stop_ratio=stop_ratio,
                          progress=lambda st, eps, ratio: print(
                              f"  {fleet.name}: {st.episodes} missions, {st.wall_s:.0f} s, "

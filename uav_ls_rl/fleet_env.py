@@ -206,8 +206,9 @@ class FleetObservation:
         return out
 
 
-def mission_states(model: FleetModel, result) -> tuple[np.ndarray, np.ndarray]:
-    """The fleet states ``(points, spent)``, ``(T, U)``, at which a flown mission acted.
+def mission_steps(model: FleetModel, result) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A flown fleet mission's states and joint actions: ``points, spent`` ``(T + 1, U)``
+    from the starts to the end, ``actions`` ``(T, U)`` (0 for UAVs already done).
 
     ``result`` is a :class:`~uav_ls_rl.fleet.FleetMissionResult`; each UAV's states are
     replayed from its own actions through its own model.
@@ -215,11 +216,13 @@ def mission_states(model: FleetModel, result) -> tuple[np.ndarray, np.ndarray]:
     steps = result.steps
     points = np.tile(model.starts, (steps + 1, 1))
     spent = np.zeros((steps + 1, model.size), dtype=np.int64)
+    actions = np.zeros((steps, model.size), dtype=np.int64)
     for u, (member, uav) in enumerate(zip(model.models, result.uavs)):
         point, used = int(member.start), 0
         for t in range(steps + 1):
             points[t, u], spent[t, u] = point, used
             if t < len(uav.actions):
+                actions[t, u] = uav.actions[t]
                 nxt, used, _, _ = member.step(point, used, uav.actions[t])
                 point, used = int(nxt), int(used)
-    return points[:steps], spent[:steps]
+    return points, spent, actions

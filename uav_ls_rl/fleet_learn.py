@@ -47,7 +47,8 @@ from uav_ls_rl.errors import UserError
 from uav_ls_rl.files import atomic_path, load_torch_file, shown_path
 from uav_ls_rl.fleet import FleetMissionResult, FleetModel, fly_fleet
 from uav_ls_rl.fleet_env import (MAX_LEARNED_FLEET, BatchedFleetEnv, FleetObservation,
-                                 active_of, joint_actions, joint_mask)
+                                 active_of, joint_actions, joint_index, joint_mask,
+                                 mission_steps)
 from uav_ls_rl.limits import MAX_WEIGHTS_BYTES
 from uav_ls_rl.mission import NUM_ACTIONS
 from uav_ls_rl.policy import WEIGHTS_FORMAT, QNetwork, check_network_shape
@@ -72,6 +73,7 @@ class FleetDqnConfig:
     double_dqn: bool = True
     exploring_starts: float = 0.5     # missions started in a random feasible fleet state
     plan_starts: float = 0.3          # missions started on the reference mission
+    demo_fraction: float = 0.25       # of each minibatch: the reference mission's own steps
     learning_rate: float = 1e-3
     adam_eps: float = 1e-8
     batch_size: int = 256
@@ -249,16 +251,16 @@ def new_fleet_state(model: FleetModel, cfg: FleetDqnConfig, seed: int) -> FleetT
 
 
 def train_fleet(model: FleetModel, cfg: FleetDqnConfig, state: FleetTrainState, *,
-                reference_data: float, reference_states: tuple[np.ndarray, np.ndarray]
-                | None = None, episodes: int | None = None,
+                reference_data: float, reference: FleetMissionResult | None = None,
+                episodes: int | None = None,
                 time_limit_s: float | None = None, stop_ratio: float | None = None,
                 progress: Callable[..., None] | None = None,
                 between_steps: Callable[[FleetTrainState], str | None] | None = None) -> str:
     """Train the shared network until a budget is spent; returns why it stopped.
 
     ``reference_data`` is what greedy checks are scored against (the joint optimum or the
-    planner's figure); ``reference_states`` the states of that mission
-    (:func:`uav_ls_rl.fleet_env.mission_states`) for the demonstration starts. Budgets and
+    planner's figure); ``reference`` that mission, for the demonstration starts and the
+    demonstrations in every minibatch (:func:`demonstrations`). Budgets and
     callbacks as :func:`uav_ls_rl.dqn.train`.
     """
     torch.set_num_threads(cfg.torch_threads)
@@ -272,6 +274,11 @@ def train_fleet(model: FleetModel, cfg: FleetDqnConfig, state: FleetTrainState, 
                           seed=int(rng.integers(2 ** 63)))
     nstep = NStepAccumulator(cfg.num_envs, cfg.n_step, cfg.gamma)
     table = joint_actions(model.size)
+    demos = None
+    if reference is not None and cfg.demo_fraction > 0:
+        demos = demonstrations(model, reference, codec, env.scale)
+    reference_states = mission_steps(model, reference)[:2] if reference is not None else None
+    demo_batch = int(round(cfg.batch_size * cfg.demo_fraction)) if demos is not None else 0
 
     def observe(points, spent) -> torch.Tensor:
         return torch.from_numpy(encode(points, spent).reshape(len(points), -1))
@@ -284,8 +291,8 @@ def train_fleet(model: FleetModel, cfg: FleetDqnConfig, state: FleetTrainState, 
             env.point[explore], env.spent[explore] = feasible_fleet_states(
                 model, rng, int(explore.sum()))
         demo = mask & ~explore & (draw < cfg.exploring_starts + cfg.plan_starts)
-        if demo.any() and reference_states is not None and len(reference_states[0]):
-            rows = rng.integers(0, len(reference_states[0]), size=int(demo.sum()))
+        if demo.any() and reference_states is not None:
+            rows = rng.integers(0, len(reference_states[0]) - 1, size=int(demo.sum()))
             env.point[demo] = reference_states[0][rows]
             env.spent[demo] = reference_states[1][rows]
         return np.where(explore, "explore", np.where(demo & (reference_states is not None),
@@ -334,7 +341,10 @@ def train_fleet(model: FleetModel, cfg: FleetDqnConfig, state: FleetTrainState, 
             # Learn: the single-UAV update over joint actions, masked bootstrap.
             if state.buffer.size >= cfg.learning_starts:
                 for _ in range(cfg.gradient_steps):
-                    batch = state.buffer.sample(rng, cfg.batch_size)
+                    batch = state.buffer.sample(rng, cfg.batch_size - demo_batch)
+                    if demo_batch:
+                        extra = demos.sample(rng, demo_batch)
+                        batch = {k: np.concatenate([batch[k], extra[k]]) for k in batch}
                     b_points, b_spent = codec.unpack(batch["point"], batch["spent"])
                     n_points, n_spent = codec.unpack(batch["next_point"], batch["next_spent"])
                     next_mask = torch.from_numpy(joint_mask(model, n_points, n_spent))
@@ -376,6 +386,26 @@ def train_fleet(model: FleetModel, cfg: FleetDqnConfig, state: FleetTrainState, 
     if not state.greedy or state.greedy[-1][0] != state.episodes:
         fleet_greedy_check(model, state, reference_data, state.wall_s)
     return reason
+
+
+def demonstrations(model: FleetModel, reference: FleetMissionResult, codec: FleetStateCodec,
+                   scale: float) -> ReplayBuffer:
+    """The reference mission's steps as transitions with their whole returns (the warm start).
+
+    Each state of the mission, with the joint action the mission took there and the
+    (expected, scaled) data it collected from there to its end: the planner's values along
+    its own mission, which the greedy joint action learns to match or beat.
+    """
+    points, spent, actions = mission_steps(model, reference)
+    active = active_of(model, spent[:-1])
+    gain = scale * model.collected(points[1:], active)
+    ret = np.flip(np.cumsum(np.flip(gain)))
+    steps = len(actions)
+    buffer = ReplayBuffer(steps)
+    packed_points, packed_spent = codec.pack(points[:-1], spent[:-1])
+    buffer.add(packed_points, packed_spent, joint_index(actions), ret, np.zeros(steps),
+               packed_points, packed_spent)
+    return buffer
 
 
 def fleet_greedy_check(model: FleetModel, state: FleetTrainState, reference_data: float,

@@ -59,7 +59,6 @@ def _train(args: argparse.Namespace, out: Path, stops, model) -> int:
 
     from uav_ls_rl.commands.train import DEFAULT_TIME_LIMIT_S
     from uav_ls_rl.errors import RunFailed
-    from uav_ls_rl.fleet_env import mission_states
     from uav_ls_rl.fleet_learn import (FLEET_DEFAULT, GREEDY_COLUMNS, METRIC_COLUMNS,
                                        FleetPolicy, TrainingDiverged, new_fleet_state,
                                        reference_mission, save_fleet_policy, train_fleet)
@@ -85,7 +84,7 @@ def _train(args: argparse.Namespace, out: Path, stops, model) -> int:
     try:
         reason = "interrupted" if stops.reason else train_fleet(
             model, cfg, state, reference_data=reference.collected_data,
-            reference_states=mission_states(model, reference), episodes=args.episodes,
+            reference=reference, episodes=args.episodes,
             time_limit_s=time_limit, stop_ratio=args.stop_ratio, progress=progress,
             between_steps=lambda st: stops.reason)
     except TrainingDiverged as exc:
