@@ -207,11 +207,12 @@ class FleetObservation:
 
 
 def mission_steps(model: FleetModel, result) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """A flown fleet mission's states and joint actions: ``points, spent`` ``(T + 1, U)``
-    from the starts to the end, ``actions`` ``(T, U)`` (0 for UAVs already done).
+    """Replay a flown fleet mission's states and joint actions.
 
-    ``result`` is a :class:`~uav_ls_rl.fleet.FleetMissionResult`; each UAV's states are
-    replayed from its own actions through its own model.
+    ``points, spent`` are ``(T + 1, U)``, from the starts to the end; ``actions`` ``(T, U)``
+    (0 for UAVs already done). ``result`` is a
+    :class:`~uav_ls_rl.fleet.FleetMissionResult`; each UAV's states are replayed from its
+    own actions through its own model.
     """
     steps = result.steps
     points = np.tile(model.starts, (steps + 1, 1))

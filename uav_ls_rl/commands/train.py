@@ -6,9 +6,9 @@ Writes, each atomically, ``DIR/policy.pt`` (the weights with the best greedy mis
 metadata), ``DIR/metrics.csv``, ``DIR/greedy.csv``, ``DIR/learning_curve.png``,
 ``DIR/trajectory.png`` and ``DIR/checkpoint.pt`` (everything ``--resume DIR`` needs; also
 written every ``--checkpoint-every`` seconds, and always first, so that it is never older
-than the others), and TensorBoard event files in ``DIR`` as training goes. A fleet scenario
-(``uavs:``) trains the fleet learner instead (:mod:`uav_ls_rl.commands.train_fleet`). Ctrl-C or SIGTERM
-stops training at the next consistent point, writes all of them and exits 130 or 143; a
+than the others), and TensorBoard event files in ``DIR`` as training goes. A fleet
+scenario (``uavs:``) trains the fleet learner (:mod:`uav_ls_rl.commands.train_fleet`). Ctrl-C
+or SIGTERM stops training at the next consistent point, writes all of them and exits 130 or 143; a
 second signal does not cut the writing short. ``DIR/.lock`` keeps a second run out of the
 folder while this one runs. Every ``DqnConfig`` field can be set with ``--config FILE.yaml``
 and ``--set FIELD=VALUE`` (applied in that order over the preset).
@@ -171,7 +171,7 @@ def run(args: argparse.Namespace) -> int:
     fleet = load_fleet(args.scenario)
     if fleet.size > 1:
         from uav_ls_rl.commands.train_fleet import run_fleet
-        return run_fleet(args, fleet)
+        return run_fleet(args, fleet, DEFAULT_TIME_LIMIT_S)
     scenario = fleet.members[0]
     model = MissionModel(scenario)
     if args.resume is not None and (args.assignments or args.config is not None):

@@ -36,8 +36,12 @@ def refuse_single_uav_options(args: argparse.Namespace, fleet) -> None:
                             "(docs/fleet.md)")
 
 
-def run_fleet(args: argparse.Namespace, fleet) -> int:
-    """Check options and outputs, lock the folder, train the fleet, write."""
+def run_fleet(args: argparse.Namespace, fleet, default_time_limit_s: float) -> int:
+    """Check options and outputs, lock the folder, train the fleet, write.
+
+    ``default_time_limit_s`` is the budget when neither ``--episodes`` nor ``--time-limit``
+    is given (``train``'s).
+    """
     from uav_ls_rl.files import check_writable, folder_lock
     from uav_ls_rl.fleet import FleetModel
     from uav_ls_rl.fleet_learn import check_learnable
@@ -51,13 +55,12 @@ def run_fleet(args: argparse.Namespace, fleet) -> int:
     for name in FLEET_OUTPUTS:
         check_writable(out / name, f"--out file {name}")
     with folder_lock(out, "the --out folder"), StopRequests("uav-ls-rl train") as stops:
-        return _train(args, out, stops, model)
+        return _train(args, out, stops, model, default_time_limit_s)
 
 
-def _train(args: argparse.Namespace, out: Path, stops, model) -> int:
+def _train(args: argparse.Namespace, out: Path, stops, model, default_time_limit_s) -> int:
     from tqdm import tqdm
 
-    from uav_ls_rl.commands.train import DEFAULT_TIME_LIMIT_S
     from uav_ls_rl.errors import RunFailed
     from uav_ls_rl.fleet_learn import (FLEET_DEFAULT, GREEDY_COLUMNS, METRIC_COLUMNS,
                                        FleetPolicy, TrainingDiverged, new_fleet_state,
@@ -72,7 +75,7 @@ def _train(args: argparse.Namespace, out: Path, stops, model) -> int:
     state = new_fleet_state(model, cfg, args.seed)
     time_limit = args.time_limit
     if time_limit is None and args.episodes is None:
-        time_limit = DEFAULT_TIME_LIMIT_S
+        time_limit = default_time_limit_s
     bar = tqdm(total=args.episodes, unit="ep", dynamic_ncols=True, disable=args.no_progress,
                desc=f"train fleet of {fleet.size}")
 
