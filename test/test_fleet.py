@@ -168,7 +168,7 @@ def test_fleets_beyond_the_exact_planner_are_refused_in_one_line(tmp_path, capsy
     assert "fleets of up to 2 UAVs" in capsys.readouterr().err
     assert main(["evaluate", "--scenario", str(path)]) == 2
     err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1 and "this command flies one UAV" in err
+    assert len(err.splitlines()) == 1 and "no shipped weights for fleet scenario" in err
 
 
 @pytest.mark.parametrize("seed", range(6))
