@@ -59,8 +59,12 @@ def _draw_world(ax, fig, model: MissionModel, rate_label: str) -> float:
     return half
 
 
-def _draw_path(ax, result: MissionResult, color: str, label: str, rest_color: str) -> None:
-    """Draw a mission's path with arrows, its landed rests (with their length) and hovers."""
+def _draw_path(ax, result: MissionResult, color: str, label: str, rest_color: str,
+               label_row: int = 0) -> None:
+    """Draw a mission's path with arrows, its landed rests (with their length) and hovers.
+
+    ``label_row`` stacks the rest labels of several UAVs that rest on one spot.
+    """
     path_xy = np.asarray(result.trajectory)
     ax.plot(path_xy[:, 0], path_xy[:, 1], color=color, linewidth=2.0, zorder=4, label=label)
     moves = np.flatnonzero(np.any(path_xy[1:] != path_xy[:-1], axis=1))
@@ -74,7 +78,7 @@ def _draw_path(ax, result: MissionResult, color: str, label: str, rest_color: st
                                  if a == 0 and not result.landed[i])
     for (x, y), count in rests.items():
         ax.scatter(x, y, s=420, facecolor="none", edgecolor=rest_color, linewidth=3, zorder=7)
-        ax.annotate(f"landed {count} steps", (x, y), xytext=(12, 12),
+        ax.annotate(f"landed {count} steps", (x, y), xytext=(12, 12 + 18 * label_row),
                     textcoords="offset points", color="black", fontsize=9, zorder=8,
                     bbox=dict(boxstyle="round", fc=rest_color, alpha=0.9))
     for (x, y), count in hovers.items():
@@ -141,7 +145,7 @@ def plot_fleet_mission(models: Sequence[MissionModel], result, path: str | os.Pa
         ax.scatter(*model.scenario.final_m, marker="*", s=260, color=colour, edgecolor="black",
                    zorder=6)
         _draw_path(ax, uav, colour, f"uavs[{u}]: {uav.collected_data:.0f} bit/Hz, "
-                                    f"{uav.landed_steps} landed", colour)
+                                    f"{uav.landed_steps} landed", colour, label_row=u)
     ax.scatter([], [], marker="o", color="0.5", edgecolor="black", label="start")
     ax.scatter([], [], marker="*", s=160, color="0.5", edgecolor="black", label="final")
     status = "every UAV returned" if result.returned else "NOT every UAV returned"
