@@ -243,3 +243,17 @@ def test_a_fleet_of_one_evaluates_as_the_single_uav_scenario(tmp_path, capsys):
     assert main(["evaluate", "--scenario", "paper_fig3_snr10", "--json"]) == 0
     single = json.loads(capsys.readouterr().out)
     assert one == single
+
+
+def test_a_fleet_of_one_trains_as_the_single_uav_scenario(tmp_path, capsys):
+    data = copy.deepcopy(BASE)
+    single = tmp_path / "single.yaml"
+    single.write_text(yaml.safe_dump(data))
+    data["uavs"] = [data.pop("uav")]
+    one = tmp_path / "one.yaml"
+    one.write_text(yaml.safe_dump(data))
+    assert main(["train", "--scenario", str(single), "--print-config"]) == 0
+    expected = capsys.readouterr().out
+    assert main(["train", "--scenario", str(one), "--print-config"]) == 0
+    assert capsys.readouterr().out == expected
+    assert "preset: default" in expected
