@@ -18,11 +18,20 @@ from uav_ls_rl.errors import UserError
 
 
 def refuse_fleet_weights(path, scenario) -> None:
-    """One line when fleet weights are given for a scenario of one UAV."""
+    """One line when fleet weights are given for a scenario of one UAV.
+
+    Any other file is left to the single-UAV loader and its own refusals.
+    """
     from uav_ls_rl.fleet_learn import weights_kind
     from uav_ls_rl.files import shown_path
 
-    if path is not None and path.is_file() and weights_kind(path) == "fleet":
+    if path is None or not path.is_file():
+        return
+    try:
+        kind = weights_kind(path)
+    except UserError:
+        return
+    if kind == "fleet":
         raise UserError(f"{shown_path(path)}: fleet weights; scenario '{scenario.name}' has "
                         "one UAV (train single-UAV weights for it)")
 
