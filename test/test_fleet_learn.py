@@ -226,6 +226,7 @@ def test_evaluate_refuses_bad_fleet_input_in_one_line(trained, crossing_file, ca
 
 def test_single_uav_weights_are_refused_for_a_fleet(crossing_file, capsys):
     from uav_ls_rl.policy import SHIPPED_WEIGHTS_DIR
+    assert weights_kind(SHIPPED_WEIGHTS_DIR / "paper_fig3_snr10.pt") == "single"
     code = main(["evaluate", "--scenario", str(crossing_file), "--weights",
                  str(SHIPPED_WEIGHTS_DIR / "paper_fig3_snr10.pt")])
     err = capsys.readouterr().err

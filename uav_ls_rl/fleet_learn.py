@@ -443,6 +443,9 @@ class FleetPolicy:
     Arrays ``(N, U)`` give ``(N, U)``. Its signature is the ``choose_actions`` of
     :func:`uav_ls_rl.fleet.fly_fleet`; :meth:`state_of` turns positions in metres and
     batteries in Wh (what ``uav/state`` carries) into ``(points, spent)``.
+
+    The choice is deterministic: nodes that each fly one UAV and see the same fleet state
+    compute the same joint action, and each takes its own entry of it.
     """
 
     def __init__(self, network: QNetwork, model: FleetModel, metadata: dict[str, Any],
