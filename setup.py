@@ -78,6 +78,9 @@ setup(
             "policy_node = uav_ls_rl.nodes.policy_node:main",
             "mavlink_bridge_node = uav_ls_rl.nodes.mavlink_bridge_node:main",
             "mission_recorder = uav_ls_rl.nodes.mission_recorder:main",
+            "fleet_channel_node = uav_ls_rl.nodes.fleet_channel_node:main",
+            "fleet_policy_node = uav_ls_rl.nodes.fleet_policy_node:main",
+            "reservation_node = uav_ls_rl.nodes.reservation_node:main",
         ],
     },
 )

@@ -124,6 +124,9 @@ def run(args: argparse.Namespace) -> int:
 
     _check(args)
     scenario_path = resolve_scenario_path(args.scenario).resolve()
+    from uav_ls_rl.commands.fleet_demo import fleet_size, run_fleet
+    if fleet_size(scenario_path) > 1:
+        return run_fleet(args, scenario_path)
     if args.learn:
         from uav_ls_rl.commands.demo_learn import run_learning
         return run_learning(args, scenario_path)

@@ -27,11 +27,12 @@ from std_msgs.msg import ColorRGBA, Float64MultiArray, UInt8
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import Marker, MarkerArray
 
+from uav_ls_rl.limits import MAX_FLEET_UAVS
 from uav_ls_rl.mission import MissionModel, NUM_ACTIONS
 from uav_ls_rl.nodes.common import (DEFAULT_SCENARIO, declare, LATCHED, RELIABLE,
                                     RepeatedWarning, run)
 from uav_ls_rl.nodes.messages import mission_state, state_to_msg
-from uav_ls_rl.scenario import load_scenario
+from uav_ls_rl.nodes.fleet_wire import fleet_member
 from uav_ls_rl.units import j_to_wh
 
 PATH_PERIOD_S = 0.1
@@ -42,8 +43,10 @@ class UavSimNode(Node):
 
     def __init__(self):
         super().__init__("uav_sim_node")
-        scenario = load_scenario(declare(
-            self, "scenario", DEFAULT_SCENARIO, "scenario YAML path or shipped name"))
+        scenario = fleet_member(declare(
+            self, "scenario", DEFAULT_SCENARIO, "scenario YAML path or shipped name"),
+            declare(self, "uav", 0, "0: the scenario is one UAV's; k: fly the k-th UAV of "
+                    "its fleet", 0, MAX_FLEET_UAVS))
         self.step_period_s = declare(
             self, "step_period_s", 0.0,
             "0: step as soon as a command arrives; > 0: apply commands at this period", 0.0, 60.0)
