@@ -97,8 +97,8 @@ def _report(args, model, observed, reference, broken, checked, lines, elapsed) -
     print(f"  in process            {reference.collected_data:.3f} bit/Hz, fly_fleet of the "
           f"same {PLANNER} plan" + ("" if args.sampled else
                                     f" (largest relative difference {worst:.1e})"))
-    print(f"  separation            " + (f"held at all {checked} joint steps" if not broken
-                                         else f"BROKEN at steps {broken[:10]}"))
+    held = f"held at all {checked} joint steps" if not broken else f"BROKEN at {broken[:10]}"
+    print(f"  separation            {held}")
     print(f"  returned              {'yes' if observed.returned else 'NO'}")
     if elapsed > 0:
         print(f"  closed loop           {observed.steps / elapsed:.0f} joint steps/s over DDS")

@@ -1,0 +1,215 @@
+# Copyright 2026 The uav_ls_rl authors
+# SPDX-License-Identifier: Apache-2.0
+"""A fleet over DDS: point reservations (in the core and racing on the service) and the demo."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from nodes_support import free_domain, NodeGroup, REPO, wait_for
+from uav_ls_rl.fleet import FleetModel, fly_fleet, separated
+from uav_ls_rl.fleet_deciders import decider_for, plan, PlanFollower
+from uav_ls_rl.fleet_reservation import Request, Reservations
+from uav_ls_rl.fleet_steps import FleetSteps
+from uav_ls_rl.scenario import fleet_from_dict, load_fleet
+
+FLEET_TWO = REPO / "test" / "fleet_two.yaml"
+#: Two UAVs side by side on a 3 x 3 grid with batteries for many flying steps.
+RACE = {"name": "race", "grid": {"size_m": 200, "cell_m": 100},
+        "uavs": [{"start_m": [0, 0], "final_m": [200, 200], "altitude_m": 40,
+                  "speed_mps": 12.5, "battery_wh": 20, "flight_power_w": 400,
+                  "comm_power_w": 40},
+                 {"start_m": [200, 0], "final_m": [0, 200], "altitude_m": 40,
+                  "speed_mps": 12.5, "battery_wh": 20, "flight_power_w": 400,
+                  "comm_power_w": 40}],
+        "channel": {"cell_edge_snr_db": 10}, "users_m": [[100, 100]],
+        "landing_spots_m": [[100, 100]]}
+
+
+def race_model() -> FleetModel:
+    return FleetModel(fleet_from_dict(RACE))
+
+
+def action_to(model, u: int, point: int, target: int) -> int:
+    """The action that takes UAV ``u`` from ``point`` to ``target``."""
+    hits = np.flatnonzero((model.models[u].next_point[point] == target)
+                          & ~model.models[u].off_grid[point])
+    return int(hits[0])
+
+
+def test_the_planned_mission_is_granted_move_by_move():
+    """Replaying the plan through the reservations grants every move and ends every UAV."""
+    model = FleetModel(load_fleet(FLEET_TWO))
+    planned = plan(model, "priority")
+    reservations = Reservations(model)
+    step = iter(range(1, 1000))
+
+    def through_reservations(points, spent, active):
+        t = next(step)
+        joint = PlanFollower(model, planned).act(points, spent, active)
+        for u in np.flatnonzero(active):
+            grant = reservations.reserve(Request(int(u), t, int(points[u]), int(spent[u]),
+                                                 int(joint[u])))
+            assert grant.granted, grant.reason
+        return joint
+
+    flown = fly_fleet(model, through_reservations)
+    assert flown.returned and flown.collected_data == planned.collected_data
+    assert all(done is not None for done in reservations.done_at)
+
+
+def test_reservations_refuse_a_held_point_a_swap_and_a_done_uavs_point():
+    """A point after a step holds one UAV; no two swap; a done UAV holds its point after."""
+    model = race_model()
+    r = Reservations(model)
+    east = action_to(model, 0, 0, 1)
+    west = action_to(model, 1, 2, 1)
+    assert r.reserve(Request(0, 1, 0, 0, east)).granted
+    refused = r.reserve(Request(1, 1, 2, 0, west))
+    assert not refused.granted and "held by uav 1" in refused.reason
+    assert r.reserve(Request(1, 1, 2, 0, 0)).granted            # it stays instead
+    spent = int(model.models[0].step(0, 0, east)[1])
+    # step 2: uav 1 from point 1 to point 2 while uav 2 goes from 2 to 1: a swap
+    assert r.reserve(Request(0, 2, 1, spent, action_to(model, 0, 1, 2))).granted
+    swap = r.reserve(Request(1, 2, 2, spent, action_to(model, 1, 2, 1)))
+    assert not swap.granted and "other way" in swap.reason
+    wrong = r.reserve(Request(1, 2, 5, spent, 0))
+    assert not wrong.granted and "not 5" in wrong.reason
+
+
+def test_the_fleets_steps_wait_for_every_uav_and_keep_a_done_one_in_place():
+    """Step t exists once each UAV reported it or was done before; done ones do not act."""
+    steps = FleetSteps(2)
+    steps.add(0, 0, 3, 0, False)
+    assert steps.at(0) is None
+    steps.add(1, 0, 5, 0, False)
+    assert steps.at(0).points.tolist() == [3, 5]
+    steps.add(0, 1, 4, 9, True)
+    assert steps.at(1) is None
+    steps.add(1, 1, 6, 9, False)
+    steps.add(1, 2, 7, 18, False)
+    two = steps.at(2)
+    assert two.points.tolist() == [4, 7] and two.acted.tolist() == [False, True]
+    assert two.done.tolist() == [True, False] and not steps.over
+
+
+def _service_client(domain: int):
+    """A node with two clients of the service, on ``domain`` in this process."""
+    from rcl_interfaces.srv import SetParametersAtomically
+
+    from uav_ls_rl.nodes.fleet_wire import RESERVE_SERVICE
+    from uav_ls_rl.nodes.harness import init_ros
+    context = init_ros(domain)
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    node = rclpy.create_node("race_clients", context=context)
+    clients = [node.create_client(SetParametersAtomically, RESERVE_SERVICE) for _ in range(2)]
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    return context, node, clients, executor
+
+
+def _ask_at_once(executor, clients, requests, timeout=30.0):
+    """Send both requests before either is answered; return both answers."""
+    from uav_ls_rl.nodes.fleet_wire import request_to_srv
+    futures = [c.call_async(request_to_srv(r)) for c, r in zip(clients, requests)]
+    deadline = time.monotonic() + timeout
+    while not all(f.done() for f in futures):
+        assert time.monotonic() < deadline, "the reservation service did not answer"
+        executor.spin_once(timeout_sec=0.05)
+    return [f.result().result for f in futures]
+
+
+def test_two_policies_racing_for_one_point_over_dds_exactly_one_gets_it(tmp_path):
+    """reservation_node as a process: at each step both UAVs ask at once for one point."""
+    import rclpy
+
+    from uav_ls_rl.nodes.fleet_wire import request_to_srv
+    model = race_model()
+    scenario = tmp_path / "race.yaml"
+    import yaml
+    scenario.write_text(yaml.safe_dump(RACE))
+    domain = free_domain()
+    with NodeGroup(domain, tmp_path) as group:
+        node_proc = group.start("reservation_node", {"scenario": scenario})
+        context, node, clients, executor = _service_client(domain)
+        try:
+            wait_for(lambda: all(c.service_is_ready() for c in clients), 60,
+                     "the reservation service")
+            points, spent = [0, 2], [0, 0]
+            for step in range(1, 7):
+                common = [q for q in range(model.num_points) if q not in points and all(
+                    np.any((m.next_point[p] == q) & ~m.off_grid[p])
+                    for m, p in zip(model.models, points))]
+                assert common, f"no common neighbour of {points}"
+                q = common[step % len(common)]
+                asks = [Request(u, step, points[u], spent[u], action_to(model, u, points[u], q))
+                        for u in range(2)]
+                answers = _ask_at_once(executor, clients, asks if step % 2 else asks[::-1])
+                if step % 2 == 0:
+                    answers = answers[::-1]
+                granted = [a.successful for a in answers]
+                assert granted.count(True) == 1, (step, [a.reason for a in answers])
+                winner = granted.index(True)
+                loser = 1 - winner
+                stay_here = Request(loser, step, points[loser], spent[loser], 0)
+                stay = _ask_at_once(executor, clients[:1], [stay_here])[0]
+                assert stay.successful, stay.reason
+                before = list(points)
+                for u, action in ((winner, asks[winner].action), (loser, 0)):
+                    nxt, cost, _, _ = model.models[u].step(points[u], spent[u], action)
+                    points[u], spent[u] = int(nxt), int(cost)
+                assert separated(np.array(before), np.array(points))
+            bad = request_to_srv(Request(0, 7, points[0], spent[0], 0))
+            bad.parameters = bad.parameters[:3]
+            future = clients[0].call_async(bad)
+            while not future.done():
+                executor.spin_once(timeout_sec=0.05)
+            assert not future.result().result.successful
+            assert "integer parameters" in future.result().result.reason
+            assert node_proc.process.poll() is None, "a malformed request stopped the node"
+        finally:
+            node.destroy_node()
+            rclpy.try_shutdown(context=context)
+    assert "refused a malformed reservation" in node_proc.output()
+
+
+def _figures(out: str) -> dict[str, float]:
+    found = {f"uav{u}": float(v) for u, v in re.findall(r"uav(\d)\s+collected\s+([\d.]+)", out)}
+    found["fleet"] = float(re.search(r"fleet collected data\s+([\d.]+)", out).group(1))
+    return found
+
+
+def test_fleet_demo_flies_the_plan_over_dds_with_separation_held(tmp_path):
+    """``demo --scenario FLEET.yaml``: tallies equal ``fly_fleet`` of the plan; all return."""
+    model = FleetModel(load_fleet(FLEET_TWO))
+    reference = fly_fleet(model, decider_for(model, "priority").act)
+    out_png = tmp_path / "fleet.png"
+    proc = subprocess.run(
+        [sys.executable, "-m", "uav_ls_rl.cli", "demo", "--scenario", str(FLEET_TWO),
+         "--domain-id", str(free_domain()), "--out", str(out_png), "--timeout", "240"],
+        capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    figures = _figures(proc.stdout)
+    assert figures["fleet"] == pytest.approx(reference.collected_data, rel=1e-6)
+    for u, uav in enumerate(reference.uavs):
+        assert figures[f"uav{u + 1}"] == pytest.approx(uav.collected_data, rel=1e-6)
+    assert f"held at all {reference.steps} joint steps" in proc.stdout
+    assert proc.stdout.count("returned yes") == model.size
+    assert out_png.stat().st_size > 0
+
+
+def test_fleet_demo_refuses_one_uav_options():
+    """Options of the one-UAV demo are refused in one line, exit 2, before any node starts."""
+    proc = subprocess.run(
+        [sys.executable, "-m", "uav_ls_rl.cli", "demo", "--scenario", str(FLEET_TWO),
+         "--no-shield"], capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2
+    assert "--no-shield applies to a one-UAV demo" in proc.stderr
+    assert "Traceback" not in proc.stderr and "starting" not in proc.stdout
