@@ -74,3 +74,19 @@ def test_params_file_sets_only_declared_parameters():
         assert values["scenario"] == "paper_fig3_snr10"
     assert set(params["mission_recorder"]["ros__parameters"]) == declared_parameters(
         "mission_recorder")
+
+
+def test_fleet_launch_file_names_console_scripts_and_declared_parameters():
+    """``fleet.launch.py``: the shared nodes and each UAV's, their arguments declared."""
+    path = REPO / "launch" / "fleet.launch.py"
+    nodes = module_constant(path, "NODES")
+    arguments = module_constant(path, "ARGUMENTS")
+    assert set(module_constant(path, "PER_UAV")) == {"uav_sim_node", "fleet_policy_node"}
+    scripts = console_scripts()
+    for executable, params in nodes.items():
+        assert scripts.get(executable) == f"uav_ls_rl.nodes.{executable}:main"
+        missing = set(params) - declared_parameters(executable)
+        assert not missing, f"{executable} does not declare {missing}"
+        assert set(params) <= set(arguments), executable
+    for executable in module_constant(path, "PER_UAV"):   # the launch file sets ``uav``
+        assert "uav" in declared_parameters(executable)

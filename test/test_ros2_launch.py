@@ -20,7 +20,7 @@ import pytest
 import yaml
 
 from launch_support import Launched, run_launch, run_launcher, shipped_params, skip_reason
-from nodes_support import CONTRACT, free_domain
+from nodes_support import CONTRACT, free_domain, REPO
 from test_launch_file import module_constant
 from sitl_support import evaluate_figure
 from uav_ls_rl.mission import MissionModel
@@ -112,6 +112,8 @@ def test_params_file_values_stand_unless_the_launch_line_sets_them(install, tmp_
     ("mission.launch.py", "expected:=yes", "expected:=yes is not true or false"),
     ("flight.launch.py", "altitude_m:=high", "altitude_m:=high is not a number"),
     ("flight.launch.py", "heartbeat_timeout_s:=1.0", "no launch argument 'heartbeat_timeout_s'"),
+    ("fleet.launch.py", "uavs:=two", "uavs:=two is not an integer"),
+    ("fleet.launch.py", "seed:=1", "uavs:=N (1..16, the scenario's fleet size) is required"),
 ])
 def test_unknown_argument_or_bad_value_stops_the_launch_in_one_line(
         install, tmp_path, launch_file, argument, message):
@@ -138,7 +140,8 @@ def test_a_broken_copy_of_the_launch_file_fails_the_mission_check(
         fly_launched(install, tmp_path, str(broken), "expected:=true", *arguments)
 
 
-@pytest.mark.parametrize("launch_file", ["mission.launch.py", "flight.launch.py"])
+@pytest.mark.parametrize("launch_file", ["mission.launch.py", "flight.launch.py",
+                                         "fleet.launch.py"])
 def test_show_args_lists_every_argument_of_the_file(install, tmp_path, launch_file):
     path = install / "share" / "uav_ls_rl" / "launch" / launch_file
     run = run_launcher(install, free_domain(), tmp_path, "--show-args", "uav_ls_rl", launch_file)
@@ -192,3 +195,35 @@ def generate_launch_description():
         assert launched.interrupt() == 0
     assert "[ERROR] [launch]" not in launched.output()
     assert "escalating to 'SIGTERM'" not in launched.output()   # 20 s from SIGINT to SIGTERM
+
+
+def test_fleet_launch_flies_two_uavs_with_the_tally_of_the_plan_and_separation(install,
+                                                                             tmp_path):
+    """``fleet.launch.py uavs:=2``: each UAV in its namespace, tallies of ``fly_fleet``."""
+    from uav_ls_rl.fleet import FleetModel, fly_fleet
+    from uav_ls_rl.fleet_deciders import decider_for
+    from uav_ls_rl.nodes.fleet_observer import FleetObserving
+    from uav_ls_rl.scenario import load_fleet
+    scenario = REPO / "test" / "fleet_two.yaml"
+    model = FleetModel(load_fleet(scenario))
+    reference = fly_fleet(model, decider_for(model, "priority").act)
+    domain = free_domain()
+    with FleetObserving(domain, model) as observer, \
+            Launched(install, domain, tmp_path, "fleet.launch.py", "uavs:=2",
+                     f"scenario:={scenario}", "expected:=true") as launched:
+        launched.wait_for(lambda: observer.done and observer.complete, 120, "the fleet's end")
+        tallies = launched.wait_for(lambda: len(re.findall(
+            r"fleet_policy_node-\d\].*mission done: collected ([\d.]+) bit/Hz",
+            launched.output())) == 2 and launched.output(), 30, "both policies' tallies")
+        code = launched.interrupt()
+    found = {}
+    for line in tallies.splitlines():
+        hit = re.search(r"\[uav(\d)\.fleet_policy_node.*mission done: collected ([\d.]+)", line)
+        if hit:
+            found[int(hit.group(1))] = float(hit.group(2))
+    assert found == {u + 1: pytest.approx(uav.collected_data, abs=1e-5)
+                     for u, uav in enumerate(reference.uavs)}, tallies[-3000:]
+    seen = observer.result()
+    assert seen.returned and not observer.broken and observer.checked == reference.steps
+    assert seen.collected_data == pytest.approx(reference.collected_data, rel=1e-9)
+    assert code == 0 and "Traceback" not in launched.output()

@@ -117,73 +117,51 @@ def _raise_interrupt(signum, frame):
 
 def _fly(args, model, scenario_path, domain, log_dir):
     """Start the nodes one after the other, follow the fleet to its end, stop them."""
-    import threading
-
-    from rclpy.executors import SingleThreadedExecutor
-
-    from uav_ls_rl.nodes.fleet_observer import FleetObserver
+    from uav_ls_rl.nodes.fleet_observer import FleetObserving
     from uav_ls_rl.nodes.fleet_wire import FLEET_ANSWERS, uav_namespace
-    from uav_ls_rl.nodes.harness import init_ros, NodeFailed, NodeGroup, wait_until
+    from uav_ls_rl.nodes.harness import NodeFailed, NodeGroup, wait_until
 
-    context = init_ros(domain)
-    executor = SingleThreadedExecutor(context=context)
-    observer = FleetObserver(context, model)
-    executor.add_node(observer)
-    thread = threading.Thread(target=_spin, args=(executor,), daemon=True)
-    thread.start()
     scenario = str(scenario_path)
     groups = []
-    try:
-        root = NodeGroup(domain, _subdir(log_dir, "root"))
-        groups.append(root)
-        deadline = time.monotonic() + args.timeout
-        root.start("reservation_node", {"scenario": scenario})
-        wait_until(root, deadline, "reservation_node did not come up",
-                   observer.reserve.service_is_ready)
-        root.start("fleet_channel_node", {"scenario": scenario, "expected": not args.sampled,
-                                          "seed": args.seed})
-        wait_until(root, deadline, "fleet_channel_node did not come up",
-                   lambda: observer.matched(FLEET_ANSWERS))
-        for u in range(model.size):
-            ns = uav_namespace(u)
-            group = NodeGroup(domain, _subdir(log_dir, ns.strip("/")), namespace=ns)
-            groups.append(group)
-            group.start("uav_sim_node", {"scenario": scenario, "uav": u + 1})
-            wait_until(group, deadline, f"{ns}/uav_sim_node did not come up",
-                       lambda ns=ns: observer.steps.states[int(ns[4:]) - 1]
-                       and observer.matched(f"{ns}/step_sum_rate"))
-        for u, group in enumerate(groups[1:]):
-            group.start("fleet_policy_node", {"scenario": scenario, "uav": u + 1,
-                                              "planner": PLANNER, "min_subscribers": 2})
-        first = None
-        while not (observer.done and observer.complete and all(_lines(groups))):
-            for group in groups:
-                group.check_alive()
-            if first is None and observer.checked:
-                first = time.monotonic()
-            if time.monotonic() > deadline:
-                raise NodeFailed(f"the fleet's mission did not end within {args.timeout:g} s "
-                                 f"({observer.checked} joint steps seen)")
-            time.sleep(0.05)
-        elapsed = time.monotonic() - first if first else 0.0
-        lines = _lines(groups)
-    finally:
-        for group in reversed(groups):
-            group.stop()
-        executor.shutdown(timeout_sec=2.0)
-        thread.join(timeout=2.0)
-        observer.destroy_node()
-        import rclpy
-        rclpy.try_shutdown(context=context)
-    return observer.result(), list(observer.broken), observer.checked, lines, elapsed
-
-
-def _spin(executor) -> None:
-    from rclpy.executors import ExternalShutdownException
-    try:
-        executor.spin()
-    except (ExternalShutdownException, RuntimeError):
-        pass
+    with FleetObserving(domain, model) as observer:
+        try:
+            root = NodeGroup(domain, _subdir(log_dir, "root"))
+            groups.append(root)
+            deadline = time.monotonic() + args.timeout
+            root.start("reservation_node", {"scenario": scenario})
+            wait_until(root, deadline, "reservation_node did not come up",
+                       observer.reserve.service_is_ready)
+            root.start("fleet_channel_node", {"scenario": scenario,
+                                              "expected": not args.sampled, "seed": args.seed})
+            wait_until(root, deadline, "fleet_channel_node did not come up",
+                       lambda: observer.matched(FLEET_ANSWERS))
+            for u in range(model.size):
+                ns = uav_namespace(u)
+                group = NodeGroup(domain, _subdir(log_dir, ns.strip("/")), namespace=ns)
+                groups.append(group)
+                group.start("uav_sim_node", {"scenario": scenario, "uav": u + 1})
+                wait_until(group, deadline, f"{ns}/uav_sim_node did not come up",
+                           lambda u=u, ns=ns: observer.steps.states[u]
+                           and observer.matched(f"{ns}/step_sum_rate"))
+            for u, group in enumerate(groups[1:]):
+                group.start("fleet_policy_node", {"scenario": scenario, "uav": u + 1,
+                                                  "planner": PLANNER, "min_subscribers": 2})
+            first = None
+            while not (observer.done and observer.complete and all(_lines(groups))):
+                for group in groups:
+                    group.check_alive()
+                if first is None and observer.checked:
+                    first = time.monotonic()
+                if time.monotonic() > deadline:
+                    raise NodeFailed(f"the fleet's mission did not end within "
+                                     f"{args.timeout:g} s ({observer.checked} joint steps seen)")
+                time.sleep(0.05)
+            elapsed = time.monotonic() - first if first else 0.0
+            lines = _lines(groups)
+        finally:
+            for group in reversed(groups):
+                group.stop()
+        return observer.result(), list(observer.broken), observer.checked, lines, elapsed
 
 
 def _subdir(log_dir: Path, name: str) -> Path:

@@ -23,9 +23,11 @@ from std_msgs.msg import Float64, Float64MultiArray
 
 from uav_ls_rl.fleet import FleetModel
 from uav_ls_rl.fleet_steps import FleetSteps
+from uav_ls_rl.limits import MAX_FLEET_UAVS
 from uav_ls_rl.nodes.common import (DEFAULT_SCENARIO, declare, LATCHED_QUEUE, RELIABLE,
                                     RepeatedWarning, run)
-from uav_ls_rl.nodes.fleet_wire import FLEET_ANSWERS, FLEET_SUM_RATE, uav_namespace
+from uav_ls_rl.nodes.fleet_wire import (check_size, FLEET_ANSWERS, FLEET_SUM_RATE,
+                                        uav_namespace)
 from uav_ls_rl.nodes.messages import (Answer, answer_to_msg, EXACT_INTEGERS, grid_point,
                                       spent_of, state_from_msg)
 from uav_ls_rl.scenario import load_fleet
@@ -38,6 +40,8 @@ class FleetChannelNode(Node):
         super().__init__("fleet_channel_node")
         fleet = load_fleet(declare(self, "scenario", DEFAULT_SCENARIO,
                                    "fleet scenario YAML path or shipped name"))
+        check_size(fleet, declare(self, "uavs", 0, "the fleet's size, checked against the "
+                                  "scenario's (0: the scenario's)", 0, MAX_FLEET_UAVS))
         self.expected = declare(self, "expected", False,
                                 "publish expected rates E[R_k] instead of sampled fading")
         seed = declare(self, "seed", 0, "seed of the fading generator", 0, 2 ** 31 - 1)

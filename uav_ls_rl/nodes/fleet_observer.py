@@ -112,3 +112,42 @@ class FleetObserver(Node):
                                       self.commands[u][:last], landed,
                                       bool(points) and points[-1] == member.final))
         return FleetMissionResult(self.fleet_tally.collected, uavs)
+
+
+class FleetObserving:
+    """rclpy on a private domain with a :class:`FleetObserver` spinning in a thread.
+
+    ``with FleetObserving(domain, model) as observer:``; the main thread stays free to
+    watch the node processes and to receive Ctrl-C.
+    """
+
+    def __init__(self, domain_id: int, model: FleetModel):
+        self.domain_id, self.model = domain_id, model
+
+    def __enter__(self) -> FleetObserver:
+        import threading
+
+        from rclpy.executors import SingleThreadedExecutor
+
+        from uav_ls_rl.nodes.harness import init_ros
+        self.context = init_ros(self.domain_id)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.observer = FleetObserver(self.context, self.model)
+        self.executor.add_node(self.observer)
+        self.thread = threading.Thread(target=self._spin, daemon=True)
+        self.thread.start()
+        return self.observer
+
+    def _spin(self) -> None:
+        from rclpy.executors import ExternalShutdownException
+        try:
+            self.executor.spin()
+        except (ExternalShutdownException, RuntimeError):
+            pass
+
+    def __exit__(self, *exc) -> None:
+        import rclpy
+        self.executor.shutdown(timeout_sec=2.0)
+        self.thread.join(timeout=2.0)
+        self.observer.destroy_node()
+        rclpy.try_shutdown(context=self.context)

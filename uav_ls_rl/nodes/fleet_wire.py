@@ -42,6 +42,12 @@ def fleet_member(spec: str, uav: int) -> Scenario:
     return fleet.members[uav - 1]
 
 
+def check_size(fleet, uavs: int) -> None:
+    """Refuse a fleet size (``uavs:=N`` of the launch file) that is not the scenario's."""
+    if uavs not in (0, fleet.size):
+        raise UserError(f"uavs {uavs}: scenario '{fleet.name}' flies {fleet.size} UAV(s)")
+
+
 def request_to_srv(request: Request) -> SetParametersAtomically.Request:
     """Encode a reservation request (``uav`` goes 1-based on the wire)."""
     values = request._replace(uav=request.uav + 1)
