@@ -26,10 +26,11 @@ from std_srvs.srv import Trigger
 from uav_ls_rl.errors import UserError
 from uav_ls_rl.mavlink import (BridgeConfig, FlightController, MissionEnergy,
                                MissionGeometry, Telemetry, check_waypoint, parameters)
+from uav_ls_rl.limits import MAX_FLEET_UAVS
 from uav_ls_rl.mission import MissionModel
 from uav_ls_rl.nodes.common import LATCHED, RELIABLE, declare, run
 from uav_ls_rl.nodes.messages import state_to_msg
-from uav_ls_rl.scenario import load_scenario
+from uav_ls_rl.nodes.fleet_wire import fleet_member
 
 
 class MavlinkBridgeNode(Node):
@@ -41,7 +42,9 @@ class MavlinkBridgeNode(Node):
         self._closing = False
         specs = parameters()
         values = {"scenario": self._param(specs[0], specs[0].default)}
-        scenario = load_scenario(values["scenario"])
+        scenario = fleet_member(values["scenario"], declare(
+            self, "uav", 0, "0: the scenario is one UAV's; k: fly the k-th UAV of its fleet",
+            0, MAX_FLEET_UAVS))
         for spec in specs[1:]:
             default = (float(getattr(scenario, spec.scenario_key)) if spec.scenario_key
                        else spec.default)
