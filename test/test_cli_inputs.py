@@ -256,3 +256,14 @@ def test_an_optimum_of_zero_is_reported_as_such(tmp_path, capsys):
                  "--episodes", "10", "--no-progress"]) == 0
     text = capsys.readouterr().out
     assert "the optimum collects 0 bit/Hz" in text and "% of the optimum" not in text
+
+
+@pytest.mark.parametrize("extra", [["--weights", "w.pt"], ["--record", "x.mcap"],
+                                   ["--namespace", "uav1"], ["--no-shield"],
+                                   ["--step-period", "0.1"], ["--learn"]])
+def test_the_fleet_demo_refuses_the_one_uav_options_before_any_node_starts(capsys, tmp_path,
+                                                                          extra):
+    fleet = os.path.join(os.path.dirname(os.path.abspath(__file__)), "fleet_two.yaml")
+    argv = ["demo", "--scenario", fleet, "--out", str(tmp_path / "f.png"), *extra]
+    captured = _one_line_exit_2(capsys, argv, [f"{extra[0]} applies to a one-UAV demo"])
+    assert captured.out == "" and not (tmp_path / "f.png").exists()
