@@ -261,8 +261,8 @@ def test_an_optimum_of_zero_is_reported_as_such(tmp_path, capsys):
 @pytest.mark.parametrize("extra", [["--weights", "w.pt"], ["--record", "x.mcap"],
                                    ["--namespace", "uav1"], ["--no-shield"],
                                    ["--step-period", "0.1"], ["--learn"]])
-def test_the_fleet_demo_refuses_the_one_uav_options_before_any_node_starts(capsys, tmp_path,
-                                                                          extra):
+def test_the_fleet_demo_refuses_the_one_uav_options(capsys, tmp_path, extra):
+    """Before any node starts: one line, exit 2, nothing printed or written."""
     fleet = os.path.join(os.path.dirname(os.path.abspath(__file__)), "fleet_two.yaml")
     argv = ["demo", "--scenario", fleet, "--out", str(tmp_path / "f.png"), *extra]
     captured = _one_line_exit_2(capsys, argv, [f"{extra[0]} applies to a one-UAV demo"])

@@ -197,8 +197,7 @@ def generate_launch_description():
     assert "escalating to 'SIGTERM'" not in launched.output()   # 20 s from SIGINT to SIGTERM
 
 
-def test_fleet_launch_flies_two_uavs_with_the_tally_of_the_plan_and_separation(install,
-                                                                             tmp_path):
+def test_fleet_launch_flies_two_uavs_apart_with_the_tally_of_the_plan(install, tmp_path):
     """``fleet.launch.py uavs:=2``: each UAV in its namespace, tallies of ``fly_fleet``."""
     from uav_ls_rl.fleet import FleetModel, fly_fleet
     from uav_ls_rl.fleet_deciders import decider_for
