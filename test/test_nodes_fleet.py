@@ -12,7 +12,7 @@ import time
 import numpy as np
 import pytest
 
-from nodes_support import free_domain, NodeGroup, REPO, wait_for
+from nodes_support import free_domain, node_command, NodeGroup, REPO, run_node, wait_for
 from uav_ls_rl.fleet import FleetModel, fly_fleet, separated
 from uav_ls_rl.fleet_deciders import decider_for, plan, PlanFollower
 from uav_ls_rl.fleet_reservation import Request, Reservations
@@ -62,6 +62,20 @@ def test_the_planned_mission_is_granted_move_by_move():
     flown = fly_fleet(model, through_reservations)
     assert flown.returned and flown.collected_data == planned.collected_data
     assert all(done is not None for done in reservations.done_at)
+
+
+def test_the_plan_follower_flies_the_joint_optimum_and_refuses_a_state_off_the_plan():
+    """``planner joint``: fly_fleet of the follower is the exact optimum; off the plan, none."""
+    from uav_ls_rl.errors import UserError
+    from uav_ls_rl.fleet_planner import optimal_fleet_mission
+    model = FleetModel(load_fleet(FLEET_TWO))
+    follower = decider_for(model, "joint")
+    assert fly_fleet(model, follower.act).collected_data == pytest.approx(
+        optimal_fleet_mission(model)[0].collected_data, rel=1e-12)
+    with pytest.raises(ValueError, match="not on the plan"):
+        follower.act(np.array([12, 4]), np.array([0, 0]), np.array([True, True]))
+    with pytest.raises(UserError, match="planner 'best'"):
+        decider_for(model, "best")
 
 
 def test_reservations_refuse_a_held_point_a_swap_and_a_done_uavs_point():
@@ -213,3 +227,77 @@ def test_fleet_demo_refuses_one_uav_options():
     assert proc.returncode == 2
     assert "--no-shield applies to a one-UAV demo" in proc.stderr
     assert "Traceback" not in proc.stderr and "starting" not in proc.stdout
+
+
+@pytest.mark.parametrize("name, params, message", [
+    ("fleet_policy_node", ("uav:=1", "planner:=greedy"), "planner 'greedy': must be one of"),
+    ("fleet_policy_node", ("uav:=3",), "uav 3: scenario 'fleet_two' has 2 UAVs"),
+    ("uav_sim_node", ("uav:=3",), "uav 3: scenario 'fleet_two' has 2 UAV(s)"),
+    ("uav_sim_node", (), "a fleet of 2 UAVs; this command flies one UAV"),
+    ("reservation_node", ("uavs:=3",), "uavs 3: scenario 'fleet_two' flies 2 UAV(s)"),
+    ("fleet_channel_node", ("uavs:=1",), "uavs 1: scenario 'fleet_two' flies 2 UAV(s)"),
+])
+def test_fleet_nodes_refuse_a_bad_uav_planner_or_size_in_one_line(name, params, message):
+    """Exit 2 with one ``[FATAL]`` line, no traceback."""
+    run = run_node(node_command(name, f"scenario:={FLEET_TWO}", *params), free_domain())
+    assert run.returncode == 2, run.stdout + run.stderr
+    fatal = [line for line in run.stderr.splitlines() if "[FATAL]" in line]
+    assert len(fatal) == 1 and message in fatal[0], run.stderr
+    assert "Traceback" not in run.stderr
+
+
+def test_fleet_channel_drops_a_malformed_state_and_answers_the_next_step(tmp_path):
+    """A state off the grid is logged and dropped; the joint step is answered once complete."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from std_msgs.msg import Float64MultiArray
+
+    from uav_ls_rl.mission import UavState
+    from uav_ls_rl.nodes.harness import init_ros
+    from uav_ls_rl.nodes.messages import answer_from_msg, state_to_msg
+    model = FleetModel(load_fleet(FLEET_TWO))
+    domain = free_domain()
+    latched = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    with NodeGroup(domain, tmp_path) as group:
+        channel = group.start("fleet_channel_node", {"scenario": FLEET_TWO, "expected": True})
+        context = init_ros(domain)
+        node = rclpy.create_node("fake_fleet", context=context)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        try:
+            pubs = [node.create_publisher(Float64MultiArray, f"/uav{u + 1}/uav/state", latched)
+                    for u in range(2)]
+            answers = []
+            node.create_subscription(Float64MultiArray, "/fleet/step_sum_rate",
+                                     lambda m: answers.append(answer_from_msg(m)), 10)
+
+            def spin_until(condition, what):
+                deadline = time.monotonic() + 60
+                while not condition():
+                    assert time.monotonic() < deadline, what
+                    executor.spin_once(timeout_sec=0.05)
+
+            spin_until(lambda: all(p.get_subscription_count() for p in pubs)
+                       and node.count_publishers("/fleet/step_sum_rate"), "the channel")
+            full = [model.models[u].energy.remaining_j(0) / 3600 for u in range(2)]
+            # step 1: uav1 at (100, 100) and uav2 at (300, 100), uav2's first report off-grid
+            pubs[0].publish(state_to_msg(UavState(100.0, 100.0, full[0] - 0.9, False, False,
+                                                  False, 1)))
+            pubs[1].publish(state_to_msg(UavState(333.0, 100.0, full[1] - 0.9, False, False,
+                                                  False, 1)))
+            spin_until(lambda: "dropped /uav2/uav/state" in channel.output(), "the drop")
+            assert answers == []
+            pubs[1].publish(state_to_msg(UavState(300.0, 100.0, full[1] - 0.9, False, False,
+                                                  False, 1)))
+            spin_until(lambda: answers, "the answer of step 1")
+            points = np.array([model.models[0].index_of((100, 100)),
+                               model.models[1].index_of((300, 100))])
+            expected = float(model.collected(points, np.ones(2, dtype=bool))) / model.step_s
+            assert answers[0].step == 1
+            assert answers[0].sum_rate == pytest.approx(expected, rel=1e-12)
+            assert channel.process.poll() is None
+        finally:
+            node.destroy_node()
+            rclpy.try_shutdown(context=context)
