@@ -74,7 +74,10 @@ class Watch:
 
     def _run(self) -> None:
         try:
-            self.monitors = [Monitor(s.monitor_url) for s in self.sitls]
+            monitors = [Monitor(s.monitor_url) for s in self.sitls]
+            if not all(m.conn.target_system for m in monitors):
+                raise RuntimeError("a monitor heard no heartbeat on its SITL's second port")
+            self.monitors = monitors
             while not self.stopping.is_set():
                 for monitor in self.monitors:
                     monitor.poll()
@@ -139,10 +142,14 @@ def test_two_sitls_fly_the_fleet_mission_apart_with_the_tally_of_the_plan(tmp_pa
                     "publish_state": True, "min_step_s": MIN_STEP_S, "origin_north_m": north,
                     "origin_east_m": east, "arm_retry_s": 0.5,
                     "heartbeat_rate_hz": HEARTBEAT_RATE_HZ}))
-            watch = Watch(sitls, origins, model.fleet.members[0].landing_spots_m)
             try:
                 wait(lambda: all(observer.steps.states), "both vehicles' first states "
                      "(armed, at altitude)", groups)
+                # SITL's clock runs once the bridge is on serial0: only then does serial1
+                # send the heartbeat a monitor waits for
+                watch = Watch(sitls, origins, model.fleet.members[0].landing_spots_m)
+                wait(lambda: watch.error is not None or watch.monitors, "both monitors", groups)
+                assert watch.error is None, repr(watch.error)
                 for u, group in enumerate(groups[1:]):
                     group.start("fleet_policy_node", {"scenario": FLEET_TWO, "uav": u + 1,
                                                       "min_subscribers": 2})
@@ -153,8 +160,10 @@ def test_two_sitls_fly_the_fleet_mission_apart_with_the_tally_of_the_plan(tmp_pa
                     x, y = member.scenario.final_m
                     north, east = origins[u]
                     watch_monitor = lambda m, x=x + east, y=y + north: m.landed_at(x, y)  # noqa
-                    wait(lambda u=u, f=watch_monitor: watch.monitors and f(watch.monitors[u]),
+                    wait(lambda u=u, f=watch_monitor: watch.error is not None
+                         or f(watch.monitors[u]),
                          f"uav{u + 1} landed and disarmed at its final point", groups)
+                    assert watch.error is None, repr(watch.error)
             finally:
                 for group in groups[1:]:
                     group.stop()
