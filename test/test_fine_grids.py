@@ -212,7 +212,7 @@ def test_train_command_picks_the_fine_preset_for_a_fine_grid(tmp_path):
     model = MissionModel(scenario)
     assert policy.act(model.start, 0) in range(9)
     saved = torch.load(out / "checkpoint.pt", weights_only=True)
-    assert [row[0] for row in saved["stages"]] == [12]    # 23 x 23: one coarse stage
+    assert [row[0] for row in saved["state"]["stages"]] == [12]    # 23 x 23: one coarse stage
 
 
 def test_one_grid_loop_refuses_a_curriculum_config(small_fine):

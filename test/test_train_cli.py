@@ -253,7 +253,7 @@ def test_ctrl_c_saves_a_checkpoint_that_resumes(trained, tmp_path):
     assert proc.returncode == 130, stdout
     assert "interrupted: continue with" in stdout
     saved = torch.load(out / "checkpoint.pt", weights_only=True)
-    done = saved["counters"]["episodes"]
+    done = saved["state"]["episodes"]
     assert done > 0 and (out / "policy.pt").is_file()
     assert main(["train", "--scenario", str(scenario_file), "--resume", str(out),
                  "--episodes", str(done + 40), "--no-progress"]) == 0

@@ -181,8 +181,8 @@ def test_a_diverged_run_stops_and_keeps_the_last_finite_checkpoint(tiny, tmp_pat
         "checkpoint.pt"]
     saved = torch.load(out / "checkpoint.pt", weights_only=True)
     for key in ("q_network", "target_network"):
-        assert all(torch.isfinite(t).all() for t in saved[key].values())
-    assert f"({saved['counters']['episodes']} missions)" in err
+        assert all(torch.isfinite(t).all() for t in saved["state"][key].values())
+    assert f"({saved['state']['episodes']} missions)" in err
 
 
 def test_a_run_that_diverges_before_any_checkpoint_writes_no_weights(tiny, tmp_path, capsys):

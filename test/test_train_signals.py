@@ -48,7 +48,7 @@ def _train(scenario: Path, out: Path, *extra: str) -> subprocess.Popen:
 
 def _checkpoint_episodes(out: Path) -> int:
     try:
-        return int(torch.load(out / "checkpoint.pt", weights_only=True)["counters"]["episodes"])
+        return int(torch.load(out / "checkpoint.pt", weights_only=True)["state"]["episodes"])
     except (FileNotFoundError, EOFError, RuntimeError):
         return 0
 

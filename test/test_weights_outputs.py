@@ -164,13 +164,13 @@ def test_a_checkpoint_missing_a_key_is_a_user_error(tiny, tmp_path, capsys):
     assert main(["train", "--scenario", str(path), "--out", str(out), "--episodes", "40",
                  "--no-progress"]) == 0
     saved = torch.load(out / "checkpoint.pt", weights_only=True)
-    for key in ("counters", "q_network", "buffer", "rng", "optimizer"):
-        broken = dict(saved)
-        del broken[key]
+    for key in ("state", "torch_rng", "q_network", "buffer", "rng", "optimizer", "episodes"):
+        broken = dict(saved, state=dict(saved["state"]))
+        del (broken if key in saved else broken["state"])[key]
         torch.save(broken, out / "checkpoint.pt")
         _fails(capsys, ["train", "--scenario", str(path), "--resume", str(out),
                         "--episodes", "80", "--no-progress"], "corrupt checkpoint")
-    broken = dict(saved, counters={"episodes": 1})
+    broken = dict(saved, state={"episodes": 1})
     torch.save(broken, out / "checkpoint.pt")
     _fails(capsys, ["train", "--scenario", str(path), "--resume", str(out), "--episodes", "80",
                     "--no-progress"], "missing key")

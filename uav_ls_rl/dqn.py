@@ -2,8 +2,9 @@
 # SPDX-License-Identifier: Apache-2.0
 """Offline deep Q-learning of the UAV policy (the paper's Algorithm 1 and our faster variant).
 
-CleanRL style: the hyperparameters of each preset are one frozen dataclass, and the whole
-training loop is visible in one function, :func:`train`. ``paper`` is Algorithm 1 as
+CleanRL style: the hyperparameters of each preset are one frozen dataclass
+(:class:`~uav_ls_rl.train_config.DqnConfig`, with the presets in :mod:`uav_ls_rl.train_config`),
+and the whole training loop is visible in one function, :func:`train`. ``paper`` is Algorithm 1 as
 written: the ``(x, y, battery, landing-spot flag)`` input, experience replay, a target
 network, exponentially decaying epsilon-greedy, one-step targets and the paper's rewards
 (sum rate, out-of-grid and failed-return penalties, a one-off landing reward), shield off.
@@ -19,163 +20,46 @@ returns, rewards scaled to O(1) and four gradient updates per batched environmen
 (:mod:`uav_ls_rl.curriculum`).
 
 Training uses sampled fading (``BatchedMissionEnv(rates="sampled")``); the greedy checks
-fly the mission with expected rates (:func:`uav_ls_rl.mission.fly`). The weights with the
-best greedy mission so far are the ones written to ``policy.pt``.
+fly the mission with expected rates (:mod:`uav_ls_rl.train_checks`). The weights with the
+best greedy mission so far are the ones written to ``policy.pt``. What the loop needs
+around it lives beside it: the run's state and its checkpoints in
+:mod:`uav_ls_rl.checkpoint`, the torch encoders in :mod:`uav_ls_rl.torch_encoding`, replay
+and n-step returns in :mod:`uav_ls_rl.replay`; this module re-exports their public names.
 """
 
 from __future__ import annotations
 
-import copy
-import dataclasses
 import math
 import time
-from dataclasses import dataclass, field
-from typing import Any, Callable
+from typing import Callable
 
 import numpy as np
 import torch
 from torch import nn
 
-from uav_ls_rl import __version__, features
-from uav_ls_rl.env import BatchedMissionEnv, RewardConfig, observation_size
-from uav_ls_rl.mission import NUM_ACTIONS, MissionModel, MissionResult, fly
-from uav_ls_rl.errors import RunFailed
-from uav_ls_rl.policy import QNetwork, QPolicy, check_finite_network
+from uav_ls_rl import __version__
+from uav_ls_rl.checkpoint import (GREEDY_COLUMNS, METRIC_COLUMNS, TrainState, checkpoint_dict,
+                                  new_state, q_state, save_checkpoint, state_from_checkpoint)
+from uav_ls_rl.env import BatchedMissionEnv
+from uav_ls_rl.mission import NUM_ACTIONS, MissionModel
+from uav_ls_rl.policy import QNetwork
 from uav_ls_rl.replay import NStepAccumulator, ReplayBuffer
+from uav_ls_rl.torch_encoding import TorchObservation, torch_observation
+from uav_ls_rl.train_checks import (TrainingDiverged, check_finite, checked_now, greedy_check,
+                                    greedy_mission)
+from uav_ls_rl.train_config import (DEFAULT, FINE, FINE_GRID_POINTS, PAPER, PRESETS,
+                                    DqnConfig, auto_preset, config_from_dict, preset,
+                                    reward_config, reward_scale)
 
-PRESETS = ("default", "paper", "fine")
-#: Grids with at least this many points per axis train with the ``fine`` preset by default.
-FINE_GRID_POINTS = 21
-
-
-@dataclass(frozen=True)
-class DqnConfig:
-    """Every hyperparameter of one training run (see :data:`DEFAULT` and :data:`PAPER`)."""
-
-    preset: str = "default"
-    encoding: str = "onehot"          # network input, see uav_ls_rl.env.encode_observation
-    hidden: tuple[int, ...] = (100, 100)
-    dueling: bool = False             # value + advantage heads (uav_ls_rl.policy.QNetwork)
-    shield: bool = True               # battery shield as action mask, acting and bootstrap
-    num_envs: int = 32                # missions stepped together
-    gamma: float = 1.0                # the objective is the undiscounted collected data
-    n_step: int = 32                  # n-step returns
-    n_step_cut: bool = True           # cut n-step returns at exploratory actions
-    double_dqn: bool = True
-    exploring_starts: float = 0.75    # fraction of missions started in a random feasible state
-    spot_starts: float = 0.25         # fraction of those started on a landing spot
-    learning_rate: float = 1e-3
-    adam_eps: float = 1e-8
-    batch_size: int = 256
-    buffer_size: int = 200_000        # transitions
-    learning_starts: int = 2_000      # transitions in the buffer before the first update
-    gradient_steps: int = 4           # per batched env step
-    target_update_steps: int = 100    # gradient steps between hard target-network copies
-    huber_delta: float = 1.0
-    max_grad_norm: float = 10.0
-    eps_start: float = 1.0            # epsilon = end + (start - end) exp(-episode / decay)
-    eps_end: float = 0.02
-    eps_decay_episodes: float = 600.0
-    # Rewards, in units of the largest expected data one step can collect (x 1/divisor).
-    reward_divisor: float = 10.0
-    grid_reward_scale: bool = False   # divisor x cells/10 on grids finer than 11 x 11
-    curriculum: bool = False          # train coarser grids of the scenario first
-    off_grid_penalty: float = 0.0
-    failed_return_penalty: float = 0.0
-    landing_bonus: float = 0.0
-    eval_every_episodes: int = 100    # greedy check with expected rates
-    torch_threads: int = 1
-
-    def to_dict(self) -> dict[str, Any]:
-        """Plain values for the weights metadata and checkpoints."""
-        out = dataclasses.asdict(self)
-        out["hidden"] = list(self.hidden)
-        return out
-
-
-#: Our best configuration.
-DEFAULT = DqnConfig()
-
-#: The paper's Algorithm 1 as written (values it does not state are ours: docs/training.md).
-PAPER = DqnConfig(
-    preset="paper", encoding="paper", shield=False, num_envs=16, gamma=0.99, n_step=1,
-    n_step_cut=False, double_dqn=False, exploring_starts=0.0, spot_starts=0.0,
-    learning_rate=1e-4, batch_size=32, gradient_steps=1, buffer_size=100_000,
-    learning_starts=1_000, target_update_steps=1_000, eps_start=1.0, eps_end=0.01,
-    eps_decay_episodes=5_000.0, reward_divisor=1.0, off_grid_penalty=1.0,
-    failed_return_penalty=100.0, landing_bonus=10.0,
-)
-
-
-#: Fine grids: grid-independent input, Q-values in the units of the 11 x 11 grid, curriculum.
-FINE = dataclasses.replace(DEFAULT, preset="fine", encoding="fourier", grid_reward_scale=True,
-                           curriculum=True)
-
-
-def preset(name: str) -> DqnConfig:
-    """The configuration of a named preset."""
-    return {"default": DEFAULT, "paper": PAPER, "fine": FINE}[name]
-
-
-def auto_preset(model: MissionModel) -> str:
-    """The preset for a scenario when none is named: ``fine`` from FINE_GRID_POINTS up."""
-    return "fine" if model.n >= FINE_GRID_POINTS else "default"
-
-
-def config_from_dict(values: dict[str, Any]) -> DqnConfig:
-    """Rebuild a configuration stored by :meth:`DqnConfig.to_dict` (checkpoints)."""
-    known = {f.name for f in dataclasses.fields(DqnConfig)}
-    kwargs = {k: v for k, v in values.items() if k in known}
-    kwargs["hidden"] = tuple(kwargs.get("hidden", DEFAULT.hidden))
-    return DqnConfig(**kwargs)
-
-
-def reward_scale(model: MissionModel, cfg: DqnConfig) -> float:
-    """Reward per bit/Hz: the best single step's expected data is ``1 / reward_divisor``."""
-    best_step = float(model.collected(np.arange(model.num_points)).max())
-    divisor = cfg.reward_divisor
-    if cfg.grid_reward_scale:   # a mission of k times the steps: rewards 1/k, same Q-values
-        divisor *= max(1.0, (model.n - 1) / 10.0)
-    return 1.0 / (best_step * divisor) if best_step > 0 else 1.0
-
-
-def reward_config(model: MissionModel, cfg: DqnConfig) -> RewardConfig:
-    """The environment's rewards: scaled data plus the preset's penalties and bonus."""
-    return RewardConfig(scale=reward_scale(model, cfg), off_grid_penalty=cfg.off_grid_penalty,
-                        failed_return_penalty=cfg.failed_return_penalty,
-                        landing_bonus=cfg.landing_bonus)
-
-
-def torch_observation(model: MissionModel, encoding: str):
-    """The trainer's torch encoder of ``encoding``: ``(point, spent) -> (N, obs_size)``.
-
-    ``fourier`` has its own form (:class:`uav_ls_rl.features.TorchFeatures`, three
-    battery-dependent columns); the others are one table look-up (:class:`TorchObservation`).
-    """
-    if encoding == "fourier":
-        return features.TorchFeatures(model)
-    return TorchObservation(model, encoding)
-
-
-class TorchObservation:
-    """The one-battery-column encodings of :mod:`uav_ls_rl.env`, as a table look-up in torch."""
-
-    def __init__(self, model: MissionModel, encoding: str):
-        from uav_ls_rl.env import encode_observation
-        points = np.arange(model.num_points)
-        full = encode_observation(model, points, np.zeros_like(points), encoding)
-        self.battery_column = 2 if encoding == "paper" else observation_size(model, encoding) - 2
-        full[:, self.battery_column] = 0.0
-        self.table = torch.from_numpy(full)
-        self.battery_units = float(model.energy.battery_units)
-
-    def __call__(self, point: np.ndarray, spent: np.ndarray) -> torch.Tensor:
-        """Observations ``(N, obs_size)`` for grid points and spent units."""
-        obs = self.table[torch.from_numpy(np.asarray(point, dtype=np.int64))].clone()
-        battery = (self.battery_units - np.asarray(spent, dtype=np.float32)) / self.battery_units
-        obs[:, self.battery_column] = torch.from_numpy(
-            np.clip(battery, 0.0, 1.0).astype(np.float32))
-        return obs
+__all__ = [
+    "DEFAULT", "FINE", "FINE_GRID_POINTS", "GREEDY_COLUMNS", "METRIC_COLUMNS", "PAPER",
+    "PRESETS", "DqnConfig", "QNetwork", "ReplayBuffer", "TorchObservation", "TrainState",
+    "TrainingDiverged", "auto_preset", "check_finite", "checked_now", "checkpoint_dict",
+    "config_from_dict", "epsilon_at", "greedy_check", "greedy_mission", "new_state",
+    "preset", "q_state", "reward_config", "reward_scale", "sample_feasible_states",
+    "save_checkpoint", "state_from_checkpoint", "td_update", "torch_observation", "train",
+    "versions",
+]
 
 
 def sample_feasible_states(model: MissionModel, rng: np.random.Generator, count: int,
@@ -198,63 +82,6 @@ def sample_feasible_states(model: MissionModel, rng: np.random.Generator, count:
         ok = model.can_return(p, s) & ~model.energy.exhausted(s)
         points, spent = np.concatenate([points, p[ok]]), np.concatenate([spent, s[ok]])
     return points[:count], spent[:count]
-
-
-def greedy_mission(model: MissionModel, network: QNetwork, encoding: str,
-                   shield: bool) -> MissionResult:
-    """Fly the greedy policy of ``network`` with expected rates (the evaluation mission).
-
-    It chooses with :meth:`QPolicy.act`, so the trainer's checks fly exactly what
-    ``evaluate`` and ``policy_node`` fly.
-    """
-    policy = QPolicy(network, model, {"encoding": encoding})
-    return fly(model, lambda point, spent: policy.act(point, spent, shield=shield))
-
-
-@dataclass
-class TrainState:
-    """Everything a run needs to continue after a checkpoint."""
-
-    q_network: QNetwork
-    target_network: QNetwork
-    optimizer: torch.optim.Optimizer
-    buffer: ReplayBuffer
-    rng: np.random.Generator
-    episodes: int = 0
-    env_steps: int = 0
-    gradient_steps: int = 0
-    wall_s: float = 0.0
-    best_ratio: float = -math.inf               # of the kept weights; 0 if it failed to return
-    best_score: float = -math.inf
-    best_state: dict[str, torch.Tensor] | None = None
-    best_result: dict[str, Any] | None = None
-    first_ratio_99_s: float | None = None       # wall-clock when greedy first reached 99%
-    first_ratio_99_episode: int | None = None
-    metrics: list[tuple] = field(default_factory=list)      # per finished mission
-    greedy: list[tuple] = field(default_factory=list)       # per greedy check
-    stage_start_episode: int = 0                # epsilon counts episodes from here
-    stages: list[tuple] = field(default_factory=list)       # coarse stages (curriculum)
-
-
-METRIC_COLUMNS = ("episode", "env_steps", "wall_s", "start", "collected_data", "steps",
-                  "epsilon", "loss")
-GREEDY_COLUMNS = ("episode", "env_steps", "wall_s", "collected_data", "ratio", "returned")
-
-
-def new_state(model: MissionModel, cfg: DqnConfig, seed: int) -> TrainState:
-    """Fresh networks, optimizer and buffer for a run."""
-    torch.manual_seed(seed)
-    q_network = QNetwork(observation_size(model, cfg.encoding), cfg.hidden,
-                         dueling=cfg.dueling)
-    target = copy.deepcopy(q_network)
-    try:   # the fused CPU kernel is ~20% faster per step than the default
-        optimizer = torch.optim.Adam(q_network.parameters(), lr=cfg.learning_rate,
-                                     eps=cfg.adam_eps, fused=True)
-    except (RuntimeError, TypeError):
-        optimizer = torch.optim.Adam(q_network.parameters(), lr=cfg.learning_rate,
-                                     eps=cfg.adam_eps)
-    return TrainState(q_network, target, optimizer, ReplayBuffer(cfg.buffer_size),
-                      np.random.default_rng(seed))
 
 
 def epsilon_at(cfg: DqnConfig, episode: int) -> float:
@@ -428,141 +255,6 @@ def td_update(q_net: nn.Module, target_net: nn.Module, optimizer: torch.optim.Op
         nn.utils.clip_grad_norm_(q_net.parameters(), max_grad_norm)
     optimizer.step()
     return loss.detach()
-
-
-def checked_now(state: TrainState) -> bool:
-    """Whether the last greedy check was made at the state's current episode count."""
-    return bool(state.greedy) and state.greedy[-1][0] == state.episodes
-
-
-def greedy_check(model: MissionModel, cfg: DqnConfig, state: TrainState,
-                 optimal_data: float, wall_s: float) -> float:
-    """Fly the current greedy policy with expected rates; record it, keep the best weights.
-
-    Returns its collected data as a fraction of the optimum (0 for a mission that does not
-    return: a failed mission). A network that is no longer finite is never flown: it
-    raises :class:`TrainingDiverged`.
-    """
-    check_finite(model, cfg, state, target=False)
-    result = greedy_mission(model, state.q_network, cfg.encoding, cfg.shield)
-    ratio = result.ratio_to(optimal_data)
-    state.greedy.append((state.episodes, state.env_steps, round(wall_s, 3),
-                         result.collected_data, ratio, result.returned))
-    # Any returned mission beats any failed one; among failed ones, more data is better.
-    score = ratio if result.returned else result.collected_data / optimal_data - 1.0
-    if score > state.best_score or state.best_state is None:
-        state.best_score = score
-        state.best_ratio = ratio
-        state.best_state = q_state(state.q_network)
-        state.best_result = result.to_json()
-    if ratio >= 0.99 and state.first_ratio_99_s is None:
-        state.first_ratio_99_s = wall_s
-        state.first_ratio_99_episode = state.episodes
-    return ratio
-
-
-class TrainingDiverged(RunFailed):
-    """The weights or Q-values of a run are no longer finite: nothing more may be saved."""
-
-
-def check_finite(model: MissionModel, cfg: DqnConfig, state: TrainState,
-                 target: bool = True) -> None:
-    """Raise :class:`TrainingDiverged` unless the network (and ``target``) is finite.
-
-    The loader's own check (:func:`uav_ls_rl.policy.check_finite_network`): finite weights
-    and finite Q-values on the scenario's states. Made before every greedy check and,
-    with the target network, before every save.
-    """
-    networks = [("network", state.q_network)]
-    if target:
-        networks.append(("target network", state.target_network))
-    for label, network in networks:
-        try:
-            check_finite_network(network, model, cfg.encoding)
-        except ValueError as exc:
-            raise TrainingDiverged(f"training diverged after {state.episodes} missions "
-                                   f"({label}: {exc})") from None
-
-
-def _rng_state(rng: np.random.Generator) -> dict[str, Any]:
-    """A numpy generator's state with its big integers as strings (weights_only-safe)."""
-    raw = rng.bit_generator.state
-    return {"bit_generator": raw["bit_generator"],
-            "state": {k: str(v) for k, v in raw["state"].items()},
-            "has_uint32": int(raw["has_uint32"]), "uinteger": int(raw["uinteger"])}
-
-
-def _rng_from_state(saved: dict[str, Any]) -> np.random.Generator:
-    rng = np.random.default_rng()
-    rng.bit_generator.state = {"bit_generator": saved["bit_generator"],
-                               "state": {k: int(v) for k, v in saved["state"].items()},
-                               "has_uint32": saved["has_uint32"], "uinteger": saved["uinteger"]}
-    return rng
-
-
-def checkpoint_dict(state: TrainState, cfg: DqnConfig, scenario_hash: str) -> dict[str, Any]:
-    """Everything :func:`state_from_checkpoint` needs, in weights_only-loadable types."""
-    return {
-        "format": "uav_ls_rl.checkpoint", "format_version": 1,
-        "scenario_hash": scenario_hash, "config": cfg.to_dict(),
-        "q_network": q_state(state.q_network), "target_network": q_state(state.target_network),
-        "optimizer": state.optimizer.state_dict(), "buffer": state.buffer.state_dict(),
-        "rng": _rng_state(state.rng), "torch_rng": torch.get_rng_state(),
-        "counters": {"episodes": state.episodes, "env_steps": state.env_steps,
-                     "gradient_steps": state.gradient_steps, "wall_s": state.wall_s,
-                     "best_ratio": state.best_ratio, "best_score": state.best_score,
-                     "first_ratio_99_s": state.first_ratio_99_s,
-                     "first_ratio_99_episode": state.first_ratio_99_episode,
-                     "stage_start_episode": state.stage_start_episode},
-        "stages": [list(row) for row in state.stages],
-        "best_state": state.best_state, "best_result": state.best_result,
-        "metrics": [list(row) for row in state.metrics],
-        "greedy": [list(row) for row in state.greedy],
-    }
-
-
-def save_checkpoint(path, state: TrainState, cfg: DqnConfig, scenario_hash: str,
-                    seed: int) -> None:
-    """Write :func:`checkpoint_dict` (plus the run's seed) atomically to ``path``."""
-    from uav_ls_rl.files import atomic_path
-    checkpoint = checkpoint_dict(state, cfg, scenario_hash)
-    checkpoint["seed"] = int(seed)
-    with atomic_path(path) as tmp:
-        torch.save(checkpoint, tmp)
-
-
-def q_state(network: nn.Module) -> dict[str, torch.Tensor]:
-    """A detached copy of a network's parameters."""
-    return {k: v.detach().clone() for k, v in network.state_dict().items()}
-
-
-def state_from_checkpoint(model: MissionModel, saved: dict[str, Any]) -> tuple[DqnConfig,
-                                                                               TrainState]:
-    """Rebuild configuration and training state from :func:`checkpoint_dict`."""
-    cfg = config_from_dict(saved["config"])
-    state = new_state(model, cfg, 0)
-    state.q_network.load_state_dict(saved["q_network"])
-    state.target_network.load_state_dict(saved["target_network"])
-    state.optimizer.load_state_dict(saved["optimizer"])
-    state.buffer = ReplayBuffer.from_state_dict(saved["buffer"])
-    state.rng = _rng_from_state(saved["rng"])
-    torch.set_rng_state(saved["torch_rng"])
-    counters = saved["counters"]
-    state.episodes = int(counters["episodes"])
-    state.env_steps = int(counters["env_steps"])
-    state.gradient_steps = int(counters["gradient_steps"])
-    state.wall_s = float(counters["wall_s"])
-    state.best_ratio = float(counters["best_ratio"])
-    state.best_score = float(counters.get("best_score", state.best_ratio))
-    state.first_ratio_99_s = counters["first_ratio_99_s"]
-    state.first_ratio_99_episode = counters["first_ratio_99_episode"]
-    state.stage_start_episode = int(counters.get("stage_start_episode", 0))
-    state.stages = [tuple(row) for row in saved.get("stages", [])]
-    state.best_state = saved["best_state"]
-    state.best_result = saved["best_result"]
-    state.metrics = [tuple(row) for row in saved["metrics"]]
-    state.greedy = [tuple(row) for row in saved["greedy"]]
-    return cfg, state
 
 
 def versions() -> dict[str, str]:

@@ -18,6 +18,7 @@ state by quantities that are the same on a coarse and a fine grid of one area:
 
 Because nothing in it counts cells, a network trained on a coarse grid of a scenario can be
 flown, and trained further, on the fine grid of the same scenario (:mod:`uav_ls_rl.curriculum`).
+The trainer's torch form is :class:`uav_ls_rl.torch_encoding.TorchFeatures`.
 """
 
 from __future__ import annotations
@@ -25,7 +26,6 @@ from __future__ import annotations
 import weakref
 
 import numpy as np
-import torch
 
 from uav_ls_rl.mission import MissionModel
 
@@ -93,18 +93,3 @@ def encode(model: MissionModel, point: np.ndarray, spent: np.ndarray) -> np.ndar
     spent = np.atleast_1d(np.asarray(spent))
     return np.concatenate([static_table(model)[point], dynamic_columns(model, point, spent)],
                           axis=1)
-
-
-class TorchFeatures:
-    """:func:`encode` for the trainer: the per-point table is built once, in torch."""
-
-    def __init__(self, model: MissionModel):
-        self.model = model
-        self.table = torch.from_numpy(static_table(model).copy())
-
-    def __call__(self, point: np.ndarray, spent: np.ndarray) -> torch.Tensor:
-        """Observations ``(N, SIZE)`` for grid points and spent units."""
-        point = np.asarray(point, dtype=np.int64)
-        static = self.table[torch.from_numpy(point)]
-        dynamic = torch.from_numpy(dynamic_columns(self.model, point, spent))
-        return torch.cat([static, dynamic], dim=1)

@@ -19,7 +19,7 @@ MAX_FILE_BYTES = 4 * 1024 * 1024
 #: Largest weights or checkpoint file read (bytes); checked before unpickling.
 MAX_WEIGHTS_BYTES = 64 * 1024 * 1024
 MAX_CHECKPOINT_BYTES = 1024 * 1024 * 1024
-#: Q-network shape a weights file may ask for (``policy.check_network_shape``); its
+#: Q-network shape a weights file may ask for (``network_shape.check_network_shape``); its
 #: parameters must also fit a weights file (MAX_WEIGHTS_BYTES, less WEIGHTS_METADATA_BYTES).
 MAX_HIDDEN_LAYERS = 8
 MAX_HIDDEN_WIDTH = 4096

@@ -24,9 +24,9 @@ from torch import nn
 from uav_ls_rl.env import OBSERVATION_ENCODINGS, encode_observation, observation_size
 from uav_ls_rl.errors import UserError
 from uav_ls_rl.files import atomic_path, load_torch_file, shown_path
-from uav_ls_rl.limits import (MAX_HIDDEN_LAYERS, MAX_HIDDEN_WIDTH, MAX_WEIGHTS_BYTES,
-                              WEIGHTS_METADATA_BYTES)
+from uav_ls_rl.limits import MAX_WEIGHTS_BYTES
 from uav_ls_rl.mission import NUM_ACTIONS, MissionModel
+from uav_ls_rl.network_shape import check_network_shape, parameter_count  # noqa: F401
 from uav_ls_rl.scenario import Scenario
 
 #: Value of the ``format`` key of every weights file this package writes.
@@ -71,36 +71,6 @@ class QNetwork(nn.Module):
             return out
         advantage = self.advantage(out)
         return self.value(out) + advantage - advantage.mean(dim=1, keepdim=True)
-
-
-def parameter_count(obs_size: int, hidden: tuple[int, ...], num_actions: int = NUM_ACTIONS,
-                    dueling: bool = False) -> int:
-    """Weights and biases of the :class:`QNetwork` of this shape (counted, not built)."""
-    count, width = 0, obs_size
-    for size in hidden:
-        count += (width + 1) * size
-        width = size
-    return count + (width + 1) * (num_actions + (1 if dueling else 0))
-
-
-def check_network_shape(obs_size: int, hidden: tuple[int, ...],
-                        num_actions: int = NUM_ACTIONS, dueling: bool = False) -> None:
-    """The one rule for what a Q-network may be; ``ValueError`` saying why it may not.
-
-    At most MAX_HIDDEN_LAYERS hidden layers of 1..MAX_HIDDEN_WIDTH units, and parameters
-    that fit a weights file that :meth:`QPolicy.load` reads (MAX_WEIGHTS_BYTES). The loader
-    refuses any other network and the trainer refuses to start one.
-    """
-    if (len(hidden) > MAX_HIDDEN_LAYERS
-            or not all(type(h) is int and 1 <= h <= MAX_HIDDEN_WIDTH for h in hidden)):
-        raise ValueError(f"hidden layers must be at most {MAX_HIDDEN_LAYERS} of 1.."
-                         f"{MAX_HIDDEN_WIDTH} units")
-    weights_bytes = 4 * parameter_count(obs_size, hidden, num_actions, dueling)
-    room = MAX_WEIGHTS_BYTES - WEIGHTS_METADATA_BYTES
-    if weights_bytes > room:
-        raise ValueError(f"hidden layers {list(hidden)} on {obs_size:,} inputs need "
-                         f"{weights_bytes:,} bytes of weights, above the {room:,} a "
-                         f"weights file may hold")
 
 
 def check_finite_network(network: QNetwork, model: MissionModel, encoding: str) -> None:

@@ -1,11 +1,15 @@
 # Copyright 2026 The uav_ls_rl authors
 # SPDX-License-Identifier: Apache-2.0
-"""Training configurations from the command line and YAML files.
+"""Training configurations: the hyperparameters, the presets, the command line and YAML files.
 
-Every field of :class:`uav_ls_rl.dqn.DqnConfig` can be set, by ``--set FIELD=VALUE`` or by
-a YAML mapping ``FIELD: VALUE`` (``--config FILE.yaml``). The set of fields, their types
-and their defaults come from the dataclass itself, so a field added there is settable
-here with no further change. Values are checked for type and range (every integer within
+:class:`DqnConfig` holds every hyperparameter of one run (CleanRL style: one frozen
+dataclass), :data:`DEFAULT`, :data:`PAPER` and :data:`FINE` are the presets. This module
+imports no torch: printing, checking or building a configuration loads no network code.
+
+Every field of :class:`DqnConfig` can be set, by ``--set FIELD=VALUE`` or by a YAML
+mapping ``FIELD: VALUE`` (``--config FILE.yaml``). The set of fields, their types and
+their defaults come from the dataclass itself, so a field added there is settable here
+with no further change. Values are checked for type and range (every integer within
 ``limits.TRAINING_INT_RANGES``); an unknown field or a bad value is a one-line
 :class:`UserError`. :func:`check_training` then checks the whole configuration against
 the scenario (the network's shape, the memory estimate) before anything is allocated.
@@ -16,16 +20,120 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import math
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from uav_ls_rl.dqn import DqnConfig, PRESETS, preset
-from uav_ls_rl.env import OBSERVATION_ENCODINGS
+from uav_ls_rl.env import OBSERVATION_ENCODINGS, RewardConfig
 from uav_ls_rl.errors import UserError
 from uav_ls_rl.files import load_user_yaml, parse_user_yaml, shown_path
 from uav_ls_rl.limits import TRAINING_INT_RANGES, quoted
+from uav_ls_rl.mission import MissionModel
+
+PRESETS = ("default", "paper", "fine")
+#: Grids with at least this many points per axis train with the ``fine`` preset by default.
+FINE_GRID_POINTS = 21
+
+
+@dataclass(frozen=True)
+class DqnConfig:
+    """Every hyperparameter of one training run (see :data:`DEFAULT` and :data:`PAPER`)."""
+
+    preset: str = "default"
+    encoding: str = "onehot"          # network input, see uav_ls_rl.env.encode_observation
+    hidden: tuple[int, ...] = (100, 100)
+    dueling: bool = False             # value + advantage heads (uav_ls_rl.policy.QNetwork)
+    shield: bool = True               # battery shield as action mask, acting and bootstrap
+    num_envs: int = 32                # missions stepped together
+    gamma: float = 1.0                # the objective is the undiscounted collected data
+    n_step: int = 32                  # n-step returns
+    n_step_cut: bool = True           # cut n-step returns at exploratory actions
+    double_dqn: bool = True
+    exploring_starts: float = 0.75    # fraction of missions started in a random feasible state
+    spot_starts: float = 0.25         # fraction of those started on a landing spot
+    learning_rate: float = 1e-3
+    adam_eps: float = 1e-8
+    batch_size: int = 256
+    buffer_size: int = 200_000        # transitions
+    learning_starts: int = 2_000      # transitions in the buffer before the first update
+    gradient_steps: int = 4           # per batched env step
+    target_update_steps: int = 100    # gradient steps between hard target-network copies
+    huber_delta: float = 1.0
+    max_grad_norm: float = 10.0
+    eps_start: float = 1.0            # epsilon = end + (start - end) exp(-episode / decay)
+    eps_end: float = 0.02
+    eps_decay_episodes: float = 600.0
+    # Rewards, in units of the largest expected data one step can collect (x 1/divisor).
+    reward_divisor: float = 10.0
+    grid_reward_scale: bool = False   # divisor x cells/10 on grids finer than 11 x 11
+    curriculum: bool = False          # train coarser grids of the scenario first
+    off_grid_penalty: float = 0.0
+    failed_return_penalty: float = 0.0
+    landing_bonus: float = 0.0
+    eval_every_episodes: int = 100    # greedy check with expected rates
+    torch_threads: int = 1
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain values for the weights metadata and checkpoints."""
+        out = dataclasses.asdict(self)
+        out["hidden"] = list(self.hidden)
+        return out
+
+
+#: Our best configuration.
+DEFAULT = DqnConfig()
+
+#: The paper's Algorithm 1 as written (values it does not state are ours: docs/training.md).
+PAPER = DqnConfig(
+    preset="paper", encoding="paper", shield=False, num_envs=16, gamma=0.99, n_step=1,
+    n_step_cut=False, double_dqn=False, exploring_starts=0.0, spot_starts=0.0,
+    learning_rate=1e-4, batch_size=32, gradient_steps=1, buffer_size=100_000,
+    learning_starts=1_000, target_update_steps=1_000, eps_start=1.0, eps_end=0.01,
+    eps_decay_episodes=5_000.0, reward_divisor=1.0, off_grid_penalty=1.0,
+    failed_return_penalty=100.0, landing_bonus=10.0,
+)
+
+
+#: Fine grids: grid-independent input, Q-values in the units of the 11 x 11 grid, curriculum.
+FINE = dataclasses.replace(DEFAULT, preset="fine", encoding="fourier", grid_reward_scale=True,
+                           curriculum=True)
+
+
+def preset(name: str) -> DqnConfig:
+    """The configuration of a named preset."""
+    return {"default": DEFAULT, "paper": PAPER, "fine": FINE}[name]
+
+
+def auto_preset(model: MissionModel) -> str:
+    """The preset for a scenario when none is named: ``fine`` from FINE_GRID_POINTS up."""
+    return "fine" if model.n >= FINE_GRID_POINTS else "default"
+
+
+def config_from_dict(values: dict[str, Any]) -> DqnConfig:
+    """Rebuild a configuration stored by :meth:`DqnConfig.to_dict` (checkpoints)."""
+    known = {f.name for f in dataclasses.fields(DqnConfig)}
+    kwargs = {k: v for k, v in values.items() if k in known}
+    kwargs["hidden"] = tuple(kwargs.get("hidden", DEFAULT.hidden))
+    return DqnConfig(**kwargs)
+
+
+def reward_scale(model: MissionModel, cfg: DqnConfig) -> float:
+    """Reward per bit/Hz: the best single step's expected data is ``1 / reward_divisor``."""
+    best_step = float(model.collected(np.arange(model.num_points)).max())
+    divisor = cfg.reward_divisor
+    if cfg.grid_reward_scale:   # a mission of k times the steps: rewards 1/k, same Q-values
+        divisor *= max(1.0, (model.n - 1) / 10.0)
+    return 1.0 / (best_step * divisor) if best_step > 0 else 1.0
+
+
+def reward_config(model: MissionModel, cfg: DqnConfig) -> RewardConfig:
+    """The environment's rewards: scaled data plus the preset's penalties and bonus."""
+    return RewardConfig(scale=reward_scale(model, cfg), off_grid_penalty=cfg.off_grid_penalty,
+                        failed_return_penalty=cfg.failed_return_penalty,
+                        landing_bonus=cfg.landing_bonus)
+
 
 #: Fields that are fractions in [0, 1].
 _FRACTIONS = {"exploring_starts", "spot_starts", "eps_start", "eps_end"}
@@ -150,14 +258,14 @@ def build_config(preset_name: str | None, layers: list[tuple[str, dict[str, Any]
 def check_training(cfg: DqnConfig, model) -> None:
     """Refuse, before anything is allocated or written, a run that could not end well.
 
-    The network must be one the loader reads back (:func:`policy.check_network_shape`,
+    The network must be one the loader reads back (:func:`network_shape.check_network_shape`,
     the one rule for both), a one-hot input must fit its table, and replay, batch,
     missions, n-step and network together must fit the memory estimate of
     :func:`limits.check_training_memory`. Each refusal is one line naming the key.
     """
     from uav_ls_rl.env import observation_size
     from uav_ls_rl.limits import check_onehot, check_training_memory
-    from uav_ls_rl.policy import check_network_shape, parameter_count
+    from uav_ls_rl.network_shape import check_network_shape, parameter_count
 
     if cfg.encoding == "onehot":
         check_onehot(model)
@@ -174,7 +282,6 @@ def check_training(cfg: DqnConfig, model) -> None:
 
 def _check_rewards(cfg: DqnConfig, model) -> None:
     """Refuse rewards so large that returns or Q-values would overflow float32."""
-    from uav_ls_rl.dqn import reward_scale
     from uav_ls_rl.limits import MAX_STEP_REWARD
 
     best_step = float(model.collected(np.arange(model.num_points)).max())

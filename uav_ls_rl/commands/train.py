@@ -151,7 +151,7 @@ def resume_state(model, saved: dict, path: Path):
 
 def chosen_preset(args: argparse.Namespace, layers: list[tuple[str, dict]], model):
     """``--preset``, else a layer's ``preset:`` (None here), else the one for the grid size."""
-    from uav_ls_rl.dqn import auto_preset
+    from uav_ls_rl.train_config import auto_preset
     if args.preset is None and not any("preset" in values for _, values in layers):
         return auto_preset(model)
     return args.preset
