@@ -31,15 +31,15 @@ from uav_ls_rl.planner import optimal_mission  # noqa: E402
 #: Part of the loop -> (file suffix, function name) whose cumulative time it is.
 PARTS = {
     "env step (dynamics, sampled fading)": [("env.py", "step")],
-    "encoding (observations)": [("dqn.py", "__call__"), ("features.py", "__call__")],
+    "encoding (observations)": [("torch_encoding.py", "__call__")],
     "forward passes (acting, targets, loss)": [("module.py", "_call_impl")],
     "backward": [("_tensor.py", "backward")],
     "optimizer (Adam, grad clipping)": [
         ("optimizer.py", "wrapper"), ("clip_grad.py", "clip_grad_norm_")],
     "replay (sample, add) and n-step": [
-        ("dqn.py", "sample"), ("dqn.py", "add"), ("dqn.py", "push")],
+        ("replay.py", "sample"), ("replay.py", "add"), ("replay.py", "push")],
     "shield masks": [("mission.py", "shield_mask")],
-    "greedy checks (expected rates)": [("dqn.py", "greedy_check")],
+    "greedy checks (expected rates)": [("train_checks.py", "greedy_check")],
 }
 
 

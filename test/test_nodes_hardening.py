@@ -148,7 +148,9 @@ def test_a_second_policy_on_the_mission_makes_both_refuse_until_it_is_gone(missi
     scenario_file.write_text(yaml.safe_dump(data))
     model = MissionModel(load_scenario(scenario_file))
     observer.model = model
-    sim, _ = _start_sim_and_channel(observer, group, scenario_file, step_period_s=0.05)
+    # 0.2 s a step: the mission (about 250 steps) outlasts the second policy's start-up
+    # (loading torch) on a loaded machine, so the second joins while it is flown.
+    sim, _ = _start_sim_and_channel(observer, group, scenario_file, step_period_s=0.2)
     weights = make_weights(tmp_path / "w.pt", str(scenario_file), prefer=0)
     params = {"scenario": scenario_file, "weights": weights, "min_subscribers": 2,
               "state_timeout_s": 600.0}

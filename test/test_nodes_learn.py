@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -45,6 +46,9 @@ def test_policy_node_learns_across_missions_and_saves_its_weights(tmp_path):
     missions = result["missions"]
     assert [m["mission"] for m in missions] == list(range(1, MISSIONS + 1))
     assert all(m["returned"] for m in missions)          # the shield holds on every mission
+    # Each mission's line is the message of policy_node's report (~/mission_report).
+    assert all(re.match(r"collected [\d.]+ bit/Hz over \d+ steps", m["policy_node"])
+               for m in missions), missions
     # Mission 1 flies the untrained weights: the same mission as in process.
     world = World(scenario_from_dict(TRUE))
     first = fly_mission(world, QPolicy.load(weights, scenario_from_dict(NOMINAL)).act)

@@ -19,12 +19,14 @@ import time
 from types import SimpleNamespace
 
 import pytest
+from diagnostic_msgs.msg import DiagnosticStatus
 from std_msgs.msg import UInt8
 
 from nodes_support import CONTRACT, free_domain, group_alive, make_weights, retally, wait_for
 from uav_ls_rl.nodes.harness import NodeGroup, Observing, start_mission
 from uav_ls_rl.mission import fly, MissionModel
 from uav_ls_rl.nodes.messages import answer_from_msg
+from uav_ls_rl.nodes.mission_report import report_values
 from uav_ls_rl.scenario import load_scenario, resolve_scenario_path
 
 SCENARIO = "paper_fig3_snr10"
@@ -81,6 +83,29 @@ def test_mission_collects_what_evaluate_reports(mission):
     assert line, mission.policy_node.output()
     assert abs(float(line.group(1)) - reported) / reported < 1e-3
     assert int(line.group(2)) == result.steps
+
+
+def test_the_mission_report_is_latched_and_says_what_the_tally_says(mission):
+    """``/policy_node/mission_report``: one status with the figures; a late reader gets it."""
+    from uav_ls_rl.nodes.common import LATCHED_QUEUE
+
+    observer = mission.observer
+    wait_for(lambda: 1 in observer.reports, 10, "the mission report")
+    report, values = observer.reports[1], report_values(observer.reports[1])
+    result, _, _ = observer.result()
+    assert (report.name, report.level) == ("policy_node: mission 1", DiagnosticStatus.OK)
+    logged = re.search(r"mission done: (.*)$", mission.policy_node.output(), re.M).group(1)
+    assert report.message == logged.strip()
+    assert (values["complete"], values["conflict"], values["learning"]) == (
+        "true", "false", "off")
+    assert int(values["steps"]) == int(values["paired_steps"]) == result.steps
+    assert float(values["collected_bit_per_hz"]) == result.collected_data   # the same answers
+    assert int(values["decisions"]) == result.steps - 1   # the first waits for the gate
+    late = []   # a reader that joins after the mission: transient local hands it the report
+    observer.create_subscription(DiagnosticStatus, "/policy_node/mission_report", late.append,
+                                 LATCHED_QUEUE)
+    wait_for(lambda: late, 10, "the latched report")
+    assert [r.message for r in late] == [report.message]
 
 
 def test_outside_subscriber_sees_every_topic_with_its_type(mission):

@@ -14,6 +14,7 @@ import re
 from types import SimpleNamespace
 
 import pytest
+from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64, Float64MultiArray, UInt8
 
@@ -22,6 +23,7 @@ from uav_ls_rl.mission import MissionModel
 from uav_ls_rl.nodes.common import RELIABLE, WARN_FIRST
 from uav_ls_rl.nodes.harness import NodeGroup, Observing
 from uav_ls_rl.nodes.messages import Answer, answer_from_msg, answer_to_msg
+from uav_ls_rl.nodes.mission_report import report_values
 from uav_ls_rl.scenario import load_scenario, resolve_scenario_path
 
 TIMEOUT_S = 90.0
@@ -94,6 +96,10 @@ def test_a_second_channel_answering_the_mission_is_a_conflict(mission, scenario)
             "both channels answering the last state")
         assert "CONFLICT: 2 channel runs answered at once" in note
         assert "answer this mission at once" in policy.output()
+        wait_for(lambda: 1 in m.observer.reports, TIMEOUT_S, "the mission report")
+        report = m.observer.reports[1]
+        assert report.level == DiagnosticStatus.WARN and "CONFLICT" in report.message
+        assert report_values(report)["conflict"] == "true"
         for channel in (m.channel, second):   # each side warns, with a count
             assert re.search(r"another publisher answers on /step_sum_rate \(channel \d+\)"
                              r".*CONFLICT \(\d+ so far\)", channel.output()), channel.output()

@@ -175,3 +175,34 @@ def test_the_report_names_restarts_gaps_conflicts_and_drops():
     assert note == " (CONFLICT: 2 channel runs answered at once, 1 foreign sum_rate publisher(s))"
     assert any("1 answers dropped" in w for w in warnings)
     assert tally_report(_fly([1.0] * 5, [], [0])) == ([], "")
+
+
+def test_the_mission_report_carries_the_tally_and_how_learning_ended():
+    """``~/mission_report``'s status: figures as strings, WARN on CONFLICT or failed learning."""
+    from diagnostic_msgs.msg import DiagnosticStatus
+
+    from uav_ls_rl.nodes.mission_report import learned, mission_report, report_values
+
+    tally = _fly([1.5] * 8, [], [0])
+    report, warnings = mission_report("policy_node", 2, tally, [0.001, 0.003], 0, "learning")
+    values = report_values(report)
+    assert (report.name, report.level, warnings) == ("policy_node: mission 2",
+                                                     DiagnosticStatus.OK, [])
+    assert report.message.startswith("collected 21.000000 bit/Hz over 7 steps; decision")
+    assert report.message.endswith("over 2 decisions")
+    assert float(values["collected_bit_per_hz"]) == tally.collected == 21.0
+    assert (values["steps"], values["paired_steps"], values["complete"], values["conflict"],
+            values["learning"]) == ("7", "7", "true", "false", "learning")
+    assert float(values["latency_p50_ms"]) == 2.0
+    adapted = learned(report, True, "adapted after mission 2: ...")
+    assert (adapted.level, adapted.message) == (DiagnosticStatus.OK, report.message)
+    assert report_values(adapted)["learning"] == "adapted"
+    failed = learned(report, False, "learning after mission 2 failed ...")
+    assert failed.level == DiagnosticStatus.WARN
+    assert report_values(failed)["learning_report"] == "learning after mission 2 failed ..."
+    both = _tally()
+    _mission(both, [1.0] * 5, 1, lambda s: Answer(s, 1.0, 2))
+    conflict, warnings = mission_report("policy_node", 1, both, [], 1, "off")
+    assert conflict.level == DiagnosticStatus.WARN
+    assert report_values(conflict)["conflict"] == "true"
+    assert "CONFLICT" in conflict.message and warnings

@@ -222,7 +222,7 @@ def _fly(args, model, domain, node_params, log_dir):
                     progress.show(observer)
                     if observer.done:
                         done_at = done_at or time.monotonic()
-                        settled = (observer.tally.complete and _policy_line(group)
+                        settled = (observer.tally.complete and observer.reports
                                    and all(r.finished for r in recorders))
                         if settled or time.monotonic() - done_at > 3.0:
                             break
@@ -232,7 +232,7 @@ def _fly(args, model, domain, node_params, log_dir):
                         raise NodeFailed(f"the mission did not end within {args.timeout:g} s "
                                          f"({len(observer.states)} states seen)")
                 progress.close()
-                policy_line = _policy_line(group)
+                policy_line = _policy_line(observer)
                 codes = group.stop()
         except BaseException:
             for recorder in recorders:   # no file of a mission that did not end
@@ -248,13 +248,10 @@ def _fly(args, model, domain, node_params, log_dir):
         return result, expected, elapsed, policy_line, recorded
 
 
-def _policy_line(group) -> str:
-    for node in group.nodes:
-        if node.name == "policy_node":
-            for line in node.output().splitlines():
-                if "mission done:" in line:
-                    return line.split("mission done:", 1)[1].strip()
-    return ""
+def _policy_line(observer) -> str:
+    """The message of ``policy_node``'s report of the mission (``~/mission_report``)."""
+    report = observer.reports.get(1)
+    return report.message if report is not None else ""
 
 
 class _Progress:

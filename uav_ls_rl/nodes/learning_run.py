@@ -2,9 +2,9 @@
 # SPDX-License-Identifier: Apache-2.0
 """Missions one after the other with a learning ``policy_node`` (``demo --learn``, tests).
 
-After each mission it waits until ``policy_node`` logs that it has learned, scores the
-mission in the true world and starts the next one through ``uav_sim_node``'s
-``~/start_mission`` service.
+After each mission it waits until ``policy_node``'s ``~/mission_report`` of it says that
+learning from it ended, scores the mission in the true world and starts the next one
+through ``uav_sim_node``'s ``~/start_mission`` service.
 """
 
 from __future__ import annotations
@@ -17,16 +17,17 @@ from uav_ls_rl.mission import MissionResult
 from uav_ls_rl.nodes.harness import (FOLLOWED_TOPICS, NodeFailed, NodeGroup, Observing,
                                      start_mission, wait_until)
 from uav_ls_rl.nodes.messages import grid_point
+from uav_ls_rl.nodes.mission_report import report_values
 from uav_ls_rl.world import Flown
 
 
-def _policy_lines(group, text: str) -> list[str]:
-    """The policy node's log lines that contain ``text``, what follows it."""
-    for node in group.nodes:
-        if node.name == "policy_node":
-            return [line.split(text, 1)[1].strip() for line in node.output().splitlines()
-                    if text in line]
-    return []
+def _learned(observer, mission: int) -> bool:
+    """Whether the policy reported that learning from ``mission`` ended; a failure raises."""
+    report = observer.reports.get(mission)
+    values = report_values(report) if report is not None else {}
+    if values.get("learning") == "failed":
+        raise NodeFailed(f"policy_node: {values['learning_report']}")
+    return values.get("learning") == "adapted"
 
 
 def fly_missions(world, domain: int, node_params: dict, log_dir, missions: int,
@@ -43,7 +44,7 @@ def fly_missions(world, domain: int, node_params: dict, log_dir, missions: int,
             for k in range(1, missions + 1):
                 wait_until(group, deadline, f"mission {k} did not end and get learned from",
                            lambda: observer.done and len(observer.states) > first
-                           and len(_policy_lines(group, "adapted after mission")) >= k)
+                           and _learned(observer, k))
                 states = [s for _, s in observer.states[first:]]
                 points = [grid_point(model, s.x_m, s.y_m) for s in states]
                 data = float(sum(model.collected(p) for p in points[1:]))
@@ -51,7 +52,7 @@ def fly_missions(world, domain: int, node_params: dict, log_dir, missions: int,
                                        [s.landed for s in states[1:]],
                                        points[-1] == model.final)
                 flown.append(Flown(result, world.ratio(result)))
-                policy_lines.append(_policy_lines(group, "mission done:")[k - 1])
+                policy_lines.append(observer.reports[k].message)
                 if progress:
                     print(f"  mission {k}: {100 * flown[-1].ratio:.1f}% of the optimum",
                           flush=True)

@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
+from geometry_msgs.msg import PoseStamped
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from uav_ls_rl.grid import checked_point_index
@@ -122,6 +123,18 @@ def mission_state(model, point: int, spent: int, landed: bool, step: int) -> Uav
                     bool(model.energy.exhausted(spent)), int(step))
 
 
+def waypoint_msg(model, point: int, action: int, frame_id: str, stamp) -> PoseStamped:
+    """``/uav/waypoint``: where ``action`` leads (z = altitude, 0 for a landed stay)."""
+    waypoint = PoseStamped()
+    waypoint.header.frame_id, waypoint.header.stamp = frame_id, stamp
+    target = int(model.next_point[point, action])
+    waypoint.pose.position.x, waypoint.pose.position.y = map(float, model.points_m[target])
+    waypoint.pose.position.z = (0.0 if model.lands[point, action]
+                                else float(model.scenario.altitude_m))
+    waypoint.pose.orientation.w = 1.0
+    return waypoint
+
+
 def longest_mission(model) -> int:
     """An upper bound on a mission's steps: each step spends at least one energy unit."""
     return int(model.energy.last_spent) + 1
@@ -136,20 +149,18 @@ AHEAD_STEPS = 100
 
 
 class DataTally:
-    """Collected data of one mission, ``step_s`` times the sum rate of each step, by step.
+    """Collected data of one mission: ``step_s`` times a keyed sum, one sum rate per step.
 
-    Keyed by channel run and step: duplicates and a restarted channel's replay set a step
-    once (after a restart the newest run's rate counts). Runs whose answers interleave are
-    a :attr:`conflict`: a step then counts only if every run answered it, at the lowest
-    rate. Answers beyond the newest state + ``ahead_steps``, ``max_steps`` or
-    :data:`MAX_CHANNELS` runs are dropped and counted. Rules: docs/ros.md, "The wire".
+    Keyed by channel run and step: a duplicate or a restarted run's replay sets a step once
+    (the newest run's rate counts). Runs whose answers interleave are a :attr:`conflict`: a
+    step then counts only if every run answered it, at the lowest rate. Answers beyond the
+    newest state + ``ahead_steps``, ``max_steps`` or :data:`MAX_CHANNELS` runs are dropped.
     """
 
     def __init__(self, step_s: float, max_steps: int, ahead_steps: int = AHEAD_STEPS):
         self.step_s, self.max_steps, self.ahead_steps = step_s, max_steps, ahead_steps
         self.steps = self.dropped = 0   # steps: the newest state's number, the steps flown
-        self.conflict, self._last = False, None
-        self.answers: dict[int, dict[int, float]] = {}   # channel run -> step -> sum rate
+        self.conflict, self.answers = False, {}   # channel run -> {step: sum rate}
 
     @classmethod
     def of(cls, model, ahead_steps: int = AHEAD_STEPS) -> "DataTally":
@@ -161,41 +172,29 @@ class DataTally:
         self.steps = max(self.steps, min(step, self.max_steps))
 
     def add_rate(self, answer: Answer) -> bool:
-        """Tally an answer; false if it was dropped."""
-        if (answer.step > min(self.steps + self.ahead_steps, self.max_steps)
-                or answer.channel not in self.answers and len(self.answers) >= MAX_CHANNELS):
+        """Tally an answer; false if it was dropped (and counted)."""
+        run = self.answers.get(answer.channel)
+        if answer.step > min(self.steps + self.ahead_steps, self.max_steps) or (
+                run is None and len(self.answers) >= MAX_CHANNELS):
             self.dropped += 1
             return False
-        self.conflict |= answer.channel != self._last and answer.channel in self.answers
-        self._last = answer.channel
+        self.conflict |= run is not None and answer.channel != list(self.answers)[-1]
         self.answers.setdefault(answer.channel, {}).setdefault(answer.step, answer.sum_rate)
         return True
 
     def rates_by_step(self) -> dict[int, float]:
-        """Step -> its sum rate, for the steps the tally covers."""
+        """Step -> its sum rate, in step order, for the steps flown that the tally covers."""
         runs = list(self.answers.values())
-        if self.conflict:
-            rates = {s: min(run[s] for run in runs) for s in runs[0]
-                     if all(s in run for run in runs)}
-        else:
-            rates = {step: rate for run in runs for step, rate in run.items()}
-        return {step: rate for step, rate in rates.items() if 1 <= step <= self.steps}
+        rates = ({s: min(run[s] for run in runs) for s in runs[0] if all(s in r for r in runs)}
+                 if self.conflict else {s: rate for run in runs for s, rate in run.items()})
+        return {s: rates[s] for s in sorted(rates) if 1 <= s <= self.steps}
 
-    @property
-    def paired_steps(self) -> int:
-        """How many of the :attr:`steps` flown the tally covers."""
-        return len(self.rates_by_step())
-
-    @property
-    def complete(self) -> bool:
-        """Whether every step flown so far has its rate."""
-        return self.paired_steps == self.steps
-
-    @property
-    def collected(self) -> float:
-        """Collected data so far, bit/Hz."""
-        rates = self.rates_by_step()
-        return self.step_s * float(sum(rates[step] for step in sorted(rates)))
+    paired_steps = property(lambda self: len(self.rates_by_step()),
+                            doc="How many of the :attr:`steps` flown the tally covers.")
+    complete = property(lambda self: self.paired_steps == self.steps,
+                        doc="Whether every step flown so far has its rate.")
+    collected = property(lambda self: self.step_s * float(sum(self.rates_by_step().values())),
+                         doc="Collected data so far, bit/Hz.")
 
 
 def tally_report(tally: DataTally, sum_rate_intruders: int = 0) -> tuple[list[str], str]:

@@ -3,18 +3,21 @@
 """An outside subscriber to a mission's topics, in one namespace: the demo's and tests' eyes.
 
 It keeps every message by topic, decodes the states and commands with their arrival
-times and tallies collected data from ``step_sum_rate`` as ``policy_node`` does
-(:class:`DataTally`).
+times, tallies collected data from ``step_sum_rate`` as ``policy_node`` does
+(:class:`DataTally`) and keeps ``policy_node``'s latest report of each mission
+(``~/mission_report``, :mod:`uav_ls_rl.nodes.mission_report`).
 """
 
 from __future__ import annotations
 
 import time
 
+from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.node import Node
 
 from uav_ls_rl.nodes.common import LATCHED_QUEUE, RELIABLE_QUEUE
 from uav_ls_rl.nodes.messages import answer_from_msg, DataTally, grid_point, state_from_msg
+from uav_ls_rl.nodes.mission_report import REPORT_TOPIC, report_values
 from uav_ls_rl.nodes.topics import message_class, TOPICS
 
 
@@ -51,6 +54,13 @@ class MissionObserver(Node):
             self.subscriptions_by_topic[topic] = self.create_subscription(
                 message_class(type_name), topic, self._recorder(topic),
                 LATCHED_QUEUE if latched else RELIABLE_QUEUE)
+        self.reports: dict[int, DiagnosticStatus] = {}   # mission -> the policy's latest report
+        self.create_subscription(DiagnosticStatus, REPORT_TOPIC, self._on_report, LATCHED_QUEUE)
+
+    def _on_report(self, msg: DiagnosticStatus) -> None:
+        mission = report_values(msg).get("mission", "")
+        if mission.isdigit():
+            self.reports[int(mission)] = msg
 
     def _recorder(self, topic):
         def record(msg):

@@ -3,20 +3,13 @@
 """``policy_node``: the trained Q-network deciding each move from ``/uav/state``.
 
 On every state that is not ``done`` it publishes the action on ``/uav/cmd`` and the grid
-point it leads to on ``/uav/waypoint`` (z = altitude, 0 for a landed stay). It tallies
-collected data from the channel's answers on ``step_sum_rate``, keyed by the step each
-answers (:class:`DataTally`: exact across duplicates and a ``channel_node`` restart; a
-second channel answering at once, or a foreign ``sum_rate`` publisher, makes the mission
-CONFLICT) and logs it, with its decision latency, when the mission is done. Without a
-state for ``state_timeout_s`` it warns and stops commanding until states come back.
-Exactly one commander may drive a mission: while another node publishes on ``/uav/cmd``
-it logs an error and sends nothing (the other one, if it is a ``policy_node``, does the
-same), until it is gone.
-
-With ``learn`` it adapts its policy to the world it flies in from the rates it measures
-(:class:`uav_ls_rl.online.OnlineLearner`): after each mission it learns in the background,
-saves the weights to ``save_weights`` and flies the next mission (a fresh start state
-after ``done``) with the adapted policy. The battery shield is then always on.
+point it leads to on ``/uav/waypoint``; it sends nothing before the graph is ready or while
+another node commands (:class:`CommandGate`), and warns and waits without a state for
+``state_timeout_s``. It tallies the channel's answers on ``step_sum_rate`` by step and at
+``done`` logs and publishes the mission's report on the latched ``~/mission_report``
+(:mod:`uav_ls_rl.nodes.mission_report`). With ``learn`` it adapts its policy after each
+mission from the rates it measured (:mod:`uav_ls_rl.nodes.policy_learning`, shield always
+on), saves the weights to ``save_weights`` and flies the next mission with it.
 """
 
 from __future__ import annotations
@@ -24,23 +17,20 @@ from __future__ import annotations
 import sys
 import time
 
-import numpy as np
+from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
 from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray, UInt8
 
 from uav_ls_rl.files import check_writable
 from uav_ls_rl.mission import ACTION_NAMES
-from uav_ls_rl.nodes.common import (DEFAULT_SCENARIO, declare, LATCHED_QUEUE, RELIABLE,
-                                    RELIABLE_QUEUE, RepeatedWarning, run,
+from uav_ls_rl.nodes.command_gate import CommandGate
+from uav_ls_rl.nodes.common import (DEFAULT_SCENARIO, declare, LATCHED, LATCHED_QUEUE,
+                                    RELIABLE, RELIABLE_QUEUE, RepeatedWarning, run,
                                     SumRateIntruders)
-from uav_ls_rl.nodes.messages import (answer_from_msg, DataTally, grid_point, spent_of,
-                                      state_from_msg, tally_report)
+from uav_ls_rl.nodes.messages import grid_point, spent_of, state_from_msg, waypoint_msg
+from uav_ls_rl.nodes.mission_report import MissionTally
 from uav_ls_rl.scenario import load_scenario
-
-#: Before the first command, ``/uav/state`` must have been quiet this long (s), so that the
-#: whole latched history has arrived (a simulator waiting for a command sends nothing).
-HISTORY_SETTLE_S = 0.2
 
 
 class PolicyNode(Node):
@@ -60,10 +50,10 @@ class PolicyNode(Node):
         self.tally_wait_s = declare(self, "tally_wait_s", 1.0,
                                     "at done, how long to wait for the last answer on "
                                     "step_sum_rate", 0.0, 60.0)
-        self.min_subscribers = declare(
+        min_subscribers = declare(
             self, "min_subscribers", 1, "send the first command once /uav/cmd has this many "
             "subscribers (the simulator; more to let observers see every command)", 1, 100)
-        self.channel_wait_s = declare(
+        channel_wait_s = declare(
             self, "channel_wait_s", 2.0, "before the first command, wait this long for a "
             "step_sum_rate publisher (the channel) so that the tally is complete", 0.0, 60.0)
         self.frame_id = declare(self, "frame_id", "map",
@@ -82,40 +72,40 @@ class PolicyNode(Node):
         torch.set_num_threads(1)  # one small forward pass per step: threads only add latency
         self.policy = QPolicy.load(weights or None, scenario)
         self.model = self.policy.model
+        self.report_pub = self.create_publisher(DiagnosticStatus, "~/mission_report", LATCHED)
         self.learner = None
         if learn:
-            from uav_ls_rl.online import OnlineLearner
-            self.learner = OnlineLearner(scenario, self.policy, learn_seed, save_weights or None,
-                                         self.get_logger().info)
+            from uav_ls_rl.nodes.policy_learning import PolicyLearning
+            self.learner = PolicyLearning(self, scenario, self.policy, learn_seed,
+                                          save_weights or None, self.report_pub.publish)
             self.shield = True
-        self.pending_index = 0
-        self.learned_index: dict[int, int] = {}   # step -> the learner's index of its state
-        # (ahead_steps=1: the next state exists only once this node has commanded)
-        self.tally = DataTally.of(self.model, ahead_steps=1)
-        self.latency_s: list[float] = []
+        self.missions = 0
         self.last_state = time.monotonic()
         self.stale = self.finished = False
-        self.done_at: float | None = None
-        self.pending: tuple[int, int, float] | None = None
         self.first_state: float | None = None
-        self.last_rate = 0.0
-        self.blocked = False   # another commander is on /uav/cmd
-        self.sum_rate_intruders = 0   # publishers on sum_rate that are not channels
-        self.conflict_warned = False
-        self.bad_state, self.bad_answer, self.untallied = (RepeatedWarning(self)
-                                                           for _ in range(3))
+        self.bad_state, *self.bad_answers = (RepeatedWarning(self) for _ in range(3))
+        self.intruders = SumRateIntruders(self)
+        self.new_mission_record()
 
         self.cmd_pub = self.create_publisher(UInt8, "uav/cmd", RELIABLE)
         self.waypoint_pub = self.create_publisher(PoseStamped, "uav/waypoint", RELIABLE)
         self.create_subscription(Float64MultiArray, "uav/state", self.on_state, LATCHED_QUEUE)
         self.answer_sub = self.create_subscription(Float64MultiArray, "step_sum_rate",
                                                    self.on_answer, RELIABLE_QUEUE)
-        self.intruders = SumRateIntruders(self)
-        self.gate = self.create_timer(0.01, self.open_gate)
+        self.gate = CommandGate(self, self.cmd_pub, self.answer_sub, min_subscribers,
+                                channel_wait_s)
+        self.gate_timer = self.create_timer(0.01, self.open_gate)
         self.create_timer(min(0.1, self.timeout_s / 2), self.on_timer)
         self.get_logger().info(
             f"scenario {scenario.name}: weights {self.policy.path}, "
             f"shield {'on' if self.shield else 'off'}; waiting for /uav/state")
+
+    def new_mission_record(self) -> None:
+        """A new mission's tally and latencies; nothing pending."""
+        self.tally = MissionTally(self, self.model, self.intruders, self.bad_answers)
+        self.latency_s: list[float] = []
+        self.pending: tuple[int, int, float] | None = None
+        self.done_at: float | None = None
 
     def on_state(self, msg: Float64MultiArray) -> None:
         """Decide and publish one action; drop what is malformed."""
@@ -137,138 +127,58 @@ class PolicyNode(Node):
             return
         self.tally.add_state(state.step)
         if self.learner is not None:
-            self.pending_index = self.learner.record_state(point, spent)
-            self.learned_index[state.step] = self.pending_index
+            self.learner.record_state(state.step, point, spent)
         if state.done:
             self.pending = None
             self.done_at = time.monotonic()
             self.on_timer()
             return
         self.pending = (point, spent, received)
-        if self.gate is None:
+        if self.gate.open:
             self.decide()
         elif self.first_state is None:
             self.first_state = time.monotonic()
 
-    def other_commanders(self) -> bool:
-        """Whether another node publishes on ``/uav/cmd``; log each change loudly.
-
-        Two commanders would both answer every state: twice the commands, and the shield
-        of each defeated by the other's moves.
-        """
-        topic = self.cmd_pub.topic_name
-        others = self.count_publishers(topic) - 1
-        if others > 0 and not self.blocked:
-            self.blocked = True
-            names = sorted({f"{i.node_namespace.rstrip('/')}/{i.node_name}"
-                            for i in self.get_publishers_info_by_topic(topic)
-                            if "_UNKNOWN_" not in i.node_name}) or ["a node not yet named"]
-            self.get_logger().error(
-                f"another commander publishes on {topic} ({others} other publisher(s) among "
-                f"{', '.join(names)}): not commanding; exactly one policy may drive a mission")
-        elif others <= 0 and self.blocked:
-            self.blocked = False
-            self.get_logger().warn(f"{topic}: the other commander is gone: commanding again")
-        return self.blocked
-
     def open_gate(self) -> None:
-        """Before the first command: wait until it cannot be lost and rates can be tallied.
-
-        A command published before ``/uav/cmd`` matches the simulator's subscription is lost
-        (the topic is volatile) and the mission would stall; a ``step_sum_rate`` answer sent
-        before ours matches would be missing from the tally. States arriving meanwhile
-        replace each other: a policy that joins a running mission gets the simulator's
-        latched history and must answer only the newest state, or several commands would
-        be in flight; the history comes as one burst, so the gate also waits until
-        ``/uav/state`` has been quiet for ``HISTORY_SETTLE_S``.
-        """
-        if self.pending is None or time.monotonic() - self.last_state < HISTORY_SETTLE_S:
-            return
-        if self.other_commanders():
-            return
-        if self.cmd_pub.get_subscription_count() < self.min_subscribers:
-            return
-        matched = self.answer_sub.get_publisher_count()
-        if matched == 0 or matched < self.count_publishers(self.answer_sub.topic_name):
-            if time.monotonic() - self.first_state < self.channel_wait_s:
-                return   # every answerer the graph lists must be heard from the first step
-            if matched == 0:
-                self.get_logger().warn("no channel answers on step_sum_rate: collected data "
-                                       "is not tallied")
-        self.gate.cancel()
-        self.destroy_timer(self.gate)
-        self.gate = None
-        self.decide(gated=True)
+        """Before the first command: wait until it cannot be lost and rates can be tallied."""
+        if (not self.gate.open and self.pending is not None
+                and self.gate.ready(self.last_state, self.first_state)):
+            self.gate_timer.cancel()
+            self.destroy_timer(self.gate_timer)
+            self.decide(gated=True)
 
     def decide(self, gated: bool = False) -> None:
         """Publish the action and waypoint for the pending state (none while another commands)."""
-        if self.pending is None or self.other_commanders():
+        if self.pending is None or self.gate.other_commanders():
             return
         point, spent, received = self.pending
         self.pending = None
-        if self.learner is not None:
-            action = int(self.learner.act(point, spent))
-            self.learner.record_action(self.pending_index, action)
-        else:
-            action = int(self.policy.act(point, spent, shield=self.shield))
+        action = (self.learner.act(point, spent) if self.learner is not None
+                  else int(self.policy.act(point, spent, shield=self.shield)))
         self.cmd_pub.publish(UInt8(data=action))
-        waypoint = PoseStamped()
-        waypoint.header.frame_id = self.frame_id
-        waypoint.header.stamp = self.get_clock().now().to_msg()
-        target = int(self.model.next_point[point, action])
-        waypoint.pose.position.x, waypoint.pose.position.y = map(
-            float, self.model.points_m[target])
-        waypoint.pose.position.z = (0.0 if self.model.lands[point, action]
-                                    else float(self.model.scenario.altitude_m))
-        waypoint.pose.orientation.w = 1.0
-        self.waypoint_pub.publish(waypoint)
+        self.waypoint_pub.publish(waypoint_msg(self.model, point, action, self.frame_id,
+                                               self.get_clock().now().to_msg()))
         if not gated:   # the first decision's wait for matching is not decision latency
             self.latency_s.append(time.perf_counter() - received)
         self.get_logger().debug(f"point {point}, spent {spent} -> {action} "
                                 f"{ACTION_NAMES[action]}")
 
     def on_answer(self, msg: Float64MultiArray) -> None:
-        """Tally the channel's answer for one step; drop what is malformed or not ours."""
-        try:
-            answer = answer_from_msg(msg)
-        except ValueError as exc:
-            self.bad_answer(f"dropped step_sum_rate: {exc}")
-            return
-        if self.finished:
-            return
-        if not self.tally.add_rate(answer):
-            self.untallied(f"dropped step_sum_rate: channel {answer.channel} answers step "
-                           f"{answer.step}, beyond the states received (or too many channels)")
-            return
-        self.last_rate = time.monotonic()
-        if self.tally.conflict and not self.conflict_warned:
-            self.conflict_warned = True
-            self.get_logger().warn(
-                f"{len(self.tally.answers)} channel runs answer this mission at once on "
-                f"{self.answer_sub.topic_name}: only one may; a step counts only if every "
-                f"run answered it, at the lowest of their rates: CONFLICT")
-        if self.done_at is not None and self.tally.complete:
+        """Tally the channel's answer for one step; the tally drops what is not ours."""
+        if self.tally.on_answer(msg) and self.done_at is not None and self.tally.complete:
             self.finish()
 
-    def check_sum_rate(self, settled: bool = False) -> None:
-        """Note, and warn once, a ``sum_rate`` publisher that is not a channel."""
-        extra = self.intruders.count(settled)
-        if extra > self.sum_rate_intruders:
-            self.get_logger().warn(
-                f"{extra} publisher(s) on {self.intruders.sum_rate} that are not channels: "
-                f"their rates are not tallied (only step_sum_rate is): CONFLICT")
-        self.sum_rate_intruders = max(self.sum_rate_intruders, extra)
-
     def on_timer(self) -> None:
-        """Watchdog for ``/uav/state``; at done, log the tally once the last rate is in."""
+        """Watchdog for ``/uav/state``; at done, report the tally once the last rate is in."""
         now = time.monotonic()
         if not self.finished:
-            self.check_sum_rate()
+            self.tally.check_sum_rate()
         if self.done_at is not None and not self.finished:
-            if self.tally.complete or now - max(self.done_at, self.last_rate) >= self.tally_wait_s:
+            if (self.tally.complete
+                    or now - max(self.done_at, self.tally.last_rate) >= self.tally_wait_s):
                 self.finish()
             return
-        if self.blocked and self.gate is None:
+        if self.gate.blocked and self.gate.open:
             self.decide(gated=True)   # the other commander may be gone
         if not self.finished and not self.stale and now - self.last_state > self.timeout_s:
             self.stale = True
@@ -276,35 +186,20 @@ class PolicyNode(Node):
                                    f"commanding until a state arrives")
 
     def finish(self) -> None:
-        """Log the mission's collected data and the decision latency, then stop."""
-        self.check_sum_rate(settled=True)
+        """Log and publish the mission's report, then stop (or learn from it)."""
         self.finished = True
-        tally = self.tally
-        warnings, gap = tally_report(tally, self.sum_rate_intruders)
-        for warning in warnings:
-            self.get_logger().warn(warning)
-        lat = np.array(self.latency_s or [float("nan")]) * 1e3
-        self.get_logger().info(
-            f"mission done: collected {tally.collected:.6f} bit/Hz over "
-            f"{tally.paired_steps} steps{gap}; decision latency p50 {np.percentile(lat, 50):.3f} "
-            f"ms p99 {np.percentile(lat, 99):.3f} ms over {len(self.latency_s)} decisions")
+        self.missions += 1
+        report = self.tally.report(self.missions, self.latency_s,
+                                   "off" if self.learner is None else "learning")
+        self.report_pub.publish(report)
         if self.learner is not None:
-            self.learner.end_mission({self.learned_index[step]: rate for step, rate
-                                      in tally.rates_by_step().items()
-                                      if step in self.learned_index})
+            self.learner.end_mission(self.missions, report, self.tally.rates_by_step())
 
     def next_mission(self) -> None:
         """A fresh start state after a finished mission: fly it with the latest policy."""
         self.finished = False
-        self.done_at = None
-        self.tally = DataTally.of(self.model, ahead_steps=1)
-        self.latency_s = []
-        self.learned_index = {}
-        self.sum_rate_intruders, self.conflict_warned = 0, False
-        self.learner.new_mission()
-        self.get_logger().info("next mission: "
-                               + ("still learning, flying the previous policy"
-                                  if self.learner.busy else "flying the adapted policy"))
+        self.new_mission_record()
+        self.get_logger().info(f"next mission: {self.learner.new_mission()}")
 
 
 def main(args: list[str] | None = None) -> int:

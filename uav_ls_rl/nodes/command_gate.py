@@ -1,0 +1,70 @@
+# Copyright 2026 The uav_ls_rl authors
+# SPDX-License-Identifier: Apache-2.0
+"""When ``policy_node`` may command: one commander only, and not before the graph is ready.
+
+A command published before ``/uav/cmd`` matches the simulator's subscription is lost (the
+topic is volatile) and the mission would stall; a ``step_sum_rate`` answer sent before the
+policy's subscription matches would be missing from its tally. A policy that joins a
+running mission gets the simulator's latched history as one burst and must answer only
+the newest state, so the gate also waits until ``/uav/state`` has been quiet for
+:data:`HISTORY_SETTLE_S`. Two commanders would both answer every state (twice the
+commands, the shield of each defeated by the other's moves), so while another node
+publishes on ``/uav/cmd`` the policy sends nothing.
+"""
+
+from __future__ import annotations
+
+import time
+
+#: Before the first command, ``/uav/state`` must have been quiet this long (s), so that the
+#: whole latched history has arrived (a simulator waiting for a command sends nothing).
+HISTORY_SETTLE_S = 0.2
+
+
+class CommandGate:
+    """The start gate and the one-commander rule of a node's ``/uav/cmd`` publisher."""
+
+    def __init__(self, node, cmd_pub, answer_sub, min_subscribers: int,
+                 channel_wait_s: float):
+        self.node, self.cmd_pub, self.answer_sub = node, cmd_pub, answer_sub
+        self.min_subscribers, self.channel_wait_s = min_subscribers, channel_wait_s
+        self.open = False
+        self.blocked = False   # another commander is on /uav/cmd
+
+    def other_commanders(self) -> bool:
+        """Whether another node publishes on ``/uav/cmd``; log each change loudly."""
+        topic = self.cmd_pub.topic_name
+        others = self.node.count_publishers(topic) - 1
+        if others > 0 and not self.blocked:
+            self.blocked = True
+            names = sorted({f"{i.node_namespace.rstrip('/')}/{i.node_name}"
+                            for i in self.node.get_publishers_info_by_topic(topic)
+                            if "_UNKNOWN_" not in i.node_name}) or ["a node not yet named"]
+            self.node.get_logger().error(
+                f"another commander publishes on {topic} ({others} other publisher(s) among "
+                f"{', '.join(names)}): not commanding; exactly one policy may drive a mission")
+        elif others <= 0 and self.blocked:
+            self.blocked = False
+            self.node.get_logger().warn(f"{topic}: the other commander is gone: commanding "
+                                        f"again")
+        return self.blocked
+
+    def ready(self, last_state: float, first_state: float) -> bool:
+        """Whether the first command may go now; opens the gate for good once it may.
+
+        ``last_state`` and ``first_state``: monotonic times of the newest and the first
+        state received while waiting.
+        """
+        if time.monotonic() - last_state < HISTORY_SETTLE_S or self.other_commanders():
+            return False
+        if self.cmd_pub.get_subscription_count() < self.min_subscribers:
+            return False
+        matched = self.answer_sub.get_publisher_count()
+        if matched == 0 or matched < self.node.count_publishers(self.answer_sub.topic_name):
+            if time.monotonic() - first_state < self.channel_wait_s:
+                return False   # every answerer the graph lists must be heard from step 1
+            if matched == 0:
+                self.node.get_logger().warn("no channel answers on step_sum_rate: collected "
+                                            "data is not tallied")
+        self.open = True
+        return True
