@@ -196,14 +196,18 @@ def test_killing_a_worker_node_mid_sweep_still_gives_every_row_exactly_once(tmp_
         (f, str(i)) for f in ("tiny_test", "tiny_b") for i in range(3))
 
 
+def sweep_without(module: str, spec: Path, out: Path) -> subprocess.CompletedProcess:
+    """``optimal`` then ``sweep`` in a Python where ``module`` cannot be imported."""
+    code = (f"import sys; sys.modules[{module!r}] = None; from uav_ls_rl.cli import main; "
+            "print(main(['optimal', '--scenario', 'paper_fig3_snr10']), flush=True); "
+            f"sys.exit(main(['sweep', '--spec', {str(spec)!r}, '--out', {str(out)!r}]))")
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          timeout=120)
+
+
 def test_without_ray_sweep_says_how_to_install_and_the_rest_works(tmp_path):
     spec = _spec(tmp_path, ["optimal"])
-    code = ("import sys; sys.modules['ray'] = None; from uav_ls_rl.cli import main; "
-            "print(main(['optimal', '--scenario', 'paper_fig3_snr10']), flush=True); "
-            f"sys.exit(main(['sweep', '--spec', {str(spec)!r}, '--out', "
-            f"{str(tmp_path / 'out')!r}]))")
-    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                          timeout=120)
+    done = sweep_without("ray", spec, tmp_path / "out")
     assert done.returncode == 2
     assert done.stdout.splitlines()[-1] == "0"   # optimal ran
     assert done.stderr.strip().splitlines() == [
@@ -213,10 +217,21 @@ def test_without_ray_sweep_says_how_to_install_and_the_rest_works(tmp_path):
 
 
 @pytest.mark.parametrize("spec, message", [
-    ({"families": [{"name": "paper_random", "count": 2}], "methods": ["adapt"]},
-     "method adapt is not supported yet"),
-    ({"families": [{"name": "paper_random", "count": 2}], "methods": ["sb3"]},
-     "method sb3 is not supported yet"),
+    ({"families": [{"name": "paper_random", "count": 2}],
+      "methods": [{"adapt": {"change": "earthquake"}}]}, "methods[0].adapt.change: must be"),
+    ({"families": [{"name": "paper_random", "count": 2}],
+      "methods": [{"adapt": {"learner": "oracle"}}]}, "methods[0].adapt.learner: must be"),
+    ({"families": [{"name": "paper_random", "count": 2}],
+      "methods": [{"adapt": {"weights": "w.pt", "sweep": "study"}}]}, "not both"),
+    ({"families": [{"name": "paper_random", "count": 2}],
+      "methods": [{"evaluate": {"sweep": "."}}]}, "holds no results.csv of a sweep"),
+    ({"families": [{"name": "paper_random", "count": 2}],
+      "methods": [{"evaluate": {"weights": ".", "train_label": "train"}}]},
+     "train_label: needs sweep"),
+    ({"families": [{"name": "paper_random", "count": 2}],
+      "methods": [{"sb3": {"algorithm": "a2c"}}]}, "methods[0].sb3.algorithm: must be"),
+    ({"families": [{"name": "paper_random", "count": 2}],
+      "methods": [{"sb3": {"timesteps": -5}}]}, "methods[0].sb3.timesteps: must be a positive"),
     ({"families": [{"name": "paper_random", "count": 2}], "methods": ["magic"]},
      "methods[0]: unknown method 'magic'"),
     ({"families": [{"name": "nowhere", "count": 2}], "methods": ["optimal"]},

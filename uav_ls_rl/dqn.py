@@ -570,3 +570,26 @@ def versions() -> dict[str, str]:
     import gymnasium
     return {"uav_ls_rl": str(__version__), "torch": str(torch.__version__),
             "numpy": str(np.__version__), "gymnasium": str(gymnasium.__version__)}
+
+
+def policy_metadata(model: MissionModel, cfg: DqnConfig, state: TrainState, seed: int,
+                    stopped: str, result: MissionResult, optimal_data: float) -> dict[str, Any]:
+    """The metadata ``policy.pt`` keeps of a training run (``uav-ls-rl train``, sweep rows)."""
+    import datetime
+
+    scenario = model.scenario
+    return {
+        "scenario_hash": scenario.content_hash, "scenario_name": scenario.name,
+        "scenario": scenario.to_dict(), "encoding": cfg.encoding, "shield": cfg.shield,
+        "preset": cfg.preset, "config": cfg.to_dict(),
+        "reward_scale": reward_scale(model, cfg), "versions": versions(),
+        "created_utc": datetime.datetime.now(datetime.timezone.utc).isoformat(
+            timespec="seconds"),
+        "training": {"seed": seed, "episodes": state.episodes, "env_steps": state.env_steps,
+                     "gradient_steps": state.gradient_steps, "wall_s": state.wall_s,
+                     "stopped": stopped, "greedy_collected_data": result.collected_data,
+                     "greedy_returned": result.returned, "optimal_data": optimal_data,
+                     "ratio": result.ratio_to(optimal_data),
+                     "first_ratio_99_s": state.first_ratio_99_s,
+                     "first_ratio_99_episode": state.first_ratio_99_episode},
+    }

@@ -16,7 +16,6 @@ and ``--set FIELD=VALUE`` (applied in that order over the preset).
 from __future__ import annotations
 
 import argparse
-import datetime
 from pathlib import Path
 
 from uav_ls_rl.errors import UserError
@@ -275,21 +274,8 @@ def _train(args: argparse.Namespace, out: Path, stops, model, cfg) -> int:
     ratio = result.ratio_to(optimal.collected_data)
     # The checkpoint first: whatever stops the writing, it is never older than the rest.
     save_checkpoint(state)
-    metadata = {
-        "scenario_hash": scenario.content_hash, "scenario_name": scenario.name,
-        "scenario": scenario.to_dict(), "encoding": cfg.encoding, "shield": cfg.shield,
-        "preset": cfg.preset, "config": cfg.to_dict(),
-        "reward_scale": dqn.reward_scale(model, cfg), "versions": dqn.versions(),
-        "created_utc": datetime.datetime.now(datetime.timezone.utc).isoformat(
-            timespec="seconds"),
-        "training": {"seed": seed, "episodes": state.episodes, "env_steps": state.env_steps,
-                     "gradient_steps": state.gradient_steps, "wall_s": state.wall_s,
-                     "stopped": reason, "greedy_collected_data": result.collected_data,
-                     "greedy_returned": result.returned,
-                     "optimal_data": optimal.collected_data, "ratio": ratio,
-                     "first_ratio_99_s": state.first_ratio_99_s,
-                     "first_ratio_99_episode": state.first_ratio_99_episode},
-    }
+    metadata = dqn.policy_metadata(model, cfg, state, seed, reason, result,
+                                   optimal.collected_data)
     save_policy(out / "policy.pt", network, metadata)
     write_csv(out / "metrics.csv", dqn.METRIC_COLUMNS, state.metrics)
     write_csv(out / "greedy.csv", dqn.GREEDY_COLUMNS, state.greedy)

@@ -22,9 +22,9 @@ from pathlib import Path
 from typing import Any, Callable
 
 from uav_ls_rl.errors import UserError
-from uav_ls_rl.files import atomic_write_text
+from uav_ls_rl.files import atomic_write, atomic_write_text
 from uav_ls_rl.scenario import dump_scenario
-from uav_ls_rl.sweep.runs import COLUMNS, run_one, weights_bytes
+from uav_ls_rl.sweep.runs import COLUMNS, WEIGHTS_KEY, run_one, weights_bytes
 from uav_ls_rl.sweep.spec import Method, SweepSpec, run_id
 from uav_ls_rl.sweep.table import read_rows, write_table
 
@@ -70,6 +70,57 @@ def _weights_for(path: Path, scenario_hash: str, cache: dict) -> bytes:
     return cache[path]
 
 
+def _sweep_weights(folder: Path, scenario_hash: str, seed: int | None, label: str | None,
+                   cache: dict) -> bytes:
+    """The weights a train row of the sweep in ``folder`` kept for this scenario and seed."""
+    if folder not in cache:
+        cache[folder] = [row for row in read_rows(folder) if row["method_name"] == "train"
+                         and row["status"] == "ok" and row["weights_file"]]
+    rows = [row for row in cache[folder] if row["scenario_hash"] == scenario_hash
+            and row["seed"] == seed and (label is None or row["method"] == label)]
+    labels = sorted({row["method"] for row in rows})
+    if len(labels) > 1:
+        raise UserError(f"{folder}: train rows of {', '.join(labels)} fit scenario "
+                        f"{scenario_hash[:12]}... seed {seed}: name one with train_label")
+    if not rows:
+        raise UserError(f"{folder}: no train row with weights for scenario "
+                        f"{scenario_hash[:12]}... seed {seed}"
+                        + (f" and label {label}" if label else ""))
+    return _weights_for(folder / rows[-1]["weights_file"], scenario_hash, cache)
+
+
+def _prepare(task: dict[str, Any], method: Method, scenario, index: int, out: Path,
+             cache: dict) -> None:
+    """What a task needs beside its scenario: weights, the true world of an adapt run."""
+    options = method.options
+    if "weights" in options:
+        task["weights"] = _weights_for(Path(options["weights"]), scenario.content_hash, cache)
+    elif "sweep" in options:
+        task["weights"] = _sweep_weights(Path(options["sweep"]), scenario.content_hash,
+                                         task["seed"], options.get("train_label"), cache)
+    if method.name == "adapt":
+        from uav_ls_rl.sweep.worlds import change_of, true_world
+
+        change = change_of(options["change"], index)
+        key = ("world", scenario.content_hash, change)
+        if key not in cache:
+            cache[key] = true_world(scenario, change)
+        world = cache[key]
+        path = out / "scenarios" / f"{world.content_hash}.yaml"
+        if not path.exists():
+            atomic_write_text(path, dump_scenario(world))
+        task.update(world=world.to_dict(), world_hash=world.content_hash, change=change)
+
+
+def weights_path(out: Path, run_id_: str) -> Path:
+    """Where the weights of a train row are kept."""
+    return out / "weights" / f"{run_id_}.pt"
+
+
+def _weights_lost(row: dict[str, Any], out: Path) -> bool:
+    return bool(row.get("weights_file")) and not (out / row["weights_file"]).is_file()
+
+
 def _failed_row(task: dict[str, Any], error: str) -> dict[str, Any]:
     row = {key: task.get(key) for key in COLUMNS}
     row.update(status="failed", error=error[:300])
@@ -82,7 +133,8 @@ def plan(spec: SweepSpec, out: Path, retry_failed: bool = False) -> Plan:
     Runs already in the table are skipped; with ``retry_failed`` its failed rows are
     dropped and run again.
     """
-    rows = [row for row in read_rows(out) if not (retry_failed and row["status"] != "ok")]
+    rows = [row for row in read_rows(out) if not (retry_failed and row["status"] != "ok")
+            and not _weights_lost(row, out)]
     known = {row["run_id"]: row for row in rows}
     tasks, total, skipped = [], 0, 0
     weights_cache: dict = {}
@@ -106,11 +158,9 @@ def plan(spec: SweepSpec, out: Path, retry_failed: bool = False) -> Plan:
                         skipped += 1
                         continue
                     run_error = error
-                    if run_error is None and method.name == "evaluate":
+                    if run_error is None:
                         try:
-                            task["weights"] = _weights_for(
-                                Path(method.options["weights"]), scenario.content_hash,
-                                weights_cache)
+                            _prepare(task, method, scenario, index, out, weights_cache)
                         except UserError as exc:
                             run_error = str(exc)
                     if run_error is None:
@@ -131,7 +181,8 @@ def make_task(family: str, index: int, scenario, method: Method, seed: int | Non
             "method": method.label, "method_name": method.name,
             "options": json.dumps(method.options, sort_keys=True),
             "options_dict": method.options, "seed": seed,
-            "cpus": method.cpus, "memory_mb": method.memory_mb}
+            "cpus": method.cpus, "memory_mb": method.memory_mb,
+            "weights": None, "world": None, "world_hash": None, "change": None}
 
 
 def start_ray(address: str | None, num_cpus: int | None):
@@ -227,8 +278,13 @@ def execute(ray, tasks: list[dict[str, Any]], rows: list[dict[str, Any]], out: P
                     text = str(exc).strip().splitlines()
                     row = _failed_row(task, f"{exc.__class__.__name__}: "
                                             f"{text[0] if text else ''}")
+                weights = row.pop(WEIGHTS_KEY, None)
                 if row["run_id"] not in seen:
                     seen.add(row["run_id"])
+                    if weights is not None:   # the weights first: a row names only kept files
+                        path = weights_path(out, row["run_id"])
+                        atomic_write(path, lambda tmp: tmp.write_bytes(weights))
+                        row["weights_file"] = str(path.relative_to(out))
                     finished.append(row)
             if finished:
                 rows.extend(finished)

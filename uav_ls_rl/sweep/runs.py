@@ -22,15 +22,20 @@ COLUMNS = (
     "method_name", "options", "seed", "status", "error", "optimum", "collected_data", "ratio",
     "returned", "landed_steps", "seconds", "episodes", "env_steps", "env_steps_per_s",
     "time_to_95_s", "episodes_to_95", "time_to_99_s", "episodes_to_99", "stopped",
-    "stages", "peak_rss_mb", "host", "node_id", "finished_utc",
+    "stages", "peak_rss_mb", "host", "node_id", "finished_utc", "weights_file",
+    "world_hash", "change", "nominal_ratio", "mission_1_ratio", "mission_ratios",
 )
+#: Key of a row as a task returns it that holds the run's weights file (train runs), as
+#: bytes: the driver writes it to ``DIR/weights/<run_id>.pt``; it is no column.
+WEIGHTS_KEY = "weights"
 #: Column types for the Parquet file and for reading the CSV back.
 TYPES = {
     "index": int, "grid_points": int, "seed": int, "optimum": float,
     "collected_data": float, "ratio": float, "returned": bool, "landed_steps": int,
     "seconds": float, "episodes": int, "env_steps": int, "env_steps_per_s": float,
     "time_to_95_s": float, "episodes_to_95": int, "time_to_99_s": float,
-    "episodes_to_99": int, "peak_rss_mb": float,
+    "episodes_to_99": int, "peak_rss_mb": float, "nominal_ratio": float,
+    "mission_1_ratio": float,
 }
 
 
@@ -66,7 +71,8 @@ def _first_reaching(greedy: list[tuple], ratio: float) -> tuple[float | None, in
     return None, None
 
 
-def _train(model, optimal, options: dict, seed: int) -> dict[str, Any]:
+def _trained(model, optimal, options: dict, seed: int):
+    """Train as ``uav-ls-rl train`` does; the best greedy network, its mission, the state."""
     from uav_ls_rl import curriculum, dqn
     from uav_ls_rl.policy import QNetwork
     from uav_ls_rl.train_config import build_config, check_training
@@ -86,27 +92,71 @@ def _train(model, optimal, options: dict, seed: int) -> dict[str, Any]:
     network = QNetwork(state.q_network.obs_size, cfg.hidden, dueling=cfg.dueling)
     network.load_state_dict(state.best_state or dqn.q_state(state.q_network))
     result = dqn.greedy_mission(model, network, cfg.encoding, cfg.shield)
+    metadata = dqn.policy_metadata(model, cfg, state, seed, stopped, result,
+                                   optimal.collected_data)
+    return network, metadata, result, state, stopped
+
+
+def _policy_bytes(network, metadata: dict) -> bytes:
+    """The weights file ``uav-ls-rl train`` would write, as bytes (it travels with the row)."""
+    import os
+    import tempfile
+
+    from uav_ls_rl.policy import save_policy
+
+    with tempfile.TemporaryDirectory(prefix="uav-ls-rl-weights-") as folder:
+        path = os.path.join(folder, "policy.pt")
+        save_policy(path, network, metadata)
+        with open(path, "rb") as f:
+            return f.read()
+
+
+def _train(model, optimal, options: dict, seed: int) -> dict[str, Any]:
+    network, metadata, result, state, stopped = _trained(model, optimal, options, seed)
     t95, e95 = _first_reaching(state.greedy, 0.95)
     t99, e99 = _first_reaching(state.greedy, 0.99)
     return {"result": result, "episodes": state.episodes, "env_steps": state.env_steps,
             "env_steps_per_s": state.env_steps / max(state.wall_s, 1e-9),
             "time_to_95_s": t95, "episodes_to_95": e95, "time_to_99_s": t99,
             "episodes_to_99": e99, "stopped": stopped,
-            "stages": json.dumps([list(stage) for stage in state.stages], default=float)}
+            "stages": json.dumps([list(stage) for stage in state.stages], default=float),
+            "weights": _policy_bytes(network, metadata)}
 
 
-def _evaluate(scenario, options: dict, weights: bytes) -> dict[str, Any]:
+def _policy(weights: bytes, scenario):
+    """The QPolicy of a weights file's bytes, checked against ``scenario``."""
     import os
     import tempfile
 
-    from uav_ls_rl.mission import fly
     from uav_ls_rl.policy import QPolicy
 
     with tempfile.TemporaryDirectory(prefix="uav-ls-rl-weights-") as folder:
         path = os.path.join(folder, "policy.pt")
         with open(path, "wb") as f:
             f.write(weights)
-        policy = QPolicy.load(path, scenario)
+        return QPolicy.load(path, scenario)
+
+
+def _adapt(scenario, model, optimal, task: dict[str, Any]) -> dict[str, Any]:
+    from uav_ls_rl.policy import QPolicy
+    from uav_ls_rl.scenario import scenario_from_dict
+    from uav_ls_rl.sweep.adapting import adapt_row
+
+    options = task["options_dict"]
+    if task.get("weights") is not None:
+        policy = _policy(task["weights"], scenario)
+    else:
+        network, metadata, _, _, _ = _trained(model, optimal, options.get("train", {}),
+                                              task["seed"])
+        policy = QPolicy(network, model, metadata)
+    return adapt_row(scenario, scenario_from_dict(task["world"]), policy, options,
+                     task["seed"])
+
+
+def _evaluate(scenario, options: dict, weights: bytes) -> dict[str, Any]:
+    from uav_ls_rl.mission import fly
+
+    policy = _policy(weights, scenario)
     shield = options.get("shield")
     shield = policy.metadata.get("shield", True) if shield is None else shield
     return {"result": fly(policy.model, lambda p, s: policy.act(p, s, shield=shield))}
@@ -127,7 +177,8 @@ def run_one(task: dict[str, Any]) -> dict[str, Any]:
 
     row = {key: task.get(key) for key in ("run_id", "family", "index", "scenario_hash",
                                           "scenario_name", "method", "method_name",
-                                          "options", "seed")}
+                                          "options", "seed", "world_hash", "change")}
+    weights = None
     peak = _PeakMemory()
     start = time.perf_counter()
     try:
@@ -143,13 +194,20 @@ def run_one(task: dict[str, Any]) -> dict[str, Any]:
             found = _train(model, optimal, options, task["seed"])
         elif name == "evaluate":
             found = _evaluate(scenario, options, task["weights"])
+        elif name == "adapt":
+            found = _adapt(scenario, model, optimal, task)
+        elif name == "sb3":
+            from uav_ls_rl.sweep.sb3 import sb3_run
+            found = sb3_run(model, options, task["seed"])
         else:
-            raise ValueError(f"method {name} is not supported yet")
+            raise ValueError(f"unknown method {name}")
         result = found.pop("result")
+        weights = found.pop("weights", None)
+        row.update(status="ok", error="")
         row.update(found)
         row.update(collected_data=result.collected_data,
-                   ratio=result.ratio_to(optimal.collected_data), returned=result.returned,
-                   landed_steps=result.landed_steps, status="ok", error="")
+                   ratio=result.ratio_to(row["optimum"]), returned=result.returned,
+                   landed_steps=result.landed_steps)
     except Exception as exc:   # a failing run is a row with its error, never a lost study
         text = str(exc).splitlines()[0] if str(exc) else ""
         row.update(status="failed", error=f"{exc.__class__.__name__}: {text}"[:300])
@@ -158,7 +216,10 @@ def run_one(task: dict[str, Any]) -> dict[str, Any]:
     row["host"] = socket.gethostname()
     row["finished_utc"] = datetime.datetime.now(datetime.timezone.utc).isoformat(
         timespec="seconds")
-    return {key: row.get(key) for key in COLUMNS}
+    row = {key: row.get(key) for key in COLUMNS}
+    if weights is not None:
+        row[WEIGHTS_KEY] = weights
+    return row
 
 
 def weights_bytes(path) -> bytes:

@@ -24,18 +24,23 @@ from uav_ls_rl.families import MAX_INDEX, Family, load_family
 from uav_ls_rl.files import load_user_yaml
 from uav_ls_rl.schema import refusal as _fail
 
-#: Every method a sweep names; those in :data:`SUPPORTED` run.
+#: Every method a sweep names.
 METHODS = ("optimal", "train", "evaluate", "adapt", "sb3")
-SUPPORTED = ("optimal", "train", "evaluate")
+_TRAIN = {"preset", "set", "episodes", "time_limit_s", "stop_ratio"}
 #: Options each method takes, beside ``label``, ``cpus`` and ``memory_mb``.
 _OPTIONS = {
     "optimal": set(),
-    "train": {"preset", "set", "episodes", "time_limit_s", "stop_ratio"},
-    "evaluate": {"weights", "shield"},
+    "train": _TRAIN,
+    "evaluate": {"weights", "sweep", "train_label", "shield"},
+    "adapt": {"change", "missions", "learner", "weights", "sweep", "train_label", "train"},
+    "sb3": {"algorithm", "timesteps", "time_limit_s", "envs", "n_steps", "shield"},
 }
 _RESOURCES = {"label", "cpus", "memory_mb"}
 #: Memory a run declares to Ray unless the sweep says otherwise (MiB).
-DEFAULT_MEMORY_MB = {"optimal": 300, "train": 1000, "evaluate": 500}
+DEFAULT_MEMORY_MB = {"optimal": 300, "train": 1000, "evaluate": 500, "adapt": 1000,
+                     "sb3": 1500}
+#: Training of an adapt run's nominal weights when it is given none.
+DEFAULT_NOMINAL_TRAINING = {"episodes": 3000, "stop_ratio": 0.99}
 #: Budget of a train run that gives none (as ``uav-ls-rl train``).
 DEFAULT_TIME_LIMIT_S = 300.0
 MAX_RUNS = 1_000_000
@@ -118,9 +123,6 @@ def _method(entry: Any, i: int, base: Path) -> Method:
         raise _fail(key, "must be a method name or {METHOD: {OPTION: VALUE}}")
     if name not in METHODS:
         raise _fail(key, f"unknown method {name!r}; methods: {', '.join(METHODS)}"[:160])
-    if name not in SUPPORTED:
-        raise UserError(f"method {name} is not supported yet (supported: "
-                        f"{', '.join(SUPPORTED)})")
     if not isinstance(options, dict):
         raise _fail(f"{key}.{name}", "options must be a mapping")
     unknown = set(options) - _OPTIONS[name] - _RESOURCES
@@ -138,7 +140,11 @@ def _method(entry: Any, i: int, base: Path) -> Method:
     if name == "train":
         run_options = _train_options(run_options, where)
     elif name == "evaluate":
-        run_options = _evaluate_options(run_options, where, base)
+        run_options = _weights_options(run_options, where, base, required=True)
+    elif name == "adapt":
+        run_options = _adapt_options(run_options, where, base)
+    elif name == "sb3":
+        run_options = _sb3_options(run_options, where)
     return Method(name, label, run_options, cpus, memory_mb)
 
 
@@ -166,18 +172,76 @@ def _train_options(options: dict, where: str) -> dict:
     return options
 
 
-def _evaluate_options(options: dict, where: str, base: Path) -> dict:
-    if "weights" not in options:
-        raise _fail(f"{where}.weights", "missing: a weights file, or a folder holding "
-                                        "<scenario_hash>.pt or <scenario_hash>/policy.pt")
-    path = Path(str(options["weights"]))
+def _weights_options(options: dict, where: str, base: Path, required: bool) -> dict:
+    """``weights`` (a file or folder) or ``sweep`` (a sweep folder, its train rows' weights)."""
+    if "weights" in options and "sweep" in options:
+        raise _fail(f"{where}.weights", "give weights or sweep, not both")
+    if "train_label" in options and "sweep" not in options:
+        raise _fail(f"{where}.train_label", "needs sweep: the folder of a sweep")
+    key = "weights" if "weights" in options else "sweep" if "sweep" in options else None
+    if key is None:
+        if required:
+            raise _fail(f"{where}.weights", "missing: a weights file, a folder holding "
+                                            "<scenario_hash>.pt or <scenario_hash>/policy.pt, "
+                                            "or sweep: a sweep folder")
+        return options
+    path = Path(str(options[key]))
     path = path if path.is_absolute() else base / path
     if not path.exists():
-        raise _fail(f"{where}.weights", f"{path}: no such file or folder")
+        raise _fail(f"{where}.{key}", f"{path}: no such file or folder")
+    if key == "sweep" and not (path / "results.csv").is_file():
+        raise _fail(f"{where}.sweep", f"{path}: holds no results.csv of a sweep")
+    label = options.get("train_label")
+    if label is not None and not isinstance(label, str):
+        raise _fail(f"{where}.train_label", "must be the label of a train method")
     shield = options.get("shield")
     if shield is not None and not isinstance(shield, bool):
         raise _fail(f"{where}.shield", "must be true or false")
-    return {**options, "weights": str(path.resolve())}
+    return {**options, key: str(path.resolve())}
+
+
+def _adapt_options(options: dict, where: str, base: Path) -> dict:
+    from uav_ls_rl.sweep.worlds import CHANGES
+
+    options = _weights_options(options, where, base, required=False)
+    changes = options.get("change", list(CHANGES))
+    changes = [changes] if isinstance(changes, str) else changes
+    if not isinstance(changes, list) or not changes or not all(c in CHANGES for c in changes):
+        raise _fail(f"{where}.change", f"must be one or a list of {', '.join(CHANGES)}")
+    if "missions" in options:
+        from uav_ls_rl.limits import MAX_ADAPT_MISSIONS
+        missions = _positive(options["missions"], f"{where}.missions", integer=True)
+        if missions > MAX_ADAPT_MISSIONS:
+            raise _fail(f"{where}.missions", f"at most {MAX_ADAPT_MISSIONS}")
+    learner = options.get("learner", "model")
+    if learner not in ("model", "dqn", "live"):
+        raise _fail(f"{where}.learner", f"must be model, dqn or live, got {learner!r}"[:120])
+    training = options.get("train", DEFAULT_NOMINAL_TRAINING)
+    if "train" in options and ("weights" in options or "sweep" in options):
+        raise _fail(f"{where}.train", "trains nominal weights: give it, or weights/sweep")
+    if not isinstance(training, dict) or not set(training) <= _TRAIN:
+        raise _fail(f"{where}.train", f"must be a mapping of {', '.join(sorted(_TRAIN))}")
+    if "weights" not in options and "sweep" not in options:
+        options = {**options, "train": _train_options(dict(training), f"{where}.train")}
+    return {**options, "change": changes, "learner": learner}
+
+
+def _sb3_options(options: dict, where: str) -> dict:
+    from uav_ls_rl.sweep.sb3 import ALGORITHMS, require_sb3
+
+    require_sb3()
+    algorithm = options.get("algorithm", "maskable_ppo")
+    if algorithm not in ALGORITHMS:
+        raise _fail(f"{where}.algorithm", f"must be {' or '.join(ALGORITHMS)}, got "
+                                          f"{algorithm!r}"[:120])
+    for key in ("timesteps", "envs", "n_steps"):
+        if key in options:
+            _positive(options[key], f"{where}.{key}", integer=True)
+    if "time_limit_s" in options:
+        _positive(options["time_limit_s"], f"{where}.time_limit_s")
+    if "shield" in options and not isinstance(options["shield"], bool):
+        raise _fail(f"{where}.shield", "must be true or false")
+    return {**options, "algorithm": algorithm}
 
 
 def parse_spec(data: Any, source: str = "sweep", base: str | os.PathLike = ".") -> SweepSpec:

@@ -20,6 +20,8 @@ from uav_ls_rl.sweep.runs import COLUMNS, TYPES
 
 CSV_NAME = "results.csv"
 PARQUET_NAME = "results.parquet"
+#: Columns of the first version's table (up to ``finished_utc``), which a rerun reads on.
+MIN_COLUMNS = COLUMNS.index("finished_utc") + 1
 #: The largest results.csv a rerun reads back.
 MAX_TABLE_BYTES = 512 * 1024 * 1024
 
@@ -61,16 +63,19 @@ def read_rows(out: str | os.PathLike) -> list[dict[str, Any]]:
     header = next(reader, None)
     if header is None:
         return []
-    if tuple(header) != COLUMNS:
+    # A table of an earlier version has the first columns of this one: the rest are empty.
+    if len(header) < MIN_COLUMNS or tuple(header) != COLUMNS[:len(header)]:
         raise UserError(f"{path}: not a sweep results table of this version (its columns "
                         f"differ); use another --out folder")
     rows = []
     for number, cells in enumerate(reader, start=2):
-        if len(cells) != len(COLUMNS):
+        if len(cells) != len(header):
             raise UserError(f"{path}: line {number} has {len(cells)} cells, not "
-                            f"{len(COLUMNS)}")
+                            f"{len(header)}")
         try:
-            rows.append({c: _value(t, c) for c, t in zip(COLUMNS, cells)})
+            row = dict.fromkeys(COLUMNS)
+            row.update({c: _value(t, c) for c, t in zip(header, cells)})
+            rows.append(row)
         except ValueError:
             raise UserError(f"{path}: line {number} holds a value of the wrong type") \
                 from None
