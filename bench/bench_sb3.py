@@ -30,22 +30,9 @@ import time
 
 import numpy as np
 
+from uav_ls_rl.sweep.sb3 import maskable_ppo, stop_after
+
 ALGORITHMS = ("sb3_dqn", "maskable_ppo", "ours")
-
-
-def stop_after(seconds: float):
-    """An SB3 callback that stops ``learn()`` after a wall-clock budget."""
-    from stable_baselines3.common.callbacks import BaseCallback
-
-    class StopAfter(BaseCallback):
-        def __init__(self):
-            super().__init__()
-            self.start = time.perf_counter()
-
-        def _on_step(self) -> bool:
-            return time.perf_counter() - self.start < seconds
-
-    return StopAfter()
 
 
 def summary(mission, optimal_data: float, env_steps: int, wall_s: float) -> dict:
@@ -89,27 +76,12 @@ def run_sb3_dqn(model, optimal_data: float, seconds: float, seed: int) -> dict:
 def run_maskable_ppo(model, optimal_data: float, seconds: float, seed: int,
                      num_envs: int) -> dict:
     """Train and fly sb3-contrib's MaskablePPO with the battery shield as its action mask."""
-    from sb3_contrib import MaskablePPO
-    from stable_baselines3.common.env_util import make_vec_env
-
-    from uav_ls_rl import dqn
-    from uav_ls_rl.env import UavLsEnv, encode_observation
     from uav_ls_rl.mission import fly
 
-    rewards = dqn.reward_config(model, dqn.DEFAULT)
-    envs = make_vec_env(lambda: UavLsEnv(model, rewards=rewards), n_envs=num_envs, seed=seed)
-    agent = MaskablePPO("MlpPolicy", envs, seed=seed, verbose=0,
-                        policy_kwargs={"net_arch": list(dqn.DEFAULT.hidden)})
+    agent, choose = maskable_ppo(model, {"envs": num_envs}, seed)
     start = time.perf_counter()
     agent.learn(total_timesteps=10 ** 12, callback=stop_after(seconds))
     wall = time.perf_counter() - start
-
-    def choose(point, spent):
-        obs = encode_observation(model, point, spent, "onehot")[0]
-        action, _ = agent.predict(obs, action_masks=model.shield_mask(point, spent),
-                                  deterministic=True)
-        return int(action)
-
     return summary(fly(model, choose), optimal_data, agent.num_timesteps, wall)
 
 

@@ -3,7 +3,8 @@
 """``uav-ls-rl sweep``: families x indices x methods x seeds on Ray, one row per run.
 
 Writes ``DIR/results.csv`` and ``DIR/results.parquet`` (rewritten atomically as rows
-finish), ``DIR/scenarios/<scenario_hash>.yaml`` (plain scenario files) and the figures
+finish), ``DIR/scenarios/<scenario_hash>.yaml`` (plain scenario files, the true worlds of
+adapt runs too), ``DIR/weights/<run_id>.pt`` (the weights of each train row) and the figures
 ``ratio_by_method.png``, ``time_to_99_cdf.png`` and ``ratio_vs_grid.png``. A rerun skips
 the runs already in the table; Ctrl-C or SIGTERM stops at the next finished row, keeps the
 table consistent and exits 130 or 143. See docs/sweeps.md.
@@ -80,7 +81,7 @@ def _sweep(args, spec, out: Path, stops) -> int:
     failed_all = sum(row["status"] != "ok" for row in rows)
     print(f"sweep: ran {ran} runs ({failed} failed) in {seconds:.1f} s; the table holds "
           f"{len(rows)} rows ({failed_all} failed); wrote {out}/results.csv, results.parquet, "
-          f"scenarios/, ratio_by_method.png, time_to_99_cdf.png, ratio_vs_grid.png")
+          f"scenarios/, weights/, ratio_by_method.png, time_to_99_cdf.png, ratio_vs_grid.png")
     if interrupted or stops.exit_code is not None:
         print(f"interrupted: {len(planned.tasks) - ran} runs left; rerun the same command "
               f"to complete the sweep")

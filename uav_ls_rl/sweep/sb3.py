@@ -34,7 +34,8 @@ def require_sb3() -> None:
         raise UserError(INSTALL_HINT) from None
 
 
-def _stop_after(seconds: float | None):
+def stop_after(seconds: float | None):
+    """An SB3 callback that stops ``learn()`` after a wall-clock budget (None: never)."""
     from stable_baselines3.common.callbacks import BaseCallback
 
     class StopAfter(BaseCallback):
@@ -48,7 +49,8 @@ def _stop_after(seconds: float | None):
     return StopAfter()
 
 
-def _maskable_ppo(model, options: dict[str, Any], seed: int):
+def maskable_ppo(model, options: dict[str, Any], seed: int):
+    """MaskablePPO with the shield as its mask, and its greedy masked policy ``choose``."""
     from sb3_contrib import MaskablePPO
     from stable_baselines3.common.env_util import make_vec_env
 
@@ -70,7 +72,8 @@ def _maskable_ppo(model, options: dict[str, Any], seed: int):
     return agent, choose
 
 
-def _dqn(model, options: dict[str, Any], seed: int):
+def sb3_dqn(model, options: dict[str, Any], seed: int):
+    """SB3 DQN with its defaults, and its greedy policy (``shield``: ours added)."""
     import torch
     from stable_baselines3 import DQN
 
@@ -96,12 +99,12 @@ def sb3_run(model, options: dict[str, Any], seed: int) -> dict[str, Any]:
 
     require_sb3()
     torch.set_num_threads(1)
-    build = _maskable_ppo if options.get("algorithm", "maskable_ppo") == "maskable_ppo" \
-        else _dqn
+    build = maskable_ppo if options.get("algorithm", "maskable_ppo") == "maskable_ppo" \
+        else sb3_dqn
     agent, choose = build(model, options, seed)
     start = time.perf_counter()
     agent.learn(total_timesteps=int(options.get("timesteps", DEFAULT_TIMESTEPS)),
-                callback=_stop_after(options.get("time_limit_s")))
+                callback=stop_after(options.get("time_limit_s")))
     wall = time.perf_counter() - start
     return {"result": fly(model, choose), "env_steps": int(agent.num_timesteps),
             "env_steps_per_s": agent.num_timesteps / max(wall, 1e-9),
