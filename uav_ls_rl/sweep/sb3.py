@@ -50,7 +50,7 @@ def stop_after(seconds: float | None):
 
 
 def maskable_ppo(model, options: dict[str, Any], seed: int):
-    """MaskablePPO with the shield as its mask, and its greedy masked policy ``choose``."""
+    """The agent: sb3-contrib's MaskablePPO, the shield as its mask; its greedy ``choose``."""
     from sb3_contrib import MaskablePPO
     from stable_baselines3.common.env_util import make_vec_env
 
