@@ -118,17 +118,18 @@ def _spread(d: dict | None, unit: str, digits: int) -> str:
                                             ("median", "p90", "max")) + unit
 
 
-def print_figures(f: dict) -> None:
-    """One row of the docs' study table."""
+def print_figures(f: dict, header: bool = True) -> None:
+    """One row of the docs' study table (with its header)."""
     share = "—" if f["share_at_99"] is None else f"{100 * f['share_at_99']:.1f} %"
     ratio = "—" if f["ratio_median"] is None else f"{100 * f['ratio_median']:.2f} %"
     speed = "—" if f["env_steps_per_s_median"] is None else \
         f"{f['env_steps_per_s_median']:,.0f}"
     at_once = "—" if f["runs_at_once"] is None else f"{f['runs_at_once']:.2f}"
-    print("| workers | training runs | at >= 99 % within the budget | time to 99 %: median / "
-          "p90 / max | episodes to 99 %: median / p90 / max | ratio median | wall-clock of "
-          "the sweep | runs at once | env steps/s, median |")
-    print("|---|---|---|---|---|---|---|---|---|")
+    if header:
+        print("| workers | training runs | at >= 99 % within the budget | time to 99 %: median / "
+              "p90 / max | episodes to 99 %: median / p90 / max | ratio median | wall-clock of "
+              "the sweep | runs at once | env steps/s, median |")
+        print("|---|---|---|---|---|---|---|---|---|")
     print(f"| {f['workers']} | {f['train_runs']} ({f['failed']} failed rows) | "
           f"{f['at_99_within_budget']} / {f['train_runs']} ({share}, {f['budget_s']:g} s) | "
           f"{_spread(f['time_to_99_s'], ' s', 1)} | {_spread(f['episodes_to_99'], '', 0)} | "
@@ -148,8 +149,8 @@ def compare(first: Path, second: Path) -> None:
     if a.get("spec") != b.get("spec"):
         sys.exit(f"{first} and {second} ran different specs: no speedup to give")
     fa, fb = figures(first), figures(second)
-    for f in (fa, fb):
-        print_figures(f)
+    print_figures(fa)
+    print_figures(fb, header=False)
     print(f"\nspeedup, {fb['workers']} workers over {fa['workers']}: "
           f"{fa['wall_s'] / fb['wall_s']:.2f}x (wall-clock {fa['wall_s']:.0f} s -> "
           f"{fb['wall_s']:.0f} s; runs at once {fa['runs_at_once']:.2f} -> "
@@ -161,6 +162,7 @@ def compare(first: Path, second: Path) -> None:
         ax.step(np.concatenate([[0], times]),
                 np.arange(len(times) + 1) / max(f["train_runs"], 1), where="post",
                 label=f"{f['workers']} worker(s), wall-clock {f['wall_s']:.0f} s")
+    ax.set_xlim(0, fa["budget_s"])
     ax.set_xlabel("wall-clock seconds of the run")
     ax.set_ylabel("share of training runs at >= 99 %")
     ax.set_title("Time to 99 % of the optimum, paper_random")
