@@ -164,3 +164,25 @@ def test_without_sb3_an_sb3_sweep_says_how_to_install_it(tmp_path):
     assert lines[0].endswith("sweep.yaml: method sb3 needs Stable-Baselines3 and sb3-contrib: "
                              "pip install '.[sweep]' (or pip install 'uav_ls_rl[sweep]')")
     assert not (tmp_path / "out").exists()
+
+
+def test_a_table_of_the_first_version_is_read_on_with_empty_new_columns(tmp_path):
+    from uav_ls_rl.sweep.runs import COLUMNS
+    from uav_ls_rl.sweep.table import MIN_COLUMNS, read_rows, write_table
+
+    first = COLUMNS[:MIN_COLUMNS]
+    assert first[-1] == "finished_utc"
+    cells = {"run_id": "abc", "family": "paper_random", "index": "3", "method": "optimal",
+             "status": "ok", "ratio": "1.0", "returned": "true"}
+    (tmp_path / "results.csv").write_text(",".join(first) + "\n"
+                                          + ",".join(cells.get(c, "") for c in first) + "\n")
+    rows = read_rows(tmp_path)
+    assert len(rows) == 1 and rows[0]["index"] == 3 and rows[0]["returned"] is True
+    assert {rows[0][c] for c in COLUMNS[MIN_COLUMNS:]} == {None, ""}   # as empty cells
+    write_table(tmp_path, rows)   # rewritten with every column, read back the same
+    assert read_rows(tmp_path) == rows
+    with open(tmp_path / "results.csv", newline="") as f:
+        assert tuple(next(csv.reader(f))) == COLUMNS
+    (tmp_path / "results.csv").write_text("run_id,family,nonsense\n")
+    with pytest.raises(Exception, match="not a sweep results table of this version"):
+        read_rows(tmp_path)

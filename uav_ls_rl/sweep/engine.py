@@ -73,10 +73,11 @@ def _weights_for(path: Path, scenario_hash: str, cache: dict) -> bytes:
 def _sweep_weights(folder: Path, scenario_hash: str, seed: int | None, label: str | None,
                    cache: dict) -> bytes:
     """The weights a train row of the sweep in ``folder`` kept for this scenario and seed."""
-    if folder not in cache:
-        cache[folder] = [row for row in read_rows(folder) if row["method_name"] == "train"
-                         and row["status"] == "ok" and row["weights_file"]]
-    rows = [row for row in cache[folder] if row["scenario_hash"] == scenario_hash
+    key = ("sweep", folder)
+    if key not in cache:
+        cache[key] = [row for row in read_rows(folder) if row["method_name"] == "train"
+                      and row["status"] == "ok" and row["weights_file"]]
+    rows = [row for row in cache[key] if row["scenario_hash"] == scenario_hash
             and row["seed"] == seed and (label is None or row["method"] == label)]
     labels = sorted({row["method"] for row in rows})
     if len(labels) > 1:
@@ -131,7 +132,7 @@ def plan(spec: SweepSpec, out: Path, retry_failed: bool = False) -> Plan:
     """Draw every scenario (written to ``out/scenarios/<hash>.yaml``) and list the runs.
 
     Runs already in the table are skipped; with ``retry_failed`` its failed rows are
-    dropped and run again.
+    dropped and run again, and so is a train row whose kept weights file is gone.
     """
     rows = [row for row in read_rows(out) if not (retry_failed and row["status"] != "ok")
             and not _weights_lost(row, out)]

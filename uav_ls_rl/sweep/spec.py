@@ -3,7 +3,8 @@
 """The sweep file: families x indices x methods x seeds, checked before any run starts.
 
     families: [{name: paper_random, count: 100}, {file: my_family.yaml, count: 10}]
-    methods: [optimal, {train: {time_limit_s: 300}}, {evaluate: {weights: W}}]
+    methods: [optimal, {train: {time_limit_s: 300}}, {evaluate: {weights: W}},
+              {adapt: {sweep: DIR, change: moved}}, {sb3: {timesteps: 100000}}]
     seeds: [0, 1, 2]
 
 Each run has an id (a hash of family, index, scenario hash, method and seed): a rerun of

@@ -73,9 +73,8 @@ def read_rows(out: str | os.PathLike) -> list[dict[str, Any]]:
             raise UserError(f"{path}: line {number} has {len(cells)} cells, not "
                             f"{len(header)}")
         try:
-            row = dict.fromkeys(COLUMNS)
-            row.update({c: _value(t, c) for c, t in zip(header, cells)})
-            rows.append(row)
+            texts = dict(zip(header, cells))   # a column the table lacks: an empty cell
+            rows.append({c: _value(texts.get(c, ""), c) for c in COLUMNS})
         except ValueError:
             raise UserError(f"{path}: line {number} holds a value of the wrong type") \
                 from None
