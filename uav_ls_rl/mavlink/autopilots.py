@@ -8,6 +8,8 @@ ArduCopter, ``mavutil.px4_map`` for PX4), never from numbers written here.
 
 from __future__ import annotations
 
+import struct
+
 from uav_ls_rl.mavlink.wire import mavlink, mavutil
 
 AUTOPILOTS = ("auto", "ardupilot", "px4")
@@ -24,6 +26,12 @@ class Autopilot:
     land_name = "LAND"
     #: Return to the nearest rally point (or home) and land.
     rtl_name = "RTL"
+    #: The shipped parameter file that satisfies the preflight contract.
+    params_file = "config/ardupilot_mission.parm"
+
+    def param_value(self, wire: float, param_type: int) -> float:
+        """A PARAM_VALUE's value: ArduPilot sends every type as the float of its value."""
+        return float(wire)
 
     def custom_mode(self, name: str) -> int:
         """HEARTBEAT ``custom_mode`` of a named mode."""
@@ -77,6 +85,17 @@ class Px4(Autopilot):
     mav_autopilot = mavlink.MAV_AUTOPILOT_PX4
     takeoff_by_setpoint = True
     guided_name = "OFFBOARD"
+    params_file = "config/px4_mission.params"
+    #: PARAM_VALUE types PX4 sends byte-wise: the integer's bytes in the float field.
+    _int_types = {mavlink.MAV_PARAM_TYPE_INT32: "<i", mavlink.MAV_PARAM_TYPE_UINT32: "<I",
+                  mavlink.MAV_PARAM_TYPE_INT16: "<i", mavlink.MAV_PARAM_TYPE_UINT16: "<I",
+                  mavlink.MAV_PARAM_TYPE_INT8: "<i", mavlink.MAV_PARAM_TYPE_UINT8: "<I"}
+
+    def param_value(self, wire: float, param_type: int) -> float:  # noqa: D102
+        fmt = self._int_types.get(param_type)
+        if fmt is None:
+            return float(wire)
+        return float(struct.unpack(fmt, struct.pack("<f", wire))[0])
 
     def custom_mode(self, name: str) -> int:  # noqa: D102
         _, main, sub = mavutil.px4_map[name]

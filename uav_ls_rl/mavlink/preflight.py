@@ -80,8 +80,8 @@ A, P = "ardupilot", "px4"
 #: ArduCopter FENCE_TYPE bits.
 FENCE_ALT_MAX, FENCE_CIRCLE, FENCE_POLYGON = 1, 2, 4
 
-#: The contract, ArduPilot (ArduCopter) then PX4. PX4's rows are declared for PX4
-#: support; the tests fly ArduCopter SITL.
+#: The contract, ArduPilot (ArduCopter 4.x) then PX4 (v1.14: names and values as the
+#: real autopilot reports them; both flown in the SITL tests).
 CONTRACT: tuple[Check, ...] = (
     Check(A, ("FS_GCS_ENABLE",), "companion-loss (GCS) failsafe on, returning",
           "1 (RTL)", _one("FS_GCS_ENABLE", _is(1))),
@@ -121,14 +121,16 @@ CONTRACT: tuple[Check, ...] = (
           _one("COM_OBL_RC_ACT", _is(3))),
     Check(P, ("COM_OF_LOSS_T",), "offboard loss is detected", "> 0 s",
           _one("COM_OF_LOSS_T", lambda t: t > 0)),
+    Check(P, ("NAV_DLL_ACT",), "a ground-station link loss neither hovers nor drops it",
+          "0 (off), 2 (Return) or 3 (Land)", _one("NAV_DLL_ACT", _is(0, 2, 3))),
     Check(P, ("COM_LOW_BAT_ACT",), "battery failsafe lands or returns",
           "2 (Land) or 3 (Return, then Land)", _one("COM_LOW_BAT_ACT", _is(2, 3))),
     Check(P, ("MPC_XY_VEL_MAX",), "one cell per step", ">= {speed_mps}",
           lambda v, ctx: v["MPC_XY_VEL_MAX"] >= ctx.speed_mps - 1e-6),
     Check(P, ("GF_ACTION",), "a fence is enabled and a breach returns", "3 (Return)",
           _one("GF_ACTION", _is(3))),
-    Check(P, ("RTL_TYPE",), "RTL goes to the closest rally point",
-          "0 or 3 (closest safe point)", _one("RTL_TYPE", _is(0, 3))),
+    Check(P, ("RTL_TYPE",), "Return goes to the closest rally point, not home",
+          "1 (closest safe point other than home)", _one("RTL_TYPE", _is(1))),
 )
 
 

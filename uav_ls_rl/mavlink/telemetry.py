@@ -136,8 +136,10 @@ class IntakeMixin:
         elif kind == "STATUSTEXT":
             self._on_statustext(msg)
         elif kind == "PARAM_VALUE":
+            value = (self._autopilot.param_value(msg.param_value, msg.param_type)
+                     if self._autopilot else float(msg.param_value))
             with self._lock:
-                self._params[str(msg.param_id).rstrip("\x00")] = float(msg.param_value)
+                self._params[str(msg.param_id).rstrip("\x00")] = value
         elif kind == "GPS_GLOBAL_ORIGIN":
             with self._lock:
                 self._origin = (int(msg.latitude), int(msg.longitude))

@@ -142,7 +142,7 @@ class PreflightMixin:
             self._set_preflight("failed", problems)
             self._suspend(f"preflight failed ({len(problems)} violations: "
                           f"{problems[0].split(':')[0]}...); fix the autopilot's parameters "
-                          "(config/ardupilot_mission.parm), then ~/resume")
+                          f"({ap.params_file}), then ~/resume")
             return False
         self._set_preflight("warned" if problems else "passed", problems)
         if not problems:
