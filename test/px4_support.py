@@ -135,7 +135,7 @@ class Px4Sitl:
                                         stdout=self.log, stderr=subprocess.STDOUT,
                                         start_new_session=True)
         self.wait_log("Startup script returned successfully", 60)
-        if self.params and self.boots == 1:
+        if self.params:   # again after a reboot: PX4's rcS resets the timeouts
             self.set_params(self.params)
 
     def wait_log(self, text: str, timeout: float) -> None:
