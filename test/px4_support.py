@@ -6,9 +6,13 @@
 ``-s SPEED``). Each :class:`Px4Sitl` runs in its own temporary directory on an instance
 number claimed with a ``flock`` (so parallel test runs never share one) whose UDP ports
 are free: PX4 instance N sends to 14540+N (offboard, the bridge's link) and binds 14580+N,
-18570+N (GCS) and 14280+N (payload), sending to 14030+N (the monitor's link). The suite's own MAVLink test
-vehicles bind ephemeral ports (32768 and up), ArduCopter SITL TCP 5760+10N: none of
-these. Instances above 9 all send to 14549 in PX4's startup, so only 0..9 are used.
+18570+N (GCS) and 14280+N (payload, which sends to 14030+N: the monitor's link). The
+suite's own MAVLink test vehicles bind ephemeral ports (32768 and up), ArduCopter SITL TCP
+5760+10N: none of these. Instances above 9 all send to 14549, so only 0..9 are used.
+
+The launcher's folder may hold ``bin/px4-*`` as small files naming ``px4`` where links
+were (a copy that flattened them): PX4's startup needs the links, so such a folder is
+copied into the temporary directory with the links made again.
 """
 
 from __future__ import annotations

@@ -29,6 +29,7 @@ from nodes_support import free_domain, wait_for  # noqa: E402
 from px4_support import (REAL32, SPEED, Px4Monitor, Px4Sitl,  # noqa: E402
                          launcher, params_file, skip_reason)
 from sitl_support import evaluate_figure, fly_mission  # noqa: E402
+from test_sitl_failsafes import Logged  # noqa: E402
 
 from diagnostic_msgs.msg import DiagnosticStatus  # noqa: E402
 from test_mavlink_node import launch, probe, ros_env  # noqa: E402,F401 (fixtures)
@@ -63,19 +64,6 @@ def px4():
         yield vehicle
     finally:
         vehicle.stop()
-
-
-class Logged:
-    """A controller's log, kept for assertions."""
-
-    def __init__(self):
-        self.lines: list[tuple[str, str]] = []
-
-    def __call__(self, level: str, text: str) -> None:
-        self.lines.append((level, text))
-
-    def has(self, level: str, text: str) -> bool:
-        return any(lvl == level and text in line for lvl, line in self.lines)
 
 
 def start_controller(px4: Px4Sitl, log=None) -> FlightController:
@@ -161,12 +149,14 @@ def test_whole_mission_ends_at_final_point_landed(px4, tmp_path):
     try:
         monitor.wait(lambda m: m.landed_at(*model.scenario.final_m), 30,
                      "PX4 landed and disarmed at final_m")
+        north, east, _ = monitor.ned
     finally:
         monitor.close()
     assert "preflight passed" in mission["bridge_log"]
     assert "mission done after" in mission["bridge_log"]
     print(f"PX4 mission: {len(states) - 1} steps, done after {mission['done_s']:.1f} s wall, "
-          f"{result.collected_data:.1f} of evaluate's {figure['collected_data']:.1f} bit/Hz")
+          f"{result.collected_data:.1f} of evaluate's {figure['collected_data']:.1f} bit/Hz, "
+          f"landed at ({east:.1f}, {north:.1f})")
 
 
 def test_pilot_hold_then_land_in_flight_the_bridge_suspends_and_never_fights(px4):
