@@ -76,13 +76,38 @@ def shipped_ardupilot_values() -> dict[str, float]:
     return {**defaults, **parm_file(REPO / "config" / "ardupilot_mission.parm")}
 
 
-def test_shipped_parameter_files_satisfy_the_contract():
-    assert violations("ardupilot", shipped_ardupilot_values(), mission_context()) == []
+def shipped_px4_values() -> dict[str, float]:
+    """config/px4_mission.params (QGroundControl's tab-separated format)."""
     rows = [line.split("\t") for line in
             (REPO / "config" / "px4_mission.params").read_text().splitlines()
             if line and not line.startswith("#")]
-    px4 = {name: float(value) for _, _, name, value, _ in rows}
-    assert violations("px4", px4, mission_context()) == []
+    return {name: float(value) for _, _, name, value, _ in rows}
+
+
+def test_shipped_parameter_files_satisfy_the_contract():
+    assert violations("ardupilot", shipped_ardupilot_values(), mission_context()) == []
+    assert violations("px4", shipped_px4_values(), mission_context()) == []
+
+
+@pytest.mark.parametrize("name, value", [
+    ("COM_OBL_RC_ACT", 0), ("COM_OF_LOSS_T", 0), ("NAV_DLL_ACT", 1), ("COM_LOW_BAT_ACT", 0),
+    ("MPC_XY_VEL_MAX", 12), ("GF_ACTION", 2), ("RTL_TYPE", 0)])
+def test_each_px4_violation_is_one_line(name, value):
+    lines = violations("px4", {**shipped_px4_values(), name: value}, mission_context())
+    assert len(lines) == 1 and f"{name} = {value:g}" in lines[0] and "needed" in lines[0]
+
+
+def test_px4_integer_parameters_arrive_byte_wise_ardupilot_ones_as_floats():
+    import struct
+
+    from uav_ls_rl.mavlink.autopilots import ArduPilot, Px4
+    from uav_ls_rl.mavlink.wire import mavlink
+    wire = struct.unpack("<f", struct.pack("<i", 3))[0]     # PX4's COM_OBL_RC_ACT = 3
+    assert Px4().param_value(wire, mavlink.MAV_PARAM_TYPE_INT32) == 3.0
+    assert Px4().param_value(2.5, mavlink.MAV_PARAM_TYPE_REAL32) == 2.5
+    assert ArduPilot().param_value(3.0, mavlink.MAV_PARAM_TYPE_INT8) == 3.0
+    assert Px4().param_value(struct.unpack("<f", struct.pack("<i", -1))[0],
+                             mavlink.MAV_PARAM_TYPE_INT32) == -1.0
 
 
 @pytest.mark.parametrize("name, value", [
