@@ -578,6 +578,15 @@ def test_drain_check_warns_both_ways():
     assert not energy.drain(1.0 - modelled).differs
     assert energy.drain(1.0 - modelled - 0.06).differs  # the autopilot drained more
     assert energy.drain(None) is None
+    # the line says which reading the mission follows: the larger drain under "min"
+    assert energy.drain(1.0).describe().endswith("the mission counts the model "
+                                                 "(battery_source min)")
+    assert "counts the autopilot's reading" in energy.drain(0.5).describe()
+    assert MissionEnergy(model, "model").drain(None) is None
+    only_model = MissionEnergy(model, "model")
+    only_model.start(1.0)
+    only_model.complete_step(False, 0.5)
+    assert only_model.drain(0.5).counted == "model"
 
 
 def test_phase_table_judges_every_change():

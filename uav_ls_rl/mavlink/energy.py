@@ -27,16 +27,35 @@ class DrainCheck:
     measured: float
     modelled: float
     tolerance: float
+    source: str = "min"     # the mission's ``battery_source``
 
     @property
     def differs(self) -> bool:
         """Whether the two differ by more than the tolerance."""
         return abs(self.measured - self.modelled) > self.tolerance
 
+    @property
+    def counted(self) -> str:
+        """Which reading the mission's battery follows now: ``autopilot`` or ``model``."""
+        if self.source == "min":
+            return "autopilot" if self.measured > self.modelled else "model"
+        return self.source
+
     def describe(self) -> str:
-        """One line for the log and diagnostics."""
+        """One line for the log and diagnostics: the two drains and what the mission counts.
+
+        A simulated battery that drains with time (PX4 SITL's) reads far above the model
+        early, one that a landed vehicle does not draw reads below it: the line says
+        whether that reading now shapes the mission or only informs.
+        """
+        if self.counted == "autopilot":
+            effect = (f"the mission counts the autopilot's reading (battery_source "
+                      f"{self.source}); battery_source:=model if that battery is simulated")
+        else:
+            effect = f"the mission counts the model (battery_source {self.source})"
         return (f"measured drain {100 * self.measured:.0f}% of the battery, modelled "
-                f"{100 * self.modelled:.1f}% (tolerance {100 * self.tolerance:.0f}%)")
+                f"{100 * self.modelled:.1f}% (tolerance {100 * self.tolerance:.0f}%); "
+                f"{effect}")
 
 
 class MissionEnergy:
@@ -82,7 +101,8 @@ class MissionEnergy:
         if fraction is None or self.start_fraction is None:
             return None
         modelled = self.model_spent * float(self.energy.unit_j) / self.energy.battery_j
-        return DrainCheck(self.start_fraction - fraction, modelled, self.tolerance)
+        return DrainCheck(self.start_fraction - fraction, modelled, self.tolerance,
+                          self.source)
 
     @property
     def done(self) -> bool:
