@@ -60,6 +60,19 @@ def params_file(path: Path = MISSION_PARAMS) -> dict[str, tuple[float, int]]:
     return values
 
 
+#: PX4's clock runs SPEED times faster: offboard loss after 2 s of wall clock (PX4's rcS
+#: would make it 0.5 s).
+SCALED = {"COM_OF_LOSS_T": (2.0 * SPEED, REAL32)}
+#: A simulated battery that drains over a day of PX4's time: the scenario's model then
+#: governs the mission.
+LARGE_BATTERY = {"SIM_BAT_DRAIN": (86400.0, REAL32)}
+
+
+def mission_params(large_battery: bool = True) -> dict[str, tuple[float, int]]:
+    """``config/px4_mission.params``, the scaled timeout and (by default) a large battery."""
+    return {**params_file(), **SCALED, **(LARGE_BATTERY if large_battery else {})}
+
+
 def _udp_free(port: int) -> bool:
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
         try:

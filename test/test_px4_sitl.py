@@ -26,8 +26,8 @@ import pytest
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from nodes_support import free_domain, wait_for  # noqa: E402
-from px4_support import (REAL32, SPEED, Px4Monitor, Px4Sitl,  # noqa: E402
-                         launcher, params_file, skip_reason)
+from px4_support import (SPEED, Px4Monitor, Px4Sitl, launcher,  # noqa: E402
+                         mission_params, params_file, skip_reason)
 from sitl_support import evaluate_figure, fly_mission  # noqa: E402
 from test_sitl_failsafes import Logged  # noqa: E402
 
@@ -47,9 +47,6 @@ GEOMETRY = MissionGeometry.from_scenario(load_scenario(SCENARIO))
 RALLY = GEOMETRY.rally_points_m          # (100, 600) and the final point (1000, 1000)
 #: Wall seconds of one landed step: PX4 flies a 100 m cell in about 1.6 s at speed 5.
 MIN_STEP_S = 0.3
-#: PX4's clock runs SPEED times faster: offboard loss after 2 s of wall clock (PX4's rcS
-#: would make it 0.5 s), and a simulated battery that drains over a day of PX4's time.
-SCALED = {"COM_OF_LOSS_T": (2.0 * SPEED, REAL32), "SIM_BAT_DRAIN": (86400.0, REAL32)}
 #: A landing by PX4's own Return must end this close to a rally point (m).
 RADIUS_M = 5.0
 PX4 = Px4()
@@ -59,7 +56,7 @@ OFFBOARD, LOITER = PX4.custom_mode("OFFBOARD"), PX4.custom_mode("LOITER")
 @pytest.fixture(scope="module")
 def px4():
     """One PX4 with the mission's parameters for the module."""
-    vehicle = Px4Sitl({**params_file(), **SCALED})
+    vehicle = Px4Sitl(mission_params())
     try:
         yield vehicle
     finally:
