@@ -170,11 +170,11 @@ def test_pilot_hold_then_land_in_flight_the_bridge_suspends_and_never_fights(px4
         assert "mode changed to" in controller.telemetry().suspended
         # a waypoint now is refused or ignored: the bridge does not take the vehicle back
         controller.set_goal(800.0, 1000.0, ALT)
-        monitor.poll()
+        monitor.wait(lambda m: m.custom_mode == LOITER, 10, "PX4 in Hold")
         first = len(monitor.changes)
 
         def holds(m):
-            assert m.custom_mode != OFFBOARD and m.armed, (m.changes, log.lines[-5:])
+            assert m.custom_mode == LOITER and m.armed, (m.changes, log.lines[-5:])
         heartbeats_pass(monitor, 30, holds)
         assert aloft_at(monitor, 900, 1000, radius=10)
         assert monitor.set_mode("LAND") == 0     # the pilot: Land
