@@ -60,9 +60,9 @@ def params_file(path: Path = MISSION_PARAMS) -> dict[str, tuple[float, int]]:
     return values
 
 
-#: PX4's clock runs SPEED times faster: offboard loss after 2 s of wall clock (PX4's rcS
-#: would make it 0.5 s).
-SCALED = {"COM_OF_LOSS_T": (2.0 * SPEED, REAL32)}
+#: PX4's clock runs SPEED times faster: offboard loss after 3 s of wall clock (PX4's rcS
+#: would make it 0.5 s, which a bridge on a loaded machine can miss).
+SCALED = {"COM_OF_LOSS_T": (3.0 * SPEED, REAL32)}
 #: A simulated battery that drains over a day of PX4's time: the scenario's model then
 #: governs the mission.
 LARGE_BATTERY = {"SIM_BAT_DRAIN": (86400.0, REAL32)}

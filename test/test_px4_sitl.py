@@ -74,6 +74,14 @@ def start_controller(px4: Px4Sitl, log=None) -> FlightController:
     return controller
 
 
+def logged_wait(log: Logged, condition, timeout: float, what: str) -> None:
+    """:func:`wait_for`, failing with the controller's last log lines."""
+    try:
+        wait_for(condition, timeout, what)
+    except AssertionError as exc:
+        raise AssertionError(f"{exc}; the bridge's log: {log.lines[-12:]}") from None
+
+
 def aloft_at(monitor: Px4Monitor, x: float, y: float, radius: float = 3.0) -> bool:
     """Airborne within ``radius`` of grid ``(x, y)`` at altitude (PX4's own position)."""
     if monitor.ned is None:
@@ -107,7 +115,8 @@ def test_contract_names_exist_on_px4_and_a_flight_lands_and_takes_off_again(px4)
     steps = controller.steps
     monitor = None
     try:
-        wait_for(lambda: steps, 120, "the first take-off (preflight, OFFBOARD, arming, 40 m)")
+        logged_wait(log, lambda: steps, 120,
+                    "the first take-off (preflight, OFFBOARD, arming, 40 m)")
         monitor = Px4Monitor(px4.monitor_url)
         assert controller.telemetry().preflight == "passed", log.lines[-10:]
         assert steps[0].step == "initial" and steps[0].armed
@@ -119,7 +128,7 @@ def test_contract_names_exist_on_px4_and_a_flight_lands_and_takes_off_again(px4)
         assert max(math.dist(a, b) for a, b in zip(rally, RALLY)) <= 1.0, rally
         for number, (x, y, z) in enumerate([(100, 0, ALT), (100, 0, 0), (0, 0, ALT), (0, 0, 0)]):
             assert controller.set_goal(float(x), float(y), z)
-            wait_for(lambda: len(steps) == number + 2, 60, f"step to ({x}, {y}, {z})")
+            logged_wait(log, lambda: len(steps) == number + 2, 60, f"step to ({x}, {y}, {z})")
             if z:
                 monitor.wait(lambda m: aloft_at(m, x, y), 10, f"PX4 at ({x}, {y}) aloft")
             else:   # PX4 disarms by itself 2 s of its time after the touchdown
@@ -161,12 +170,12 @@ def test_pilot_hold_then_land_in_flight_the_bridge_suspends_and_never_fights(px4
     controller = start_controller(px4, log)
     monitor = None
     try:
-        wait_for(lambda: controller.steps, 120, "the take-off at the final point")
+        logged_wait(log, lambda: controller.steps, 120, "the take-off at the final point")
         monitor = Px4Monitor(px4.monitor_url)
         assert controller.set_goal(900.0, 1000.0, ALT)
-        wait_for(lambda: len(controller.steps) == 2, 60, "the step to (900, 1000)")
+        logged_wait(log, lambda: len(controller.steps) == 2, 60, "the step to (900, 1000)")
         assert monitor.set_mode("LOITER") == 0   # the pilot: Hold
-        wait_for(lambda: controller.telemetry().suspended, 30, "the suspension")
+        logged_wait(log, lambda: controller.telemetry().suspended, 30, "the suspension")
         assert "mode changed to" in controller.telemetry().suspended
         # a waypoint now is refused or ignored: the bridge does not take the vehicle back
         controller.set_goal(800.0, 1000.0, ALT)
