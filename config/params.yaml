@@ -29,6 +29,26 @@ mission_recorder:
     output: ""                 # MCAP file; empty: mission_<date>_<time>.mcap in the working dir
     stop_at_done: true         # stop at the mission's done state; false: at SIGINT only
     done_wait_s: 2.0           # at done, wait this long for the channel's last answer
+# The fleet (launch/fleet.launch.py): the reservation and channel nodes serve it from the
+# root namespace; each UAV's fleet_policy_node runs in /uav<k>, hence the /** key.
+reservation_node:
+  ros__parameters:
+    scenario: paper_fig3_snr10   # a fleet scenario; one with uav: is a fleet of one
+    uavs: 0                    # the fleet's size, checked against the scenario (0: its own)
+fleet_channel_node:
+  ros__parameters:
+    scenario: paper_fig3_snr10
+    uavs: 0                    # the fleet's size, checked against the scenario (0: its own)
+    expected: false            # true: expected rates E[R_k] instead of sampled fading
+    seed: 0                    # fading generator seed
+/**/fleet_policy_node:
+  ros__parameters:
+    scenario: paper_fig3_snr10
+    planner: priority          # the joint plan followed: priority or joint
+    weights: ""                # fleet weights: fly the learned policy instead of a plan
+    min_subscribers: 1         # first command once uav/cmd has this many subscribers
+    tally_wait_s: 1.0          # at done, wait this long for the last step_sum_rate answer
+    frame_id: map              # frame of the published waypoints
 mavlink_bridge_node:
   ros__parameters:   # every parameter is described in docs/mavlink.md
     scenario: "paper_fig3_snr10"

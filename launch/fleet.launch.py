@@ -21,6 +21,8 @@ ARGUMENTS = {
     "uavs": ("int", "the fleet's size: UAVs in /uav1 .. /uav<uavs> (required)"),
     "scenario": ("str", "fleet scenario YAML path or shipped name"),
     "planner": ("str", "the joint plan the policies follow: priority or joint"),
+    "weights": ("str", "fleet weights file or train output folder: the policies fly it "
+                "instead of a plan"),
     "expected": ("bool", "fleet_channel_node publishes expected instead of sampled rates"),
     "seed": ("int", "fleet_channel_node fading seed"),
     "step_period_s": ("float", "uav_sim_node: 0 steps at once, > 0 paces in real time"),
@@ -31,7 +33,7 @@ NODES = {
     "reservation_node": ("scenario", "uavs"),
     "fleet_channel_node": ("scenario", "uavs", "expected", "seed"),
     "uav_sim_node": ("scenario", "step_period_s", "frame_id"),
-    "fleet_policy_node": ("scenario", "planner", "frame_id"),
+    "fleet_policy_node": ("scenario", "planner", "weights", "frame_id"),
 }
 #: One of each per UAV, in its namespace; the others serve the fleet from the root.
 PER_UAV = ("uav_sim_node", "fleet_policy_node")

@@ -44,7 +44,7 @@ OUTPUT_FOLDERS = {("train", "--out"), ("adapt", "--out"), ("sweep", "--out")}
 CHECKED_BY_THEIR_COMMAND: set = set()
 VALUES = {"--episodes", "--time-limit", "--stop-ratio", "--seed", "--preset", "--set",
           "--checkpoint-every", "--namespace", "--step-period", "--domain-id", "--timeout",
-          "--missions", "--method", "--address", "--num-cpus"}
+          "--missions", "--method", "--address", "--num-cpus", "--planner"}
 #: Seconds a refusal may take in process (a blocked read would take for ever).
 HANG_S = 60
 
@@ -258,7 +258,7 @@ def test_an_optimum_of_zero_is_reported_as_such(tmp_path, capsys):
     assert "the optimum collects 0 bit/Hz" in text and "% of the optimum" not in text
 
 
-@pytest.mark.parametrize("extra", [["--weights", "w.pt"], ["--record", "x.mcap"],
+@pytest.mark.parametrize("extra", [["--record", "x.mcap"],
                                    ["--namespace", "uav1"], ["--no-shield"],
                                    ["--step-period", "0.1"], ["--learn"]])
 def test_the_fleet_demo_refuses_the_one_uav_options(capsys, tmp_path, extra):
@@ -267,3 +267,38 @@ def test_the_fleet_demo_refuses_the_one_uav_options(capsys, tmp_path, extra):
     argv = ["demo", "--scenario", fleet, "--out", str(tmp_path / "f.png"), *extra]
     captured = _one_line_exit_2(capsys, argv, [f"{extra[0]} applies to a one-UAV demo"])
     assert captured.out == "" and not (tmp_path / "f.png").exists()
+
+
+@pytest.fixture(scope="module")
+def crossing_weights(tmp_path_factory):
+    """Untrained fleet weights of another fleet than ``fleet_two`` (the 3 x 3 crossing)."""
+    from test_fleet_learn import CROSSING
+
+    from uav_ls_rl.fleet import FleetModel
+    from uav_ls_rl.fleet_env import FleetObservation
+    from uav_ls_rl.fleet_learn import FLEET_DEFAULT, save_fleet_policy
+    from uav_ls_rl.scenario import fleet_from_dict
+    fleet = fleet_from_dict(CROSSING)
+    path = tmp_path_factory.mktemp("fleet_weights") / "crossing.pt"
+    network = QNetwork(FleetObservation(FleetModel(fleet)).obs_size, (8,))
+    save_fleet_policy(path, network, fleet, FLEET_DEFAULT, {"episodes": 0})
+    return path
+
+
+def test_the_fleet_demo_refuses_bad_weights_and_planners(files, crossing_weights, capsys,
+                                                         tmp_path):
+    """Single-UAV weights, another fleet's, a plan beside weights, an unknown plan: one line."""
+    _, bases = files
+    single = bases["demo"][bases["demo"].index("--weights") + 1]
+    fleet = os.path.join(os.path.dirname(os.path.abspath(__file__)), "fleet_two.yaml")
+    base = ["demo", "--scenario", fleet, "--out", str(tmp_path / "f.png")]
+    for extra, message in [
+            (["--weights", single], "single-UAV weights; scenario 'fleet_two' is a fleet of 2"),
+            (["--weights", str(crossing_weights)], "trained for scenario 'crossing'"),
+            (["--weights", str(crossing_weights), "--planner", "joint"],
+             "--planner: a fleet given --weights flies its learned policy"),
+            (["--planner", "best"], "planner 'best': must be one of priority, joint")]:
+        captured = _one_line_exit_2(capsys, base + extra, [message])
+        assert captured.out == "" and not (tmp_path / "f.png").exists()
+    _one_line_exit_2(capsys, bases["demo"] + ["--planner", "joint"],
+                     ["--planner applies to a fleet scenario"])

@@ -76,6 +76,18 @@ def test_params_file_sets_only_declared_parameters():
         "mission_recorder")
 
 
+def test_params_file_sets_every_fleet_parameter_and_reaches_the_uavs_namespaces():
+    """The fleet's sections: every declared parameter; each UAV's node under ``/**``."""
+    params = yaml.safe_load((REPO / "config" / "params.yaml").read_text())
+    for key, executable in [("reservation_node", "reservation_node"),
+                            ("fleet_channel_node", "fleet_channel_node"),
+                            ("/**/fleet_policy_node", "fleet_policy_node")]:
+        values = params[key]["ros__parameters"]
+        assert set(values) == declared_parameters(executable) - {"uav"}, executable
+        assert values["scenario"] == "paper_fig3_snr10"
+    assert params["/**/fleet_policy_node"]["ros__parameters"]["weights"] == ""
+
+
 def test_fleet_launch_file_names_console_scripts_and_declared_parameters():
     """``fleet.launch.py``: the shared nodes and each UAV's, their arguments declared."""
     path = REPO / "launch" / "fleet.launch.py"

@@ -219,6 +219,88 @@ def test_fleet_demo_flies_the_plan_over_dds_with_separation_held(tmp_path):
     assert out_png.stat().st_size > 0
 
 
+@pytest.fixture(scope="module")
+def learned_fleet(tmp_path_factory):
+    """Fleet weights of the 3 x 3 crossing fleet, trained to its joint optimum (a few s)."""
+    import yaml
+    from test_fleet_learn import CROSSING
+    folder = tmp_path_factory.mktemp("learned_fleet")
+    scenario = folder / "crossing.yaml"
+    scenario.write_text(yaml.safe_dump(CROSSING))
+    train = subprocess.run(
+        [sys.executable, "-m", "uav_ls_rl.cli", "train", "--scenario", str(scenario), "--out",
+         str(folder / "run"), "--episodes", "3000", "--stop-ratio", "1.0", "--no-progress"],
+        capture_output=True, text=True, timeout=600)
+    assert train.returncode == 0, train.stdout + train.stderr
+    return scenario, folder / "run"
+
+
+def test_fleet_demo_flies_learned_weights_with_the_tally_of_evaluate(learned_fleet, tmp_path):
+    """``demo --scenario FLEET --weights W``: each UAV's tally over DDS is ``evaluate``'s."""
+    import json
+    scenario, weights = learned_fleet
+    cli = [sys.executable, "-m", "uav_ls_rl.cli"]
+    evaluate = subprocess.run(cli + ["evaluate", "--scenario", str(scenario), "--weights",
+                                     str(weights), "--json"],
+                              capture_output=True, text=True, timeout=300)
+    assert evaluate.returncode == 0, evaluate.stderr
+    expected = json.loads(evaluate.stdout)
+    assert expected["returned"] and expected["kind"] == "fleet"
+    proc = subprocess.run(
+        cli + ["demo", "--scenario", str(scenario), "--weights", str(weights),
+               "--domain-id", str(free_domain()), "--out", str(tmp_path / "fleet.png"),
+               "--timeout", "240"], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    figures = _figures(proc.stdout)
+    assert figures["fleet"] == pytest.approx(expected["collected_data"], rel=1e-6)
+    for u, uav in enumerate(expected["uavs"]):
+        assert figures[f"uav{u + 1}"] == pytest.approx(uav["collected_data"], rel=1e-6)
+        assert f"uav{u + 1}  collected {uav['collected_data']:10.3f} bit/Hz over " \
+               f"{uav['steps']} steps" in proc.stdout
+    assert f"held at all {expected['steps']} joint steps" in proc.stdout
+    assert "evaluate's greedy mission of" in proc.stdout
+    assert proc.stdout.count("returned yes") == 2
+
+
+def test_fleet_policy_node_refuses_single_uav_weights_and_another_fleets(learned_fleet,
+                                                                         tmp_path):
+    """``weights:=`` of one UAV or of another fleet: one ``[FATAL]`` line, exit 2."""
+    from uav_ls_rl.policy import QNetwork, save_policy
+    single = tmp_path / "single.pt"
+    save_policy(single, QNetwork(27, (8,)), {"scenario_hash": "0" * 64, "encoding": "onehot",
+                                             "shield": True})
+    _, weights = learned_fleet
+    for path, message in [(single, "single-UAV weights; scenario 'fleet_two' is a fleet of 2"),
+                          (weights, "weights were trained for scenario 'crossing'")]:
+        run = run_node(node_command("fleet_policy_node", f"scenario:={FLEET_TWO}", "uav:=1",
+                                    f"weights:={path}"), free_domain())
+        assert run.returncode == 2, run.stdout + run.stderr
+        fatal = [line for line in run.stderr.splitlines() if "[FATAL]" in line]
+        assert len(fatal) == 1 and message in fatal[0], run.stderr
+        assert "Traceback" not in run.stderr
+
+
+def test_the_learned_decider_is_the_policy_and_refuses_a_done_uav_it_does_not_see():
+    """The adapter flies ``FleetPolicy.mission()``; ``active`` must agree with the batteries."""
+    from test_fleet_learn import CROSSING
+
+    from uav_ls_rl.fleet_deciders import LearnedDecider
+    from uav_ls_rl.fleet_env import FleetObservation
+    from uav_ls_rl.fleet_learn import FleetPolicy
+    from uav_ls_rl.policy import QNetwork
+    import torch
+    torch.manual_seed(0)
+    model = FleetModel(fleet_from_dict(CROSSING))
+    policy = FleetPolicy(QNetwork(FleetObservation(model).obs_size, (8,)), model, {})
+    decider = LearnedDecider(policy)
+    flown = fly_fleet(model, decider.act)
+    mission = policy.mission()
+    assert flown.collected_data == mission.collected_data
+    assert [u.actions for u in flown.uavs] == [u.actions for u in mission.uavs]
+    with pytest.raises(ValueError, match="done UAVs"):
+        decider.act(model.starts, np.zeros(2, dtype=np.int64), np.array([True, False]))
+
+
 def test_fleet_demo_refuses_one_uav_options():
     """Options of the one-UAV demo are refused in one line, exit 2, before any node starts."""
     proc = subprocess.run(
@@ -233,7 +315,7 @@ def test_fleet_demo_refuses_one_uav_options():
     ("fleet_policy_node", ("uav:=1", "planner:=greedy"), "planner 'greedy': must be one of"),
     ("fleet_policy_node", ("uav:=3",), "uav 3: scenario 'fleet_two' has 2 UAVs"),
     ("uav_sim_node", ("uav:=3",), "uav 3: scenario 'fleet_two' has 2 UAV(s)"),
-    ("uav_sim_node", (), "a fleet of 2 UAVs; this command flies one UAV"),
+    ("uav_sim_node", (), "a fleet of 2 UAVs; this command flies one UAV (a fleet flies with"),
     ("reservation_node", ("uavs:=3",), "uavs 3: scenario 'fleet_two' flies 2 UAV(s)"),
     ("fleet_channel_node", ("uavs:=1",), "uavs 1: scenario 'fleet_two' flies 2 UAV(s)"),
 ])

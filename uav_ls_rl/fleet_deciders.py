@@ -6,7 +6,8 @@ A :class:`FleetDecider` maps the fleet's state to joint actions, ``act(points, s
 active) -> actions`` (arrays over UAVs), the signature :func:`uav_ls_rl.fleet.fly_fleet`
 takes, so that the mission flown over DDS and the mission flown in process are decided
 by the same object. Each UAV's policy node asks it for the fleet's joint action and sends
-its own part. :func:`decider_for` builds the one a node flies with.
+its own part. :func:`decider_for` builds the one a node flies with: a planner's plan
+(:class:`PlanFollower`) or learned fleet weights (:class:`LearnedDecider`).
 """
 
 from __future__ import annotations
@@ -85,9 +86,44 @@ def plan(model: FleetModel, planner: str) -> FleetMissionResult:
     return optimal_fleet_mission(model)[0]
 
 
-def decider_for(model: FleetModel, planner: str) -> FleetDecider:
-    """The decider the fleet's policy nodes fly with: the planner's joint plan, followed.
+class LearnedDecider:
+    """A trained fleet policy (:class:`uav_ls_rl.fleet_learn.FleetPolicy`) as a decider.
 
-    A learned fleet policy plugs in here: any object with :meth:`FleetDecider.act`.
+    The policy tells done UAVs from their spent battery (and gives them action 0); the
+    ``active`` the nodes report must agree with it, else the state is not one the policy
+    was trained on and ``act`` raises ``ValueError``, as it does where the masks allow no
+    joint action (the nodes then stop).
     """
+
+    def __init__(self, policy):
+        self.policy = policy
+
+    def act(self, points, spent, active) -> np.ndarray:
+        """The policy's greedy masked joint action in this state."""
+        from uav_ls_rl.fleet_env import active_of, joint_mask
+        model = self.policy.model
+        points = np.asarray(points, dtype=np.int64)
+        spent = np.asarray(spent, dtype=np.int64)
+        active, expected = np.asarray(active, dtype=bool), active_of(model, spent)
+        if not np.array_equal(active, expected):
+            raise ValueError(f"the fleet's done UAVs {np.flatnonzero(~active).tolist()} are "
+                             f"not those of their batteries {np.flatnonzero(~expected).tolist()}")
+        if not joint_mask(model, points[None], spent[None]).any():
+            raise ValueError(f"no joint action is allowed at points {points.tolist()}, "
+                             f"spent {spent.tolist()}")
+        return self.policy.act(points, spent)
+
+
+def decider_for(model: FleetModel, planner: str, weights=None) -> FleetDecider:
+    """The decider the fleet's policy nodes fly with.
+
+    With ``weights`` (a fleet weights file or ``train`` output folder): the learned fleet
+    policy, loaded with ``weights_only`` and refused in one :class:`UserError` line when it
+    holds single-UAV weights or was trained for another fleet; ``planner`` is then not used.
+    Without: the planner's joint plan, followed.
+    """
+    if weights is not None:
+        from uav_ls_rl.fleet_learn import FleetPolicy
+        from uav_ls_rl.policy import resolve_weights
+        return LearnedDecider(FleetPolicy.load(resolve_weights(weights), model.fleet))
     return PlanFollower(model, plan(model, planner))

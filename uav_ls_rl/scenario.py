@@ -302,7 +302,8 @@ def scenario_from_dict(data: Any) -> Scenario:
     fleet = fleet_from_dict(data)
     if fleet.size > 1:
         raise _fail("uavs", f"a fleet of {fleet.size} UAVs; this command flies one UAV "
-                            "(fleet scenarios: uav-ls-rl optimal)")
+                            "(a fleet flies with uav-ls-rl optimal, plan, plot, train, "
+                            "evaluate and demo, and launch/fleet.launch.py)")
     return fleet.members[0]
 
 

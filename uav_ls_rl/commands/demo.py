@@ -35,7 +35,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--scenario", default="paper_fig3_snr10",
                         help="scenario YAML file, or a shipped name (default: %(default)s)")
     parser.add_argument("--weights", help="weights file or train output folder (default: "
-                        "the shipped weights trained for the scenario)")
+                        "the shipped weights trained for the scenario; a fleet scenario: "
+                        "its plan)")
+    parser.add_argument("--planner", help="a fleet scenario without --weights: the joint "
+                        "plan its nodes follow, priority or joint (default: priority)")
     parser.add_argument("--out", default="out/demo_mission.png", metavar="PNG",
                         help="trajectory figure (default: %(default)s)")
     parser.add_argument("--record", metavar="FILE.mcap",
@@ -127,6 +130,8 @@ def run(args: argparse.Namespace) -> int:
     from uav_ls_rl.commands.fleet_demo import fleet_size, run_fleet
     if fleet_size(scenario_path) > 1:
         return run_fleet(args, scenario_path)
+    if args.planner is not None:
+        raise UserError("--planner applies to a fleet scenario; one UAV flies its weights")
     if args.learn:
         from uav_ls_rl.commands.demo_learn import run_learning
         return run_learning(args, scenario_path)

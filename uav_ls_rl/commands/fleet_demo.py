@@ -8,7 +8,9 @@ separate process on a private ``ROS_DOMAIN_ID``; follows the fleet with an obser
 own (:class:`uav_ls_rl.nodes.fleet_observer.FleetObserver`), then prints each UAV's and
 the fleet's tally beside the same decider's mission flown in process
 (:func:`uav_ls_rl.fleet.fly_fleet`) and whether separation held at every joint step; it
-draws every UAV's path. Exit 0 only if every UAV returned, separation never broke and,
+draws every UAV's path. The decider is the ``--planner``'s plan or, with ``--weights``,
+the learned fleet policy, compared with :meth:`uav_ls_rl.fleet_learn.FleetPolicy.mission`
+(what ``evaluate`` flies). Exit 0 only if every UAV returned, separation never broke and,
 with expected rates, the tallies equal the in-process mission.
 """
 
@@ -25,7 +27,7 @@ from uav_ls_rl.errors import UserError
 
 #: Relative difference below which the tally over DDS equals the mission in process.
 TALLY_TOLERANCE = 1e-9
-#: The fleet's planner in the demo.
+#: The fleet's planner in the demo unless ``--planner`` names another.
 PLANNER = "priority"
 
 
@@ -36,13 +38,16 @@ def fleet_size(scenario_path) -> int:
 
 
 def _refuse_single_options(args) -> None:
-    single = {"--weights": args.weights is not None, "--record": args.record is not None,
+    single = {"--record": args.record is not None,
               "--namespace": bool(args.namespace), "--no-shield": args.no_shield,
               "--step-period": args.step_period != 0, "--learn": args.learn}
     given = [option for option, on in single.items() if on]
     if given:
-        raise UserError(f"{given[0]} applies to a one-UAV demo; a fleet flies its "
-                        f"{PLANNER} plan, one namespace per UAV")
+        raise UserError(f"{given[0]} applies to a one-UAV demo; a fleet flies a plan or "
+                        "fleet weights, one namespace per UAV")
+    if args.weights is not None and args.planner is not None:
+        raise UserError("--planner: a fleet given --weights flies its learned policy, "
+                        "not a plan")
 
 
 def run_fleet(args, scenario_path: Path) -> int:
@@ -55,7 +60,15 @@ def run_fleet(args, scenario_path: Path) -> int:
     _refuse_single_options(args)
     fleet = load_fleet(scenario_path)
     model = FleetModel(fleet)
-    reference = fly_fleet(model, decider_for(model, PLANNER).act)
+    # refuse bad weights or a plan that cannot be made before any node starts
+    decider = decider_for(model, args.planner or PLANNER, args.weights)
+    if args.weights is not None:
+        args.weights = Path(decider.policy.path).resolve()
+        reference = decider.policy.mission()
+        flown = f"evaluate's greedy mission of {args.weights}"
+    else:
+        reference = fly_fleet(model, decider.act)
+        flown = f"fly_fleet of the same {args.planner or PLANNER} plan"
     claim = None if args.domain_id is not None else claim_domain(DEMO_DOMAINS)
     domain = args.domain_id if claim is None else claim.domain_id
     print(f"demo: fleet {fleet.name} of {fleet.size} UAVs on ROS_DOMAIN_ID {domain}: "
@@ -74,7 +87,8 @@ def run_fleet(args, scenario_path: Path) -> int:
             shutil.rmtree(log_dir, ignore_errors=True)
         else:
             print(f"demo: node logs kept in {log_dir}", file=sys.stderr)
-    return _report(args, model, observed, reference, broken, checked, lines, elapsed)
+    return _report(args, model, observed, (reference, flown), broken, checked, lines,
+                   elapsed)
 
 
 def _rel(a: float, b: float) -> float:
@@ -83,6 +97,7 @@ def _rel(a: float, b: float) -> float:
 
 def _report(args, model, observed, reference, broken, checked, lines, elapsed) -> int:
     from uav_ls_rl.plots import plot_fleet_mission
+    reference, flown = reference
     source = "sampled fading" if args.sampled else "expected rates"
     worst = _rel(observed.collected_data, reference.collected_data)
     for u, (seen, ref) in enumerate(zip(observed.uavs, reference.uavs)):
@@ -94,9 +109,8 @@ def _report(args, model, observed, reference, broken, checked, lines, elapsed) -
             print(f"        fleet_policy_node: {lines[u]}")
     print(f"  fleet collected data  {observed.collected_data:.3f} bit/Hz, tallied from "
           f"/fleet/step_sum_rate ({source})")
-    print(f"  in process            {reference.collected_data:.3f} bit/Hz, fly_fleet of the "
-          f"same {PLANNER} plan" + ("" if args.sampled else
-                                    f" (largest relative difference {worst:.1e})"))
+    print(f"  in process            {reference.collected_data:.3f} bit/Hz, {flown}"
+          + ("" if args.sampled else f" (largest relative difference {worst:.1e})"))
     held = f"held at all {checked} joint steps" if not broken else f"BROKEN at {broken[:10]}"
     print(f"  separation            {held}")
     print(f"  returned              {'yes' if observed.returned else 'NO'}")
@@ -143,9 +157,11 @@ def _fly(args, model, scenario_path, domain, log_dir):
                 wait_until(group, deadline, f"{ns}/uav_sim_node did not come up",
                            lambda u=u, ns=ns: observer.steps.states[u]
                            and observer.matched(f"{ns}/step_sum_rate"))
+            decided = ({"weights": str(args.weights)} if args.weights is not None
+                       else {"planner": args.planner or PLANNER})
             for u, group in enumerate(groups[1:]):
                 group.start("fleet_policy_node", {"scenario": scenario, "uav": u + 1,
-                                                  "planner": PLANNER, "min_subscribers": 2})
+                                                  "min_subscribers": 2, **decided})
             first = None
             while not (observer.done and observer.complete and all(_lines(groups))):
                 for group in groups:

@@ -4,9 +4,10 @@
 
 It reads every UAV's ``/uav<j>/uav/state``; once the fleet's state of its UAV's newest
 step is complete (:class:`uav_ls_rl.fleet_steps.FleetSteps`: the fleet steps together),
-it asks the fleet's decider (:func:`uav_ls_rl.fleet_deciders.decider_for`) for the joint
-action, reserves its own move on ``/fleet/reserve`` and sends it on ``uav/cmd`` (and the
-point it leads to on ``uav/waypoint``) only once granted. A refused move is logged as an
+it asks the fleet's decider (:func:`uav_ls_rl.fleet_deciders.decider_for`: the
+``planner``'s plan, or the learned fleet policy of ``weights``) for the joint action,
+reserves its own move on ``/fleet/reserve`` and sends it on ``uav/cmd`` (and the point it
+leads to on ``uav/waypoint``) only once granted. A refused move is logged as an
 error and the other actions are asked for in turn, so that the UAV never goes where
 another is or will be. It tallies its UAV's collected data from ``step_sum_rate``
 (:class:`DataTally`) and logs it when its UAV is done.
@@ -47,6 +48,8 @@ class FleetPolicyNode(Node):
                       1, MAX_FLEET_UAVS)
         planner = declare(self, "planner", "priority",
                           f"the fleet's joint plan: {' or '.join(PLANNERS)}")
+        weights = declare(self, "weights", "", "fleet weights file or train output folder: "
+                          "fly the learned fleet policy; empty: follow the planner's plan")
         self.min_subscribers = declare(
             self, "min_subscribers", 1, "send the first command once uav/cmd has this many "
             "subscribers (the simulator; more to let observers see every command)", 1, 100)
@@ -59,7 +62,9 @@ class FleetPolicyNode(Node):
             raise UserError(f"uav {uav}: scenario '{fleet.name}' has {self.fleet.size} UAVs")
         self.u = uav - 1
         self.model = self.fleet.models[self.u]
-        self.decider = decider_for(self.fleet, planner)
+        self.decider = decider_for(self.fleet, planner, weights or None)
+        flown = (f"learned policy {self.decider.policy.path}" if weights
+                 else f"{planner} plan")
         self.steps = FleetSteps(self.fleet.size)
         self.tally = DataTally.of(self.model, ahead_steps=1)
         self.decided = -1          # newest step whose move was asked for
@@ -78,7 +83,7 @@ class FleetPolicyNode(Node):
         self.reserve = self.create_client(SetParametersAtomically, RESERVE_SERVICE)
         self.create_timer(0.02, self.on_timer)
         self.get_logger().info(f"scenario {fleet.name}: UAV {uav} of {self.fleet.size}, "
-                               f"{planner} plan; waiting for the fleet's states")
+                               f"{flown}; waiting for the fleet's states")
 
     def on_state(self, j: int, msg: Float64MultiArray) -> None:
         """Record a UAV's state; decide if the fleet's step is complete."""
