@@ -221,18 +221,14 @@ def test_fleet_demo_flies_the_plan_over_dds_with_separation_held(tmp_path):
 
 @pytest.fixture(scope="module")
 def learned_fleet(tmp_path_factory):
-    """Fleet weights of the 3 x 3 crossing fleet, trained to its joint optimum (a few s)."""
-    import yaml
-    from test_fleet_learn import CROSSING
-    folder = tmp_path_factory.mktemp("learned_fleet")
-    scenario = folder / "crossing.yaml"
-    scenario.write_text(yaml.safe_dump(CROSSING))
+    """Fleet weights of ``fleet_two``, trained to its joint optimum (some 600 missions)."""
+    out = tmp_path_factory.mktemp("learned_fleet") / "run"
     train = subprocess.run(
-        [sys.executable, "-m", "uav_ls_rl.cli", "train", "--scenario", str(scenario), "--out",
-         str(folder / "run"), "--episodes", "3000", "--stop-ratio", "1.0", "--no-progress"],
+        [sys.executable, "-m", "uav_ls_rl.cli", "train", "--scenario", str(FLEET_TWO), "--out",
+         str(out), "--episodes", "4000", "--stop-ratio", "1.0", "--no-progress"],
         capture_output=True, text=True, timeout=600)
     assert train.returncode == 0, train.stdout + train.stderr
-    return scenario, folder / "run"
+    return FLEET_TWO, out
 
 
 def test_fleet_demo_flies_learned_weights_with_the_tally_of_evaluate(learned_fleet, tmp_path):
@@ -260,6 +256,8 @@ def test_fleet_demo_flies_learned_weights_with_the_tally_of_evaluate(learned_fle
     assert f"held at all {expected['steps']} joint steps" in proc.stdout
     assert "evaluate's greedy mission of" in proc.stdout
     assert proc.stdout.count("returned yes") == 2
+    landed = re.findall(r"over \d+ steps, (\d+) landed", proc.stdout)
+    assert landed == [str(uav["landed_steps"]) for uav in expected["uavs"]]
 
 
 def test_fleet_policy_node_refuses_single_uav_weights_and_another_fleets(learned_fleet,
@@ -269,10 +267,15 @@ def test_fleet_policy_node_refuses_single_uav_weights_and_another_fleets(learned
     single = tmp_path / "single.pt"
     save_policy(single, QNetwork(27, (8,)), {"scenario_hash": "0" * 64, "encoding": "onehot",
                                              "shield": True})
+    import yaml
+    from test_fleet_learn import CROSSING
+    crossing = tmp_path / "crossing.yaml"
+    crossing.write_text(yaml.safe_dump(CROSSING))
     _, weights = learned_fleet
-    for path, message in [(single, "single-UAV weights; scenario 'fleet_two' is a fleet of 2"),
-                          (weights, "weights were trained for scenario 'crossing'")]:
-        run = run_node(node_command("fleet_policy_node", f"scenario:={FLEET_TWO}", "uav:=1",
+    for scenario, path, message in [
+            (FLEET_TWO, single, "single-UAV weights; scenario 'fleet_two' is a fleet of 2"),
+            (crossing, weights, "weights were trained for scenario 'fleet_two'")]:
+        run = run_node(node_command("fleet_policy_node", f"scenario:={scenario}", "uav:=1",
                                     f"weights:={path}"), free_domain())
         assert run.returncode == 2, run.stdout + run.stderr
         fatal = [line for line in run.stderr.splitlines() if "[FATAL]" in line]
