@@ -197,19 +197,13 @@ def generate_launch_description():
     assert "escalating to 'SIGTERM'" not in launched.output()   # 20 s from SIGINT to SIGTERM
 
 
-def test_fleet_launch_flies_two_uavs_apart_with_the_tally_of_the_plan(install, tmp_path):
-    """``fleet.launch.py uavs:=2``: each UAV in its namespace, tallies of ``fly_fleet``."""
-    from uav_ls_rl.fleet import FleetModel, fly_fleet
-    from uav_ls_rl.fleet_deciders import decider_for
+def _fly_fleet_launch(install, tmp_path, model, reference, *arguments):
+    """Launch ``fleet.launch.py uavs:=2`` on fleet_two; check tallies and separation."""
     from uav_ls_rl.nodes.fleet_observer import FleetObserving
-    from uav_ls_rl.scenario import load_fleet
-    scenario = REPO / "test" / "fleet_two.yaml"
-    model = FleetModel(load_fleet(scenario))
-    reference = fly_fleet(model, decider_for(model, "priority").act)
     domain = free_domain()
     with FleetObserving(domain, model) as observer, \
             Launched(install, domain, tmp_path, "fleet.launch.py", "uavs:=2",
-                     f"scenario:={scenario}", "expected:=true") as launched:
+                     f"scenario:={FLEET_TWO}", "expected:=true", *arguments) as launched:
         launched.wait_for(lambda: observer.done and observer.complete, 120, "the fleet's end")
         tallies = launched.wait_for(lambda: len(re.findall(
             r"fleet_policy_node-\d\].*mission done: collected ([\d.]+) bit/Hz",
@@ -226,3 +220,38 @@ def test_fleet_launch_flies_two_uavs_apart_with_the_tally_of_the_plan(install, t
     assert seen.returned and not observer.broken and observer.checked == reference.steps
     assert seen.collected_data == pytest.approx(reference.collected_data, rel=1e-9)
     assert code == 0 and "Traceback" not in launched.output()
+    return launched.output()
+
+
+FLEET_TWO = REPO / "test" / "fleet_two.yaml"
+
+
+def test_fleet_launch_flies_two_uavs_apart_with_the_tally_of_the_plan(install, tmp_path):
+    """``fleet.launch.py uavs:=2``: each UAV in its namespace, tallies of ``fly_fleet``."""
+    from uav_ls_rl.fleet import FleetModel, fly_fleet
+    from uav_ls_rl.fleet_deciders import decider_for
+    from uav_ls_rl.scenario import load_fleet
+    model = FleetModel(load_fleet(FLEET_TWO))
+    reference = fly_fleet(model, decider_for(model, "priority").act)
+    _fly_fleet_launch(install, tmp_path, model, reference)
+
+
+def test_fleet_launch_flies_learned_weights_with_the_tally_of_evaluate(install, tmp_path):
+    """``weights:=DIR``: each UAV's node flies the learned policy; tallies of its mission."""
+    import subprocess
+    import sys
+
+    from uav_ls_rl.fleet import FleetModel
+    from uav_ls_rl.fleet_learn import FleetPolicy
+    from uav_ls_rl.scenario import load_fleet
+    out = tmp_path / "run"
+    train = subprocess.run(
+        [sys.executable, "-m", "uav_ls_rl.cli", "train", "--scenario", str(FLEET_TWO), "--out",
+         str(out), "--episodes", "4000", "--stop-ratio", "1.0", "--no-progress"],
+        capture_output=True, text=True, timeout=600)
+    assert train.returncode == 0, train.stdout + train.stderr
+    fleet = load_fleet(FLEET_TWO)
+    reference = FleetPolicy.load(out / "policy.pt", fleet).mission()
+    output = _fly_fleet_launch(install, tmp_path, FleetModel(fleet), reference,
+                               f"weights:={out}")
+    assert output.count(f"learned policy {out / 'policy.pt'}") == 2
