@@ -200,15 +200,18 @@ def _figures(out: str) -> dict[str, float]:
     return found
 
 
-def test_fleet_demo_flies_the_plan_over_dds_with_separation_held(tmp_path):
-    """``demo --scenario FLEET.yaml``: tallies equal ``fly_fleet`` of the plan; all return."""
+@pytest.mark.parametrize("planner", [None, "joint"])
+def test_fleet_demo_flies_the_plan_over_dds_with_separation_held(tmp_path, planner):
+    """``demo --scenario FLEET.yaml [--planner]``: tallies equal ``fly_fleet`` of the plan."""
     model = FleetModel(load_fleet(FLEET_TWO))
-    reference = fly_fleet(model, decider_for(model, "priority").act)
+    reference = fly_fleet(model, decider_for(model, planner or "priority").act)
     out_png = tmp_path / "fleet.png"
     proc = subprocess.run(
         [sys.executable, "-m", "uav_ls_rl.cli", "demo", "--scenario", str(FLEET_TWO),
-         "--domain-id", str(free_domain()), "--out", str(out_png), "--timeout", "240"],
+         "--domain-id", str(free_domain()), "--out", str(out_png), "--timeout", "240",
+         *(["--planner", planner] if planner else [])],
         capture_output=True, text=True, timeout=300)
+    assert f"of the same {planner or 'priority'} plan" in proc.stdout
     assert proc.returncode == 0, proc.stdout + proc.stderr
     figures = _figures(proc.stdout)
     assert figures["fleet"] == pytest.approx(reference.collected_data, rel=1e-6)
