@@ -31,7 +31,7 @@ from __future__ import annotations
 
 import math
 import time
-from typing import Callable
+from typing import Any, Callable
 
 import numpy as np
 import torch
@@ -41,7 +41,7 @@ from uav_ls_rl import __version__
 from uav_ls_rl.checkpoint import (GREEDY_COLUMNS, METRIC_COLUMNS, TrainState, checkpoint_dict,
                                   new_state, q_state, save_checkpoint, state_from_checkpoint)
 from uav_ls_rl.env import BatchedMissionEnv
-from uav_ls_rl.mission import NUM_ACTIONS, MissionModel
+from uav_ls_rl.mission import NUM_ACTIONS, MissionModel, MissionResult
 from uav_ls_rl.policy import QNetwork
 from uav_ls_rl.replay import NStepAccumulator, ReplayBuffer
 from uav_ls_rl.torch_encoding import TorchObservation, torch_observation
