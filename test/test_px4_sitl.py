@@ -10,8 +10,9 @@ cannot drain and the offboard-loss timeout scaled to the speed factor. Runs when
 One PX4 serves the module in order, each test starting where the last one left the
 vehicle: the contract's parameters as PX4 names them and a flight with a landing and a
 second take-off (fence and rally points read back); the whole mission of the ROS nodes; a
-pilot's Hold then Land in flight; the bridge killed in flight (PX4's offboard-loss Return
-lands at the landing spot); and last a reboot of PX4 mid-mission.
+pilot's Hold then Land in flight; the bridge killed in flight nearer the start than any
+landing spot (PX4's offboard-loss Return lands at the landing spot, not at the start,
+since the bridge moved home to the final point); and last a reboot of PX4 mid-mission.
 """
 
 from __future__ import annotations
@@ -45,6 +46,7 @@ ALT = 40.0
 SCENARIO = "paper_fig3_snr10"
 GEOMETRY = MissionGeometry.from_scenario(load_scenario(SCENARIO))
 RALLY = GEOMETRY.rally_points_m          # (100, 600) and the final point (1000, 1000)
+START = (0.0, 0.0)                       # where PX4 arms: its home unless the bridge moves it
 #: Wall seconds of one landed step: PX4 flies a 100 m cell in about 1.6 s at speed 5.
 MIN_STEP_S = 0.3
 #: A landing by PX4's own Return must end this close to a rally point (m).
@@ -211,19 +213,21 @@ def test_bridge_killed_in_flight_px4_returns_to_a_rally_point(px4, launch, probe
     probe.wait(lambda: probe.waypoint_pub.get_subscription_count() > 0, 10, "matching")
     monitor = Px4Monitor(px4.monitor_url)
     try:
-        # PX4 v1.14 counts home (where it armed) among the Return destinations too: from
-        # (200, 600) the landing spot (100, 600) is the nearest of them all.
-        probe.send(200.0, 600.0, ALT)
-        monitor.wait(lambda m: aloft_at(m, 200, 600, radius=20), 90, "near (200, 600)")
+        # PX4 v1.14 counts home among the Return destinations; it armed at the start (0, 0),
+        # and from (100, 200) the start (224 m) is nearer than the landing spot (100, 600)
+        # (400 m): only because the bridge moved home to the final point (1000, 1000) is
+        # the landing spot the nearest.
+        probe.send(100.0, 200.0, ALT)
+        monitor.wait(lambda m: aloft_at(m, 100, 200, radius=20), 90, "near (100, 200)")
         os.killpg(bridge.pid, signal.SIGKILL)   # the companion and its policy are gone
         bridge.wait(10)
         killed = time.monotonic()
         monitor.wait(lambda m: m.custom_mode == PX4.custom_mode("RTL"), 30,
                      "PX4's offboard-loss Return")
-        monitor.wait(lambda m: m.landed_near(RALLY, RADIUS_M) is not None, 120,
-                     "PX4 landed and disarmed at a rally point")
-        assert monitor.landed_near(RALLY, RADIUS_M) == (100.0, 600.0)   # the landing spot
-        print(f"PX4 bridge SIGKILL -> touchdown at the landing spot: "
+        monitor.wait(lambda m: m.landed_near([*RALLY, START], RADIUS_M) is not None, 120,
+                     "PX4 landed and disarmed at a rally point or the start")
+        assert monitor.landed_near([*RALLY, START], RADIUS_M) == (100.0, 600.0)   # the spot
+        print(f"PX4 bridge SIGKILL at (100, 200) -> touchdown at the landing spot: "
               f"{time.monotonic() - killed:.1f} s wall")
     finally:
         monitor.close()

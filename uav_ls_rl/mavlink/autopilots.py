@@ -28,6 +28,8 @@ class Autopilot:
     rtl_name = "RTL"
     #: The shipped parameter file that satisfies the preflight contract.
     params_file = "config/ardupilot_mission.parm"
+    #: Move home to the final point after arming: a Return may choose home (PX4 v1.14).
+    home_at_final = False
 
     def param_value(self, wire: float, param_type: int) -> float:
         """A PARAM_VALUE's value: ArduPilot sends every type as the float of its value."""
@@ -86,6 +88,7 @@ class Px4(Autopilot):
     takeoff_by_setpoint = True
     guided_name = "OFFBOARD"
     params_file = "config/px4_mission.params"
+    home_at_final = True
     #: PARAM_VALUE types PX4 sends byte-wise: the integer's bytes in the float field.
     _int_types = {mavlink.MAV_PARAM_TYPE_INT32: "<i", mavlink.MAV_PARAM_TYPE_UINT32: "<I",
                   mavlink.MAV_PARAM_TYPE_INT16: "<i", mavlink.MAV_PARAM_TYPE_UINT16: "<I",

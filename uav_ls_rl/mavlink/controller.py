@@ -133,6 +133,7 @@ class FlightController(ReportingMixin, LinkMixin, IntakeMixin, CommandsMixin,
         self._start_time = now()
         self._params: dict[str, float] = {}
         self._origin: tuple[int, int] | None = None
+        self._home: tuple[int, int, int] | None = None   # HOME_POSITION lat, lon (1e-7), mm
         self._mission_inbox: deque = deque(maxlen=256)
         self._preflight_passed = False
         self._preflight_state = "not run"
@@ -401,6 +402,7 @@ class FlightController(ReportingMixin, LinkMixin, IntakeMixin, CommandsMixin,
                 self._pump(self.config.arm_retry_s)
                 continue
             if self._armed and self._in_guided():
+                self._home_at_final()
                 break
             if now() > deadline:
                 raise CommandFailed("could not arm in the guided mode")

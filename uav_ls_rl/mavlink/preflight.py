@@ -129,8 +129,9 @@ CONTRACT: tuple[Check, ...] = (
           lambda v, ctx: v["MPC_XY_VEL_MAX"] >= ctx.speed_mps - 1e-6),
     Check(P, ("GF_ACTION",), "a fence is enabled and a breach returns", "3 (Return)",
           _one("GF_ACTION", _is(3))),
-    Check(P, ("RTL_TYPE",), "Return goes to the closest rally point, not home",
-          "1 (closest safe point other than home)", _one("RTL_TYPE", _is(1))),
+    Check(P, ("RTL_TYPE",), "Return goes to the closest rally point or home (the bridge "
+          "moves home to the final point)", "1 (a mission landing, else the closest safe point)",
+          _one("RTL_TYPE", _is(1))),
 )
 
 

@@ -143,6 +143,9 @@ class IntakeMixin:
         elif kind == "GPS_GLOBAL_ORIGIN":
             with self._lock:
                 self._origin = (int(msg.latitude), int(msg.longitude))
+        elif kind == "HOME_POSITION":
+            with self._lock:
+                self._home = (int(msg.latitude), int(msg.longitude), int(msg.altitude))
         elif kind in MISSION_MESSAGES:
             self._mission_inbox.append(msg)
 

@@ -4,8 +4,9 @@
 
 :meth:`PreflightMixin._preflight` reads the contract's parameters (:mod:`.preflight`),
 uploads the fence and the rally points (:mod:`.geometry`, :mod:`.missions`), reads them
-back and compares. ``preflight:=enforce`` keeps the vehicle disarmed on any violation,
-``warn`` reports and flies, ``off`` skips it all.
+back and compares. On PX4, whose Return may choose home, home moves to the final point
+after arming (:meth:`PreflightMixin._home_at_final`). ``preflight:=enforce`` keeps the
+vehicle disarmed on any violation, ``warn`` reports and flies, ``off`` skips it all.
 """
 
 from __future__ import annotations
@@ -115,6 +116,50 @@ class PreflightMixin:
                       f"{len(self.geometry.rally_points_m)} rally points uploaded and read "
                       "back")
         return problems
+
+    def _request_home(self, timeout_s: float) -> tuple[int, int, int] | None:
+        """A fresh HOME_POSITION: lat, lon (1e-7 deg), altitude (mm AMSL); ``None`` if none."""
+        with self._lock:
+            self._home = None
+        try:
+            self._command(mavlink.MAV_CMD_REQUEST_MESSAGE,
+                          float(mavlink.MAVLINK_MSG_ID_HOME_POSITION), retries=2)
+        except CommandFailed:
+            return None
+        self._wait(lambda: self._home is not None, timeout_s)
+        return self._home
+
+    def _home_at_final(self) -> None:
+        """Where a Return may choose home (PX4), move home to the final point; say so if not.
+
+        PX4 v1.14 counts home (where it armed: the start point) among the Return's
+        destinations beside the rally points. The start is neither a landing spot nor the
+        final point, so after arming home becomes the final point, and is read back.
+        """
+        if not self._autopilot.home_at_final or self.config.preflight == "off":
+            return
+        wait_s = max(self.config.ack_timeout_s, 1.0)
+        try:
+            armed_home = self._request_home(wait_s)
+            if armed_home is None:
+                raise CommandFailed("no HOME_POSITION from the autopilot")
+            origin = self._global_origin()
+            lat, lon = grid_to_latlon(self.config.mapping, origin, self.geometry.final_m)
+            self._command(mavlink.MAV_CMD_DO_SET_HOME, 0.0, 0, 0, 0, lat * 1e-7, lon * 1e-7,
+                          armed_home[2] / 1000.0)
+            home = self._request_home(wait_s)
+            if home is None:
+                raise CommandFailed("no HOME_POSITION read back")
+            got = latlon_to_grid(self.config.mapping, origin, home[0], home[1])
+            if math.dist(got, self.geometry.final_m) > READ_BACK_TOLERANCE_M:
+                raise CommandFailed(f"HOME_POSITION reads ({got[0]:.1f}, {got[1]:.1f}), not "
+                                    "the final point")
+        except CommandFailed as exc:
+            self._error(f"home not moved to the final point ({exc}): a Return may land at the "
+                        "start point")
+            return
+        self._log("info", f"home set to the final point ({got[0]:.1f}, {got[1]:.1f}) and read "
+                  "back: a Return lands at a landing spot or the final point")
 
     def _preflight(self) -> bool:
         """Run the preflight once; ``False`` when it keeps the vehicle disarmed.
