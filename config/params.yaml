@@ -1,17 +1,18 @@
 # Parameters of the uav_ls_rl nodes; load with --ros-args --params-file config/params.yaml.
-# Each node reads only its own section. "scenario" is a path or a shipped scenario name.
-uav_sim_node:
+# Each node reads only its own section, in any namespace (the /** keys: a mission launched
+# with namespace:=uav1 reads the same file). "scenario" is a path or a shipped scenario name.
+/**/uav_sim_node:
   ros__parameters:
     scenario: paper_fig3_snr10
     step_period_s: 0.0         # 0: step as soon as /uav/cmd arrives; > 0: real-time pace
     battery_voltage_v: 14.8    # nominal pack voltage, only for /uav/battery charge in Ah
     frame_id: map              # frame of the published poses, paths and markers
-channel_node:
+/**/channel_node:
   ros__parameters:
     scenario: paper_fig3_snr10
     expected: false            # true: expected rates E[R_k] instead of sampled fading
     seed: 0                    # fading generator seed
-policy_node:
+/**/policy_node:
   ros__parameters:
     scenario: paper_fig3_snr10
     weights: ""                # empty: the shipped weights trained for the scenario
@@ -24,18 +25,18 @@ policy_node:
     learn: false               # true: adapt from the measured rates after each mission
     save_weights: ""           # with learn: adapted weights written here after each mission
     learn_seed: 0              # with learn: seed of the learner
-mission_recorder:
+/**/mission_recorder:
   ros__parameters:
     output: ""                 # MCAP file; empty: mission_<date>_<time>.mcap in the working dir
     stop_at_done: true         # stop at the mission's done state; false: at SIGINT only
     done_wait_s: 2.0           # at done, wait this long for the channel's last answer
 # The fleet (launch/fleet.launch.py): the reservation and channel nodes serve it from the
-# root namespace; each UAV's fleet_policy_node runs in /uav<k>, hence the /** key.
-reservation_node:
+# root namespace; each UAV's simulator and fleet_policy_node run in /uav<k>.
+/**/reservation_node:
   ros__parameters:
     scenario: paper_fig3_snr10   # a fleet scenario; one with uav: is a fleet of one
     uavs: 0                    # the fleet's size, checked against the scenario (0: its own)
-fleet_channel_node:
+/**/fleet_channel_node:
   ros__parameters:
     scenario: paper_fig3_snr10
     uavs: 0                    # the fleet's size, checked against the scenario (0: its own)
@@ -49,7 +50,7 @@ fleet_channel_node:
     min_subscribers: 1         # first command once uav/cmd has this many subscribers
     tally_wait_s: 1.0          # at done, wait this long for the last step_sum_rate answer
     frame_id: map              # frame of the published waypoints
-mavlink_bridge_node:
+/**/mavlink_bridge_node:
   ros__parameters:   # every parameter is described in docs/mavlink.md
     scenario: "paper_fig3_snr10"
     fcu_url: "udpin:0.0.0.0:14550"

@@ -327,9 +327,9 @@ def fly_flight_launch(sitl: Sitl, scenario: str, min_step_s: float, log_dir: Pat
     from uav_ls_rl.scenario import load_scenario
 
     params = shipped_params(install)
-    params["policy_node"]["ros__parameters"].update(state_timeout_s=30.0, min_subscribers=2)
-    params["channel_node"]["ros__parameters"]["expected"] = True
-    section = params["mavlink_bridge_node"]["ros__parameters"]
+    params["/**/policy_node"]["ros__parameters"].update(state_timeout_s=30.0, min_subscribers=2)
+    params["/**/channel_node"]["ros__parameters"]["expected"] = True
+    section = params["/**/mavlink_bridge_node"]["ros__parameters"]
     section.update(bridge_params or {})
     params_file = log_dir / "flight_params.yaml"
     params_file.write_text(yaml.safe_dump(params))

@@ -69,18 +69,18 @@ def test_params_file_sets_only_declared_parameters():
     """A typo in ``config/params.yaml`` would be silently ignored by rclpy: catch it here."""
     params = yaml.safe_load((REPO / "config" / "params.yaml").read_text())
     for executable in ("uav_sim_node", "channel_node", "policy_node"):
-        values = params[executable]["ros__parameters"]
+        values = params[f"/**/{executable}"]["ros__parameters"]
         assert set(values) <= declared_parameters(executable), executable
         assert values["scenario"] == "paper_fig3_snr10"
-    assert set(params["mission_recorder"]["ros__parameters"]) == declared_parameters(
+    assert set(params["/**/mission_recorder"]["ros__parameters"]) == declared_parameters(
         "mission_recorder")
 
 
 def test_params_file_sets_every_fleet_parameter_and_reaches_the_uavs_namespaces():
     """The fleet's sections: every declared parameter; each UAV's node under ``/**``."""
     params = yaml.safe_load((REPO / "config" / "params.yaml").read_text())
-    for key, executable in [("reservation_node", "reservation_node"),
-                            ("fleet_channel_node", "fleet_channel_node"),
+    for key, executable in [("/**/reservation_node", "reservation_node"),
+                            ("/**/fleet_channel_node", "fleet_channel_node"),
                             ("/**/fleet_policy_node", "fleet_policy_node")]:
         values = params[key]["ros__parameters"]
         assert set(values) == declared_parameters(executable) - {"uav"}, executable

@@ -22,7 +22,7 @@ from uav_ls_rl.scenario import load_scenario
 
 def test_params_yaml_section_matches_the_declaration():
     section = yaml.safe_load((REPO / "config" / "params.yaml").read_text())
-    values = section["mavlink_bridge_node"]["ros__parameters"]
+    values = section["/**/mavlink_bridge_node"]["ros__parameters"]
     specs = {spec.name: spec for spec in parameters()}
     assert set(values) <= set(specs), set(values) - set(specs)
     for name, spec in specs.items():

@@ -79,30 +79,35 @@ def test_mission_in_a_namespace_flies_to_its_end_with_the_tally_of_evaluate(inst
     assert "Traceback" not in mission["output"]
 
 
-def test_params_file_values_stand_unless_the_launch_line_sets_them(install, tmp_path):
+@pytest.mark.parametrize("namespace", ["", "uav1"])
+def test_params_file_values_stand_unless_the_launch_line_sets_them(install, tmp_path, namespace):
     """A user's params file governs every parameter the launch line leaves unset.
 
-    ``sigterm_timeout`` is launch's own setting, which every launch file takes.
+    In a namespace too: the file's sections are keyed for any namespace. ``sigterm_timeout``
+    is launch's own setting, which every launch file takes.
     """
     params = shipped_params(install)
     edits = {"uav_sim_node": {"step_period_s": 0.05, "frame_id": "world"},
              "channel_node": {"seed": 7, "expected": True},
              "policy_node": {"shield": False, "state_timeout_s": 9.0, "frame_id": "world"}}
     for node, values in edits.items():
-        params[node]["ros__parameters"].update(values)
+        params[f"/**/{node}"]["ros__parameters"].update(values)
     params_file = tmp_path / "my_params.yaml"
     params_file.write_text(yaml.safe_dump(params))
     line = {"channel_node": {"seed": 3}, "policy_node": {"frame_id": "odom"},
             "uav_sim_node": {"frame_id": "odom"}}
     domain = free_domain()
     model = MissionModel(load_scenario(SCENARIO))
-    with Observing(domain, model, topics=["uav/state"]) as (observer, context), \
+    prefix = f"/{namespace}" if namespace else ""
+    with Observing(domain, model, topics=["uav/state"],
+                   namespace=namespace) as (observer, context), \
             Launched(install, domain, tmp_path, "mission.launch.py",
                      f"params_file:={params_file}", "seed:=3", "frame_id:=odom",
+                     *([f"namespace:={namespace}"] if namespace else []),
                      "sigterm_timeout:=20") as launched:
         for node, values in edits.items():
             wanted = {**values, **line.get(node, {})}
-            assert launched.parameters(context, f"/{node}", wanted) == wanted, node
+            assert launched.parameters(context, f"{prefix}/{node}", wanted) == wanted, node
         assert launched.interrupt() == 0
 
 
