@@ -8,13 +8,14 @@ buildings, SNR shifts, a landing spot's link blocked; seeded, none hand-made), p
 named pairs of :data:`PAIRS` (``--pairs``). For each pair it trains weights on the nominal
 scenario with ``uav-ls-rl train`` (once, cached in ``--cache``), then adapts for every
 method and seed and prints one row per run: the nominal plan and the nominal weights'
-mission in the true world, mission 1 (with in-mission re-planning), the first mission at
-95%, every mission, the final kept network, its difference to the last mission and its
+mission in the true world, mission 1 without and with in-mission re-planning, the first
+mission at 95%, every mission, the final kept network, its difference to the last mission and its
 check against the plan it was fitted to.
 
     python bench/bench_adapt.py                                  # 12 drawn pairs, 3 seeds
     python bench/bench_adapt.py --family 0 --pairs buildings --methods model live --seeds 0
     python bench/bench_adapt.py --family 12 --family-pick 1 2 3 --json runs.jsonl
+    python bench/bench_adapt.py --family 24 --family-pick 13 14 15 --first-mission-only
 """
 
 from __future__ import annotations
@@ -31,13 +32,14 @@ import numpy as np
 import torch
 import yaml
 
-from uav_ls_rl.adapt import AdaptConfig, Learner, check_compatible
+from uav_ls_rl.adapt import AdaptConfig, check_compatible, make_learner
 from uav_ls_rl.cli import main as cli_main
+from uav_ls_rl.dqn import DEFAULT, new_state
 from uav_ls_rl.mission import MissionModel
 from uav_ls_rl.planner import optimal_mission
 from uav_ls_rl.policy import QPolicy
 from uav_ls_rl.scenario import scenario_from_dict
-from uav_ls_rl.world import World, adapt_in_world, fly_mission
+from uav_ls_rl.adapt.world import World, adapt_in_world, fly_mission
 
 _UAV = {"start_m": [0, 0], "final_m": [1000, 1000], "altitude_m": 40, "speed_mps": 12.5,
         "battery_wh": 31, "flight_power_w": 400, "comm_power_w": 40}
@@ -216,7 +218,10 @@ def run_one(pair: str, method: str, seed: int, missions: int, weights: Path,
     cfg = AdaptConfig(method=method, seed=seed + 1, replan_in_mission=replan)
     if beta is not None:
         cfg = dataclasses.replace(cfg, beta=beta)
-    learner = Learner(nominal, policy.network, policy.metadata, cfg)
+    alone = make_learner(nominal, policy.network, policy.metadata,
+                         dataclasses.replace(cfg, replan_in_mission=False))
+    mission1_no_replan = fly_mission(World(true, seed=seed), alone.policy(), alone.observe)
+    learner = make_learner(nominal, policy.network, policy.metadata, cfg)
     start = time.perf_counter()
     flown, final = adapt_in_world(learner, world, missions)
     wall = time.perf_counter() - start
@@ -227,6 +232,7 @@ def run_one(pair: str, method: str, seed: int, missions: int, weights: Path,
             "replan": replan, "returned_all": all(f.result.returned for f in flown),
             "nominal_plan_ratio": fly_mission(world, plan.best_action).ratio,
             "nominal_weights_ratio": fly_mission(world, policy.act).ratio,
+            "mission1_no_replan_ratio": mission1_no_replan.ratio,
             "final_ratio": final.ratio, "final_returned": final.result.returned,
             "kept": check.to_json() if check is not None else None,
             "missions_to_90": first_mission_at(ratios, 0.90),
@@ -252,7 +258,8 @@ def _row(run: dict) -> str:
     first = next((k + 1 for k, x in enumerate(r) if x >= 0.95), None)
     stages = " ".join(f"{st['stage']} {st['steps']}" for st in kept.get("stages", [])[1:])
     return (f"| {run['pair']} | {run['seed']} | {100 * run['nominal_plan_ratio']:.1f}% | "
-            f"{100 * run['nominal_weights_ratio']:.1f}% | {100 * r[0]:.1f}% | {first} | "
+            f"{100 * run['nominal_weights_ratio']:.1f}% | "
+            f"{100 * run['mission1_no_replan_ratio']:.1f}% | {100 * r[0]:.1f}% | {first} | "
             f"{' '.join(f'{100 * x:.0f}' for x in r)} | {100 * run['final_ratio']:.1f}% | "
             f"{100 * (run['final_ratio'] - r[-1]):+.1f} | "
             f"{100 * kept.get('share_of_plan', 0):.1f}% ({stages or 'as it was'}) | "
@@ -276,6 +283,9 @@ def main() -> int:
     parser.add_argument("--no-replan", action="store_true",
                         help="no in-mission re-planning (between missions only)")
     parser.add_argument("--beta", type=float, help="optimism of the model-based methods")
+    parser.add_argument("--first-mission-only", action="store_true",
+                        help="only mission 1 with and without in-mission re-planning against "
+                             "the nominal plan (no weights trained: mission 1 flies the plan)")
     parser.add_argument("--train-time", type=float, default=60.0,
                         help="seconds of training for each nominal weights")
     parser.add_argument("--cache", type=Path, default=Path("runs/bench_adapt"))
@@ -297,11 +307,14 @@ def main() -> int:
             (args.write_pairs / f"{name}_nominal.yaml").write_text(yaml.safe_dump(nominal))
             (args.write_pairs / f"{name}_true.yaml").write_text(yaml.safe_dump(true))
         return 0
+    if args.first_mission_only:
+        return first_missions(pairs, args.seeds)
     runs = []
-    print("| pair | seed | nominal plan | mission 1 without re-planning | mission 1 | first "
-          "mission >= 95% | missions | final kept network | kept - last mission | kept "
-          "network's share of the plan (fit stages, steps) | within 1% | wall [s] |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+    print("| pair | seed | nominal plan | nominal weights | mission 1 without re-planning | "
+          "mission 1 | first mission >= 95% | missions | final kept network | kept - last "
+          "mission | kept network's share of the plan (fit stages, steps) | within 1% | "
+          "wall [s] |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for pair, (nominal, true) in pairs.items():
         weights = nominal_weights(pair, nominal, args.cache, args.train_time)
         for method in args.methods:
@@ -313,9 +326,52 @@ def main() -> int:
                 if args.json:
                     with args.json.open("a") as sink:
                         sink.write(json.dumps(run) + "\n")
+    print(summary(runs))
     if args.plot_dir:
         plot_curves(runs, args.plot_dir)
     return 0
+
+
+def first_missions(pairs: dict, seeds: list[int]) -> int:
+    """Mission 1 only, per pair and seed: the plan of the prior, re-planned or not."""
+    print("| pair | nominal plan | mission 1 without re-planning | mission 1 with re-planning "
+          "(per seed) | re-plans (per seed) |")
+    print("|---|---|---|---|---|")
+    runs = []
+    for pair, (nominal_dict, true_dict) in pairs.items():
+        nominal, true = scenario_from_dict(nominal_dict), scenario_from_dict(true_dict)
+        model = MissionModel(nominal)
+        network = new_state(model, DEFAULT, 0).q_network     # unused: mission 1 flies the plan
+        _, plan = optimal_mission(model)
+        plan_ratio = fly_mission(World(true), plan.best_action).ratio
+        flown = {}
+        for replan in (False, True):
+            for seed in seeds:
+                learner = make_learner(nominal, network, {"encoding": "onehot"},
+                                       AdaptConfig(seed=seed + 1, replan_in_mission=replan))
+                mission = fly_mission(World(true, seed=seed), learner.policy(), learner.observe)
+                flown[replan, seed] = (mission.ratio, learner.end_mission()["replans"])
+        runs += [{"pair": pair, "ratios": [flown[True, s][0]], "nominal_plan_ratio": plan_ratio}
+                 for s in seeds]
+        print(f"| {pair} | {100 * plan_ratio:.1f}% | "
+              f"{' / '.join(f'{100 * flown[False, s][0]:.1f}' for s in seeds)}% | "
+              f"{' / '.join(f'{100 * flown[True, s][0]:.1f}' for s in seeds)}% | "
+              f"{' / '.join(str(flown[True, s][1]) for s in seeds)} |", flush=True)
+    print(summary(runs))
+    return 0
+
+
+def summary(runs: list[dict]) -> str:
+    """Pairs on which mission 1 (mean of the seeds) beats the nominal plan, and the mean gain."""
+    gains = []
+    for pair in dict.fromkeys(r["pair"] for r in runs):
+        chosen = [r for r in runs if r["pair"] == pair]
+        gains.append(np.mean([r["ratios"][0] - r["nominal_plan_ratio"] for r in chosen]))
+    if not gains:
+        return "no runs"
+    wins = sum(g > 1e-4 for g in gains)
+    return (f"mission 1 beats the nominal plan on {wins} of {len(gains)} pairs (by more than "
+            f"0.01 points); mean gain {100 * np.mean(gains):+.1f} points")
 
 
 if __name__ == "__main__":

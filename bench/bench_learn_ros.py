@@ -32,7 +32,7 @@ import bench_adapt  # noqa: E402
 from uav_ls_rl.online import OnlineLearner  # noqa: E402
 from uav_ls_rl.policy import QPolicy  # noqa: E402
 from uav_ls_rl.scenario import scenario_from_dict  # noqa: E402
-from uav_ls_rl.world import World, fly_mission  # noqa: E402
+from uav_ls_rl.adapt.world import World, fly_mission  # noqa: E402
 
 _P99 = re.compile(r"p50 ([0-9.]+) ms p99 ([0-9.]+) ms")
 

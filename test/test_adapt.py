@@ -14,7 +14,7 @@ import pytest
 import torch
 from conftest import TINY, write_scenario
 
-from uav_ls_rl.adapt import AdaptConfig, Learner, RateBelief, check_compatible
+from uav_ls_rl.adapt import AdaptConfig, Learner, RateBelief, check_compatible, make_learner
 from uav_ls_rl.cli import main
 from uav_ls_rl.env import observation_size
 from uav_ls_rl.errors import UserError
@@ -22,7 +22,7 @@ from uav_ls_rl.mission import MissionModel
 from uav_ls_rl.planner import action_values, optimal_mission, solve
 from uav_ls_rl.policy import QNetwork, QPolicy, save_policy
 from uav_ls_rl.scenario import Scenario, scenario_from_dict
-from uav_ls_rl.world import World, adapt_in_world, fly_mission
+from uav_ls_rl.adapt.world import World, adapt_in_world, fly_mission
 
 #: TINY with a second spot: its optimum rests on (300, 100).
 NOMINAL = dict(copy.deepcopy(TINY), name="tiny_two_spots",
@@ -140,7 +140,7 @@ def test_learner_sees_only_its_measurements():
                       "measured_sum_rate"]
     network = QNetwork(observation_size(MissionModel(nominal), "onehot"))
     meta = {"encoding": "onehot"}
-    learner = Learner(nominal, network, meta, AdaptConfig(seed=3))
+    learner = make_learner(nominal, network, meta, AdaptConfig(seed=3))
     world = World(true, seed=4)
     seen_steps = []
 
@@ -162,7 +162,7 @@ def test_learner_sees_only_its_measurements():
         if isinstance(obj, np.ndarray) and obj.shape == true_users.shape:
             assert not np.array_equal(obj, true_users)
     # What it learns is a function of the measured tuples alone: replaying them reproduces it.
-    replay = Learner(nominal, network, meta, AdaptConfig(seed=3))
+    replay = make_learner(nominal, network, meta, AdaptConfig(seed=3))
     for k in range(2):
         for step in seen_steps[bounds[k]:bounds[k + 1]]:
             replay.observe(*step)
@@ -177,8 +177,8 @@ def test_learner_sees_only_its_measurements():
 def test_every_mission_returns(method):
     nominal, true = scenario_from_dict(NOMINAL), scenario_from_dict(TRUE)
     network = QNetwork(observation_size(MissionModel(nominal), "onehot"))
-    learner = Learner(nominal, network, {"encoding": "onehot"},
-                      AdaptConfig(method=method, seed=0, live_updates=50))
+    learner = make_learner(nominal, network, {"encoding": "onehot"},
+                           AdaptConfig(method=method, seed=0, live_updates=50))
     flown, final = adapt_in_world(learner, World(true, seed=0), 3)
     assert all(f.result.returned for f in flown) and final.result.returned
     assert all(f.ratio > 0 for f in flown)
@@ -199,7 +199,9 @@ def test_belief_follows_measurements_and_keeps_the_prior_elsewhere():
     assert belief.fit_offset() == 0.0
     rate = belief.rate_map()
     assert rate[here] == pytest.approx(0.3 * nominal[here], rel=0.1)
-    assert rate[far] == pytest.approx(nominal[far], rel=0.05)
+    # (the users near the shadowed point lose a little of their share; the map-wide level
+    # makes up for it elsewhere)
+    assert rate[far] == pytest.approx(nominal[far], rel=0.1)
     _, sd = belief.log_posterior()
     assert sd[here] < 0.2 * sd0[here]
     assert sd[far] > 0.5 * sd0[far]

@@ -18,12 +18,14 @@ import pytest
 from conftest import write_scenario
 from test_adapt import NOMINAL, TRUE, untrained_weights
 
-from uav_ls_rl.adapt import AdaptConfig, Learner
+from uav_ls_rl.adapt import AdaptConfig, Learner, make_learner
 from uav_ls_rl.cli import main
+from uav_ls_rl.mission import MissionModel
 from uav_ls_rl.online import OnlineLearner
+from uav_ls_rl.planner import optimal_mission
 from uav_ls_rl.policy import QPolicy
 from uav_ls_rl.scenario import scenario_from_dict
-from uav_ls_rl.world import World, adapt_in_world, fly_expected, fly_mission
+from uav_ls_rl.adapt.world import World, adapt_in_world, fly_expected, fly_mission
 
 _UAV = {"start_m": [0, 0], "final_m": [1000, 1000], "altitude_m": 40, "speed_mps": 12.5,
         "battery_wh": 31, "flight_power_w": 400, "comm_power_w": 40}
@@ -49,20 +51,20 @@ def trained(tmp_path_factory):
 
 
 def _adapted(policy: QPolicy, missions: int = 2, **cfg) -> tuple[Learner, World, list]:
-    learner = Learner(scenario_from_dict(TWO_SPOTS), policy.network, policy.metadata,
-                      AdaptConfig(seed=1, **cfg))
+    learner = make_learner(scenario_from_dict(TWO_SPOTS), policy.network, policy.metadata,
+                           AdaptConfig(seed=1, **cfg))
     world = World(scenario_from_dict(MOVED), seed=0)
     flown, _ = adapt_in_world(learner, world, missions)
     return learner, world, flown
 
 
 def test_a_fit_that_does_not_converge_at_first_goes_on_until_it_flies_the_plan(trained):
-    learner, world, flown = _adapted(trained, fit_steps=1000)
+    learner, world, flown = _adapted(trained, fit_steps=1000, keep_tolerance=0.005)
     assert flown[-1].ratio >= 0.95            # the missions have learned the moved cluster
     check = learner.kept_check
     start, warm = check.stages[0], check.stages[1]
     assert start["stage"] == "start" and warm["stage"] == "warm"
-    assert start["share"] < 0.9 and warm["share"] < 0.99    # the warm start does not get there
+    assert start["share"] < 0.9 and warm["share"] < 0.995   # the warm start does not get there
     assert check.within_tolerance and check.problem() is None
     assert len(check.stages) > 2               # ... so a later stage did
     final = fly_expected(world, learner.final_policy())
@@ -73,7 +75,7 @@ def test_a_fit_that_does_not_converge_at_first_goes_on_until_it_flies_the_plan(t
 
 def test_a_fit_that_never_converges_is_reported_not_passed_off(trained):
     learner, world, _ = _adapted(trained, fit_steps=250, fit_stages=("warm",))
-    network = learner.network()
+    network = learner.fit_network()
     check = learner.kept_check
     assert not check.within_tolerance
     line = check.problem()
@@ -81,7 +83,7 @@ def test_a_fit_that_never_converges_is_reported_not_passed_off(trained):
     assert f"{100 * check.share:.1f}%" in line and "warm 250" in line
     # The network returned is the one the check flew, not a silently restored other one.
     final = fly_expected(world, learner.final_policy())
-    assert learner.network() is network
+    assert learner.fit_network() is network
     assert final.ratio < 0.95
     assert learner.log[-1]["fit_within_tolerance"] is False
 
@@ -90,7 +92,7 @@ def test_in_mission_replanning_recovers_much_of_the_first_mission(trained):
     nominal = scenario_from_dict(TWO_SPOTS)
     world = World(scenario_from_dict(MOVED), seed=0)
     without = fly_mission(world, trained.act).ratio      # mission 1 without re-planning
-    learner = Learner(nominal, trained.network, trained.metadata, AdaptConfig(seed=1))
+    learner = make_learner(nominal, trained.network, trained.metadata, AdaptConfig(seed=1))
     with_replan = fly_mission(World(scenario_from_dict(MOVED), seed=0), learner.policy(),
                               learner.observe)
     entry = learner.end_mission()
@@ -126,6 +128,16 @@ def test_adapt_says_so_when_the_kept_network_does_not_fly_the_plan(tiny_pair, tm
     assert (out / "adapt_checkpoint.pt").is_file() and (out / "adapt.png").is_file()
 
 
+def node_act(online: OnlineLearner):
+    """``act`` as policy_node flies it: record the state, send the action, record it."""
+    def act(point, spent):
+        index = online.record_state(point, spent)
+        action = int(online.act(point, spent))
+        online.record_action(index, action)
+        return action
+    return act
+
+
 def test_policy_node_learner_does_not_save_a_network_that_does_not_fly_the_plan(tmp_path):
     nominal = scenario_from_dict(NOMINAL)
     policy = QPolicy.load(untrained_weights(tmp_path / "w.pt", nominal), nominal)
@@ -137,11 +149,7 @@ def test_policy_node_learner_does_not_save_a_network_that_does_not_fly_the_plan(
     online.learner.cfg = dataclasses.replace(online.learner.cfg, fit_steps=0)
     rates = {}
 
-    def act(point, spent):   # as policy_node: record the state, send the action
-        index = online.record_state(point, spent)
-        action = int(online.act(point, spent))
-        online.record_action(index, action)
-        return action
+    act = node_act(online)
 
     def measured(point, spent, action, next_point, next_spent, rate):
         rates[len(online.states)] = rate    # the sum_rate answering the next state
@@ -165,10 +173,39 @@ def test_plan_first_mission_flies_the_nominal_plan_from_the_start(tmp_path):
     policy = QPolicy.load(untrained_weights(tmp_path / "w.pt", nominal), nominal)
     flights = {}
     for plan_first in (False, True):
-        learner = Learner(nominal, policy.network, policy.metadata,
-                          AdaptConfig(seed=0, plan_first_mission=plan_first,
-                                      replan_in_mission=False))
+        learner = make_learner(nominal, policy.network, policy.metadata,
+                               AdaptConfig(seed=0, plan_first_mission=plan_first,
+                                           replan_in_mission=False))
         flights[plan_first] = fly_mission(World(nominal, seed=0), learner.policy(),
                                           learner.observe).ratio
     assert flights[True] == pytest.approx(1.0)       # the nominal world: its plan is optimal
     assert flights[False] < 0.9                      # the untrained weights are not
+
+
+def test_policy_node_learner_replans_within_the_mission_from_rates_as_they_arrive(tmp_path):
+    nominal = scenario_from_dict(NOMINAL)
+    policy = QPolicy.load(untrained_weights(tmp_path / "w.pt", nominal), nominal)
+    online = OnlineLearner(nominal, policy, seed=0, report=lambda line: None)
+    rates = {}
+
+    act = node_act(online)
+
+    def measured(point, spent, action, next_point, next_spent, rate):
+        index = len(online.states)          # the state this rate answers, not yet received
+        rates[index] = rate
+        if index > 1:
+            online.measured(index - 1, rates[index - 1])   # answers trail their states
+
+    online.new_mission()
+    flown = fly_mission(World(scenario_from_dict(TRUE), seed=0), act, measured)
+    fed_during = len(online.fed)
+    online.end_mission(rates)
+    online.thread.join()
+    entry = online.learner.log[0]
+    assert fed_during >= flown.result.steps - 2 and entry["replans"] >= 1
+    # Every step whose end state was received is learned from, once.
+    assert len(online.learner.measured[0]) == len(online.states) - 1
+    # The re-plans were flown: the mission left the nominal plan's route.
+    _, plan = optimal_mission(MissionModel(nominal))
+    nominal_route = fly_mission(World(scenario_from_dict(TRUE), seed=0), plan.best_action)
+    assert flown.result.returned and flown.result.actions != nominal_route.result.actions

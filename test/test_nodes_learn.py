@@ -17,7 +17,7 @@ from test_adapt import NOMINAL, TRUE, untrained_weights
 
 from uav_ls_rl.policy import QPolicy
 from uav_ls_rl.scenario import scenario_from_dict
-from uav_ls_rl.world import World, fly_mission
+from uav_ls_rl.adapt.world import World, fly_mission
 
 MISSIONS = 3
 

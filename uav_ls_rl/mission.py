@@ -241,10 +241,13 @@ class MissionResult:
                 "steps": self.steps, "returned": self.returned}
 
 
-def fly(model: MissionModel, choose_action, max_steps: int | None = None) -> MissionResult:
+def fly(model: MissionModel, choose_action, max_steps: int | None = None,
+        observe=None) -> MissionResult:
     """Fly one mission from the start with expected rates until the battery is exhausted.
 
-    ``choose_action(point, spent) -> int`` is the policy (a DP table, a Q-net, ...).
+    ``choose_action(point, spent) -> int`` is the policy (a DP table, a Q-net, ...);
+    ``observe(point, spent, action, next_point, next_spent)``, if given, is called after
+    every step, before the next decision.
     """
     point, spent = model.start, 0
     trajectory = [model.points_m[point].tolist()]
@@ -254,8 +257,11 @@ def fly(model: MissionModel, choose_action, max_steps: int | None = None) -> Mis
     limit = max_steps if max_steps is not None else model.energy.last_spent + 1
     while not model.energy.exhausted(spent) and len(actions) < limit:
         action = int(choose_action(point, spent))
-        point, spent, did_land, _ = model.step(point, spent, action)
-        point, spent = int(point), int(spent)
+        nxt, nxt_spent, did_land, _ = model.step(point, spent, action)
+        nxt, nxt_spent = int(nxt), int(nxt_spent)
+        if observe is not None:
+            observe(point, spent, action, nxt, nxt_spent)
+        point, spent = nxt, nxt_spent
         total += float(model.collected(point))
         trajectory.append(model.points_m[point].tolist())
         actions.append(action)

@@ -1,17 +1,19 @@
 # Copyright 2026 The uav_ls_rl authors
 # SPDX-License-Identifier: Apache-2.0
-"""Learning between missions inside a running node: the :class:`Learner` behind ``act``.
+"""Learning between missions inside a running node: a learner behind ``act``.
 
 ``policy_node -p learn:=true`` records the states it received and the actions it sent; at
 the end of a mission it hands over the measured sum rate of each state and
 :class:`OnlineLearner` learns in a background thread (the same
-:class:`uav_ls_rl.adapt.Learner` as ``uav-ls-rl adapt``), saves the kept weights
+learner (:func:`uav_ls_rl.adapt.make_learner`) as ``uav-ls-rl adapt``), saves the kept weights
 atomically and then swaps the acting policy in one assignment. A decision never waits for
 learning: until the swap, the previous policy answers. The weights are saved only when the
 kept network flies the plan it was fitted to (:attr:`uav_ls_rl.adapt.Learner.kept_check`);
 otherwise one line says so, the file is left as it was and the node keeps flying the plan.
-The node hands the measurements over after the mission, so its learner re-plans between
-missions only.
+The node also hands over each rate as it arrives (:meth:`OnlineLearner.measured`): while
+no learning runs, each complete step goes to the learner at once, which re-plans within the
+mission when the rates contradict its plan; steps that arrive while learning runs wait for
+the end of the mission.
 """
 
 from __future__ import annotations
@@ -20,7 +22,7 @@ import threading
 from pathlib import Path
 from typing import Callable
 
-from uav_ls_rl.adapt import AdaptConfig, Learner
+from uav_ls_rl.adapt import AdaptConfig, make_learner
 from uav_ls_rl.policy import QPolicy, save_policy
 from uav_ls_rl.scenario import Scenario
 
@@ -31,8 +33,8 @@ class OnlineLearner:
     def __init__(self, scenario: Scenario, policy: QPolicy, seed: int = 0,
                  save_weights: str | None = None,
                  report: Callable[[str], None] = print):
-        self.learner = Learner(scenario, policy.network, policy.metadata,
-                               AdaptConfig(seed=seed, replan_in_mission=False))
+        self.learner = make_learner(scenario, policy.network, policy.metadata,
+                                    AdaptConfig(seed=seed))
         self.metadata = dict(policy.metadata)
         self.metadata["adapted"] = {"method": "model", "missions": 0, "seed": seed}
         self.save_weights = Path(save_weights) if save_weights else None
@@ -42,10 +44,12 @@ class OnlineLearner:
         self.actions: dict[int, int] = {}
         self.thread: threading.Thread | None = None
         self.missions = 0
+        self.rates: dict[int, float] = {}
+        self.fed: set[int] = set()   # states whose step the learner has observed
 
     def new_mission(self) -> None:
         """Forget the last mission's record (its learning may still be running)."""
-        self.states, self.actions = [], {}
+        self.states, self.actions, self.rates, self.fed = [], {}, {}, set()
 
     def record_state(self, point: int, spent: int) -> int:
         """Record a received state; returns its index in the mission."""
@@ -61,15 +65,35 @@ class OnlineLearner:
         """Whether learning from the last mission is still running."""
         return self.thread is not None and self.thread.is_alive()
 
+    def _step(self, i: int, rate: float) -> tuple | None:
+        """The step into state ``i`` with its rate, if its start, action and end are known."""
+        if 0 < i < len(self.states) and i - 1 in self.actions:
+            return (*self.states[i - 1], self.actions[i - 1], *self.states[i], rate)
+        return None
+
+    def measured(self, index: int, rate: float) -> None:
+        """The rate measured in state ``index``, during the mission.
+
+        While no learning runs, the complete steps go to the learner at once, which may
+        re-plan (the acting policy follows its plan); otherwise they wait.
+        """
+        self.rates.setdefault(int(index), float(rate))
+        if self.busy:
+            return
+        for i in sorted(set(self.rates) - self.fed):
+            step = self._step(i, self.rates[i])
+            if step is not None:
+                self.learner.observe(*step)
+                self.fed.add(i)
+
     def end_mission(self, rates_by_state: dict[int, float]) -> None:
         """Learn from the mission in the background; ``rates_by_state``: state index -> rate.
 
         A step is learned from when its start state, its action and the rate measured in
-        its end state are all known.
+        its end state are all known; those observed during the mission are not again.
         """
-        steps = [(*self.states[i - 1], self.actions[i - 1], *self.states[i], rate)
-                 for i, rate in sorted(rates_by_state.items())
-                 if 0 < i < len(self.states) and i - 1 in self.actions]
+        steps = [step for i, rate in sorted(rates_by_state.items()) if i not in self.fed
+                 for step in [self._step(i, rate)] if step is not None]
         if self.thread is not None:
             self.thread.join()
         self.thread = threading.Thread(target=self._learn, args=(steps,), daemon=True)
@@ -84,7 +108,7 @@ class OnlineLearner:
             self.act = self.learner.policy()   # the plan: before the slower network fit
             saved = ""
             if self.save_weights is not None:
-                network = self.learner.network()
+                network = self.learner.fit_network()
                 check = self.learner.kept_check
                 problem = check.problem() if check is not None else "no kept network"
                 if problem is None:

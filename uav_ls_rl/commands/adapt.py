@@ -65,7 +65,7 @@ def _check_outputs(out: Path | None) -> None:
 
 def _start(args: argparse.Namespace):
     """The run to fly: a fresh one, or the resumed one; and the missions it must reach."""
-    from uav_ls_rl.adapt_run import AdaptRun, resume
+    from uav_ls_rl.adapt.run import AdaptRun, resume
     from uav_ls_rl.files import load_torch_file
     from uav_ls_rl.limits import MAX_CHECKPOINT_BYTES, check_adapt_missions
     from uav_ls_rl.mission import MissionModel
@@ -126,7 +126,7 @@ def _fly(args: argparse.Namespace, adapt_run, missions: int, out: Path | None, s
     from uav_ls_rl.mission import MissionModel
     from uav_ls_rl.planner import optimal_mission
     from uav_ls_rl.policy import save_policy
-    from uav_ls_rl.world import fly_expected, fly_mission
+    from uav_ls_rl.adapt.world import fly_expected, fly_mission
 
     world, learner = adapt_run.world, adapt_run.learner
     nominal, true = adapt_run.nominal, adapt_run.true
@@ -164,7 +164,7 @@ def _fly(args: argparse.Namespace, adapt_run, missions: int, out: Path | None, s
                                "method": adapt_run.method, "missions": len(flown),
                                "seed": adapt_run.seed, "final_ratio": final.ratio,
                                "kept_share_of_plan": check.share}
-            save_policy(out / "policy.pt", learner.network(), meta)
+            save_policy(out / "policy.pt", learner.fit_network(), meta)
         from uav_ls_rl.plots import plot_adaptation
         plot_adaptation({f"adapting ({adapt_run.method})": [f.ratio for f in flown]},
                         nominal_ratio, out / "adapt.png",

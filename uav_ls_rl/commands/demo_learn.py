@@ -28,7 +28,7 @@ def run_learning(args, nominal_path: Path) -> int:
     from uav_ls_rl.adapt import check_compatible
     from uav_ls_rl.policy import QPolicy, resolve_weights
     from uav_ls_rl.scenario import load_scenario, resolve_scenario_path
-    from uav_ls_rl.world import World, fly_mission
+    from uav_ls_rl.adapt.world import World, fly_mission
 
     nominal = load_scenario(nominal_path)
     world_path = resolve_scenario_path(args.world or nominal_path).resolve()

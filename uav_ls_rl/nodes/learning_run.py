@@ -17,7 +17,7 @@ from uav_ls_rl.mission import MissionResult
 from uav_ls_rl.nodes.harness import (FOLLOWED_TOPICS, NodeFailed, NodeGroup, Observing,
                                      start_mission, wait_until)
 from uav_ls_rl.nodes.messages import grid_point
-from uav_ls_rl.world import Flown
+from uav_ls_rl.adapt.world import Flown
 
 
 def _policy_lines(group, text: str) -> list[str]:

@@ -14,9 +14,10 @@ it logs an error and sends nothing (the other one, if it is a ``policy_node``, d
 same), until it is gone.
 
 With ``learn`` it adapts its policy to the world it flies in from the rates it measures
-(:class:`uav_ls_rl.online.OnlineLearner`): after each mission it learns in the background,
-saves the weights to ``save_weights`` and flies the next mission (a fresh start state
-after ``done``) with the adapted policy. The battery shield is then always on.
+(:class:`uav_ls_rl.online.OnlineLearner`): it re-plans within a mission as the rates arrive;
+after each mission it learns in the background, saves the weights to ``save_weights`` and
+flies the next mission (a fresh start state after ``done``) with the adapted policy. The
+battery shield is then always on.
 """
 
 from __future__ import annotations
@@ -241,6 +242,9 @@ class PolicyNode(Node):
                            f"{answer.step}, beyond the states received (or too many channels)")
             return
         self.last_rate = time.monotonic()
+        if self.learner is not None and not self.tally.conflict \
+                and answer.step in self.learned_index:   # learning within the mission
+            self.learner.measured(self.learned_index[answer.step], answer.sum_rate)
         if self.tally.conflict and not self.conflict_warned:
             self.conflict_warned = True
             self.get_logger().warn(

@@ -2,8 +2,8 @@
 # SPDX-License-Identifier: Apache-2.0
 """A run of ``uav-ls-rl adapt``: missions in the true world, and the checkpoint to resume it.
 
-A :class:`uav_ls_rl.adapt.Learner` is a function of the tuples it measured (replaying them
-into a fresh learner gives the same state bit for bit), so the checkpoint holds the
+A learner (:class:`uav_ls_rl.adapt.Learner`) is a function of the tuples it measured
+(replaying them into a fresh learner gives the same state bit for bit), so the checkpoint holds the
 nominal weights, every mission's measured tuples, the scores of the missions flown and the
 two random streams (the world's fading, the learner's); :func:`resume` rebuilds the run
 exactly where it stopped: a resumed run flies the same missions as one never interrupted.
@@ -18,12 +18,13 @@ from typing import Any
 import numpy as np
 import torch
 
-from uav_ls_rl.adapt import AdaptConfig, Learner, check_compatible
+from uav_ls_rl.adapt.config import AdaptConfig, check_compatible
+from uav_ls_rl.adapt.learners import make_learner
+from uav_ls_rl.adapt.world import Flown, World, fly_mission
 from uav_ls_rl.errors import UserError
 from uav_ls_rl.mission import MissionResult
 from uav_ls_rl.policy import QPolicy
 from uav_ls_rl.scenario import Scenario
-from uav_ls_rl.world import Flown, World, fly_mission
 
 CHECKPOINT_FORMAT = "uav_ls_rl.adapt_checkpoint"
 
@@ -47,8 +48,8 @@ class AdaptRun:
         self.start_state = {k: v.detach().clone() for k, v in policy.network.state_dict().items()}
         self.start_metadata = dict(policy.metadata)
         self.world = World(true, seed=seed)
-        self.learner = Learner(nominal, policy.network, policy.metadata,
-                               AdaptConfig(method=method, seed=seed + 1))
+        self.learner = make_learner(nominal, policy.network, policy.metadata,
+                                    AdaptConfig(method=method, seed=seed + 1))
         self.flown: list[Flown] = []
 
     def fly_next(self) -> Flown:

@@ -2,10 +2,11 @@
 # SPDX-License-Identifier: Apache-2.0
 """The true world a policy is flown in, and adaptation runs of a learner inside it.
 
-:class:`World` is the only object that holds the true scenario: it steps the UAV, samples
-the sum rate a receiver would measure (fading drawn per step) and scores missions with
-expected rates against the true optimum. A :class:`uav_ls_rl.adapt.Learner` never gets a
-reference to it; :func:`fly_mission` hands it the measured tuples only.
+:class:`World` is the only object that holds the true scenario: it samples the sum rate a
+receiver would measure (fading drawn per step) and scores missions with expected rates
+against the true optimum. Missions are flown by :func:`uav_ls_rl.mission.fly` on the true
+model; a learner never gets a reference to the world: :func:`fly_mission` hands it the
+measured tuples only.
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from uav_ls_rl.mission import MissionModel, MissionResult
+from uav_ls_rl.mission import MissionModel, MissionResult, fly
 from uav_ls_rl.planner import optimal_mission
 from uav_ls_rl.scenario import Scenario
 
@@ -37,8 +38,8 @@ class World:
         return float(self.model.rates.sample_rates(self.rng, np.array([point])).sum())
 
     def ratio(self, result: MissionResult) -> float:
-        """Share of the true optimum; 0 for a mission that did not end at ``final_m``."""
-        return result.collected_data / self.optimal_data if result.returned else 0.0
+        """Share of the true optimum (:meth:`MissionResult.ratio_to`)."""
+        return result.ratio_to(self.optimal_data)
 
 
 @dataclass
@@ -58,26 +59,12 @@ def fly_mission(world: World, act, observe=None) -> Flown:
     """Fly ``act(point, spent)`` once from the start until the battery is exhausted.
 
     ``observe(point, spent, action, next_point, next_spent, measured_sum_rate)`` is called
-    after every step; the data is scored with expected rates on the trajectory flown.
+    after every step with a fresh measurement; the data is scored with expected rates on
+    the trajectory flown.
     """
-    model = world.model
-    point, spent = model.start, 0
-    trajectory = [model.points_m[point].tolist()]
-    actions: list[int] = []
-    landed: list[bool] = []
-    total = 0.0
-    while not model.energy.exhausted(spent):
-        action = int(act(point, spent))
-        nxt, nxt_spent, did_land, _ = model.step(point, spent, action)
-        nxt, nxt_spent = int(nxt), int(nxt_spent)
-        if observe is not None:
-            observe(point, spent, action, nxt, nxt_spent, world.measure(nxt))
-        total += float(model.collected(nxt))
-        point, spent = nxt, nxt_spent
-        trajectory.append(model.points_m[point].tolist())
-        actions.append(action)
-        landed.append(bool(did_land))
-    result = MissionResult(total, trajectory, actions, landed, point == model.final)
+    def measured(point, spent, action, nxt, nxt_spent):
+        observe(point, spent, action, nxt, nxt_spent, world.measure(nxt))
+    result = fly(world.model, act, observe=None if observe is None else measured)
     return Flown(result, world.ratio(result))
 
 

@@ -159,7 +159,7 @@ def regress(network: QNetwork, targets: PlanTargets, encode, rng: np.random.Gene
 
 @dataclass(frozen=True)
 class FitSettings:
-    """The fit's knobs (from :class:`uav_ls_rl.adapt.AdaptConfig`)."""
+    """The fit's knobs (from :class:`uav_ls_rl.adapt.config.AdaptConfig`)."""
 
     steps: int = 3000
     batch: int = 1024

@@ -1,0 +1,249 @@
+# Copyright 2026 The uav_ls_rl authors
+# SPDX-License-Identifier: Apache-2.0
+"""What a learner believes about the sum rate map, and when a mission contradicts it.
+
+The believed map is built in three layers, each explaining what the one before leaves:
+
+1. a map-wide cell-edge SNR offset (:meth:`RateBelief.fit_offset`): the nominal map as it
+   would be at another SNR, the offset that best explains the measured point means;
+2. a share per nominal user (:meth:`RateBelief.fit_user_weights`): the sum rate is a sum
+   over users, so a user who is not there (removed, moved away) is learned from the points
+   near them and vanishes from the *whole* map, also where the UAV has not been;
+3. a local correction: a Gaussian process on ``log(measured / prior)`` over the grid
+   (buildings, users that were not on the map).
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+
+import numpy as np
+
+from uav_ls_rl.adapt.config import AdaptConfig
+from uav_ls_rl.channel import expected_rate
+from uav_ls_rl.mission import MissionModel
+
+
+class CorrectedRates:
+    """A sum rate map standing in for :class:`uav_ls_rl.channel.RateMaps` in a model.
+
+    Imagined missions collect the map's value exactly (the map is already a mean).
+    """
+
+    def __init__(self, sum_rate: np.ndarray):
+        self.expected_sum_rate = np.asarray(sum_rate, dtype=float).copy()
+        self.expected_sum_rate.setflags(write=False)
+
+    def sample_rates(self, rng: np.random.Generator, point_idx) -> np.ndarray:
+        """The map at ``point_idx`` as one column (the env sums over users)."""
+        return self.expected_sum_rate[np.asarray(point_idx)][:, None]
+
+
+def model_with_rates(model: MissionModel, sum_rate: np.ndarray) -> MissionModel:
+    """The same grid, dynamics and shield as ``model``, collecting ``sum_rate`` instead."""
+    out = copy.copy(model)
+    out.rates = CorrectedRates(sum_rate)
+    return out
+
+
+def _box_least_squares(gram: np.ndarray, rhs: np.ndarray, sweeps: int = 100) -> np.ndarray:
+    """``argmin 1/2 w'Gw - w'b`` over ``0 <= w <= 1`` (G positive definite), by coordinates."""
+    w = np.clip(np.linalg.solve(gram, rhs), 0.0, 1.0)
+    diag = np.diag(gram)
+    for _ in range(sweeps):
+        before = w.copy()
+        for k in range(len(w)):
+            w[k] = min(max(w[k] + (rhs[k] - gram[k] @ w) / diag[k], 0.0), 1.0)
+        if np.abs(w - before).max() < 1e-9:
+            break
+    return w
+
+
+class RateBelief:
+    """What the learner believes about the sum rate at every grid point (module docstring).
+
+    The measurements at one point enter as the log of their running mean, with the variance
+    of that log under fading: the nominal squared coefficient of variation per point,
+    shrunk toward the one measured, over the count, plus a misfit no count removes.
+    """
+
+    def __init__(self, nominal: MissionModel, cfg: AdaptConfig):
+        self.nominal_rate = nominal.rates.expected_sum_rate.astype(float)
+        self.prior = self.nominal_rate
+        self.tiny = 1e-9 * max(float(self.prior.max()), 1e-300)
+        # The nominal map per user as it would be at other cell-edge SNRs: (offsets, P, K).
+        self.offsets_db = np.arange(cfg.offset_range_db[0], cfg.offset_range_db[1] + 0.5, 1.0)
+        gain = 10.0 ** (self.offsets_db / 10.0)
+        snr = nominal.rates.snr
+        self.offset_user_maps = np.stack([
+            expected_rate(snr * g, nominal.rates.fading, nominal.rates.rayleigh_sigma)
+            for g in gain])
+        self.offset_maps = self.offset_user_maps.sum(axis=2)
+        self.best_offset = int(np.argmin(np.abs(self.offsets_db)))
+        self.user_weights = np.ones(self.offset_user_maps.shape[2])
+        self.offset_sd_db = cfg.offset_sd_db
+        self.user_misfit_var = cfg.user_misfit_sd ** 2
+        users_m = np.asarray(nominal.scenario.users_m, dtype=float).reshape(-1, 2)
+        self.user_precision = None
+        if cfg.user_weight_sd > 0 and len(users_m):
+            dist_sq = ((users_m[:, None, :] - users_m[None, :, :]) ** 2).sum(-1)
+            together = np.exp(-dist_sq / (2.0 * cfg.user_group_m ** 2))
+            cov = cfg.user_weight_sd ** 2 * (0.8 * together + 0.2 * np.eye(len(users_m)))
+            self.user_precision = np.linalg.inv(cov)
+        rng = np.random.default_rng(12345)
+        samples = np.stack([nominal.rates.sample_rates(rng, np.arange(nominal.num_points))
+                            .sum(axis=1) for _ in range(256)])
+        self.cv2_prior = np.maximum(samples.var(axis=0) / (self.prior + self.tiny) ** 2, 1e-4)
+        #: The variance of the log of one measurement (fading is skewed: one deep fade is
+        #: no contradiction).
+        self.log_var_prior = np.maximum(np.log(samples + self.tiny).var(axis=0), 1e-4)
+        self.prior_samples = cfg.noise_prior_samples
+        self.nugget = cfg.misfit_sd ** 2
+        self.signal_var = cfg.prior_sd ** 2 + cfg.level_sd ** 2
+        dist_sq = ((nominal.points_m[:, None, :] - nominal.points_m[None, :, :]) ** 2).sum(-1)
+        length_m = cfg.length_cells * nominal.scenario.cell_m
+        self.kernel = (cfg.level_sd ** 2
+                       + cfg.prior_sd ** 2 * np.exp(-dist_sq / (2.0 * length_m ** 2)))
+        self.count = np.zeros(nominal.num_points)
+        self.total = np.zeros(nominal.num_points)
+        self.total_sq = np.zeros(nominal.num_points)
+
+    def add(self, point: np.ndarray, sum_rate: np.ndarray) -> None:
+        """Record measured sum rates at grid points."""
+        np.add.at(self.count, point, 1.0)
+        np.add.at(self.total, point, sum_rate)
+        np.add.at(self.total_sq, point, np.square(sum_rate))
+
+    def fit_offset(self) -> float:
+        """The SNR offset (dB) that best explains the point means (least absolute log error).
+
+        Robust to a few points that differ for local reasons (a building, a moved user):
+        every visited point counts once, whatever its number of measurements.
+        """
+        seen = np.flatnonzero(self.count)
+        if len(seen) == 0:
+            self.prior = self.nominal_rate
+            return 0.0
+        mean = self.total[seen] / self.count[seen]
+        error = np.abs(np.log(mean + self.tiny) - np.log(self.offset_maps[:, seen] + self.tiny))
+        cost = error.sum(axis=1) + 1e-9 * np.abs(self.offsets_db)   # ties: the smallest shift
+        self.best_offset = int(np.argmin(cost))
+        self.prior = self.offset_maps[self.best_offset]
+        return float(self.offsets_db[self.best_offset])
+
+    def _point_stats(self, seen: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Point means and the variance of their log under fading, at the visited points."""
+        n = self.count[seen]
+        mean = self.total[seen] / n + self.tiny
+        sample_cv2 = (np.maximum(self.total_sq[seen] / n - mean ** 2, 0.0)
+                      * n / np.maximum(n - 1, 1) / mean ** 2)
+        cv2 = ((self.prior_samples * self.cv2_prior[seen] + (n - 1) * sample_cv2)
+               / (self.prior_samples + n - 1))
+        return mean, cv2 / n + self.nugget
+
+    def fit_prior(self) -> np.ndarray:
+        """Offset and user shares (0 to 1) that explain the point means; sets the prior map.
+
+        A user may be gone (0), shadowed or partly gone, never more than there: more rate
+        than the prior is the offset's or the local correction's to explain. Users near
+        each other share their fate (a group moves or leaves together): their shares' prior
+        deviations (``user_weight_sd``) are correlated over ``user_group_m``. The shares are
+        the weighted least squares fit of the means' relative errors (each weighted by what
+        fading leaves uncertain) under that prior, for two offsets: none, and the one of
+        :meth:`fit_offset`; the one with the smaller posterior cost is kept (a few
+        measurements below the prior are often users gone, not another SNR). A point's
+        relative error counts with at least ``user_misfit_sd`` however often it was measured:
+        a building shadows a few points, users gone lower every point near them.
+        """
+        self.fit_offset()
+        seen = np.flatnonzero(self.count)
+        if len(seen) == 0 or self.offset_user_maps.shape[2] == 0:
+            return self.user_weights
+        mean, var = self._point_stats(seen)
+        scale = 1.0 / (mean * np.sqrt(var + self.user_misfit_var))
+        target = mean * scale
+        best = None
+        zero = int(np.argmin(np.abs(self.offsets_db)))
+        for index in dict.fromkeys((zero, self.best_offset)):
+            users = self.offset_user_maps[index]
+            design = users[seen] * scale[:, None]
+            if self.user_precision is None:
+                weights = np.ones(users.shape[1])
+                cost = 0.0
+            else:
+                gram = design.T @ design + self.user_precision
+                rhs = design.T @ target + self.user_precision.sum(axis=1)
+                weights = _box_least_squares(gram, rhs)
+                cost = 0.5 * (weights - 1) @ self.user_precision @ (weights - 1)
+            cost += (0.5 * np.sum((design @ weights - target) ** 2)
+                     + 0.5 * (self.offsets_db[index] / self.offset_sd_db) ** 2)
+            if best is None or cost < best[0]:
+                best = (cost, index, weights)
+        _, self.best_offset, self.user_weights = best
+        self.prior = self.offset_user_maps[self.best_offset] @ self.user_weights
+        return self.user_weights
+
+    def log_posterior(self) -> tuple[np.ndarray, np.ndarray]:
+        """Mean and deviation of ``log(rate / prior rate)`` at every grid point."""
+        self.fit_prior()
+        seen = np.flatnonzero(self.count)
+        if len(seen) == 0:
+            return np.zeros_like(self.prior), np.full_like(self.prior,
+                                                           math.sqrt(self.signal_var))
+        mean, var = self._point_stats(seen)
+        gram = self.kernel[np.ix_(seen, seen)] + np.diag(var)
+        cross = self.kernel[:, seen]
+        factor = np.linalg.cholesky(gram)
+        ratio = np.log(mean / (self.prior[seen] + self.tiny))
+        alpha = np.linalg.solve(factor.T, np.linalg.solve(factor, ratio))
+        half = np.linalg.solve(factor, cross.T)
+        var_post = np.maximum(self.signal_var - (half ** 2).sum(axis=0), 0.0)
+        return cross @ alpha, np.sqrt(var_post)
+
+    def rate_map(self, optimism: float = 0.0) -> np.ndarray:
+        """The believed sum rate map; ``optimism`` posterior deviations above the mean."""
+        log_mean, log_sd = self.log_posterior()
+        return (self.prior + self.tiny) * np.exp(log_mean + optimism * log_sd)
+
+
+class InMissionSurprise:
+    """Whether this mission's measurements contradict the map its plan assumed.
+
+    Per point, the log of the mean of the rates measured since the last plan is compared
+    with the log of the map the flown policy assumed (the nominal map before any plan);
+    the deviation counts in units of what fading explains for that many samples (the
+    variance of the log of one nominal sample for one, the nominal squared coefficient of
+    variation over the count for more, plus the misfit). Beyond
+    ``replan_z`` of them, at most once per ``replan_gap_steps`` steps, the learner
+    re-plans.
+    """
+
+    def __init__(self, belief: RateBelief, assumed: np.ndarray, cfg: AdaptConfig):
+        self.cv2 = belief.cv2_prior
+        self.log_var = belief.log_var_prior
+        self.nugget = belief.nugget
+        self.tiny = belief.tiny
+        self.z = cfg.replan_z
+        self.gap = cfg.replan_gap_steps
+        self.planned(assumed, 0)
+
+    def planned(self, assumed: np.ndarray | None, step: int) -> None:
+        """A new plan from ``assumed`` (None: keep the last map) at mission step ``step``."""
+        if assumed is not None:
+            self.assumed = np.asarray(assumed, dtype=float)
+        self.count = np.zeros_like(self.assumed)
+        self.total = np.zeros_like(self.assumed)
+        self.last = step if step else -self.gap
+
+    def add(self, point: int, rate: float, step: int) -> bool:
+        """Add a measurement; True if it is time to re-plan."""
+        self.count[point] += 1.0
+        self.total[point] += rate
+        if step - self.last < self.gap:
+            return False
+        n = self.count[point]
+        deviation = abs(math.log((self.total[point] / n + self.tiny)
+                                 / (self.assumed[point] + self.tiny)))
+        spread = self.log_var[point] if n == 1 else self.cv2[point] / n
+        return deviation > self.z * math.sqrt(spread + self.nugget)
