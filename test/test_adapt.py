@@ -199,12 +199,28 @@ def test_belief_follows_measurements_and_keeps_the_prior_elsewhere():
     assert belief.fit_offset() == 0.0
     rate = belief.rate_map()
     assert rate[here] == pytest.approx(0.3 * nominal[here], rel=0.1)
-    # (the users near the shadowed point lose a little of their share; the map-wide level
+    # (the users by the shadowed point lose a little of their share, the map-wide level
     # makes up for it elsewhere)
     assert rate[far] == pytest.approx(nominal[far], rel=0.1)
     _, sd = belief.log_posterior()
     assert sd[here] < 0.2 * sd0[here]
     assert sd[far] > 0.5 * sd0[far]
+
+
+def test_users_layer_removes_users_gone_from_the_whole_map():
+    model = MissionModel(scenario_from_dict(NOMINAL))
+    gone = copy.deepcopy(NOMINAL)
+    gone["users_m"] = [[0, 400], [100, 400]]          # the two users by (300, 100) left
+    truth = MissionModel(scenario_from_dict(gone)).rates.expected_sum_rate
+    unseen = model.index_of([400, 100])               # never measured, by the users gone
+    beliefs = {sd: RateBelief(model, AdaptConfig(user_weight_sd=sd)) for sd in (0.0, 0.5)}
+    path = [model.index_of([x, 0]) for x in range(0, 400, 100)]
+    for belief in beliefs.values():
+        belief.add(np.repeat(path, 20), np.repeat(truth[path], 20))
+    with_users, without = beliefs[0.5].rate_map(), beliefs[0.0].rate_map()
+    assert beliefs[0.5].user_weights[:2].max() < 0.3 < 0.5 < beliefs[0.5].user_weights[2:].min()
+    assert abs(with_users[unseen] / truth[unseen] - 1) < 0.5 * abs(without[unseen] /
+                                                                   truth[unseen] - 1)
 
 
 def test_belief_finds_another_cell_edge_snr():

@@ -39,7 +39,7 @@ class AdaptConfig:
     level_sd: float = 0.5            # prior deviation of the map-wide log rate correction
     offset_range_db: tuple[float, float] = (-40.0, 20.0)   # cell-edge SNR offsets tried
     offset_sd_db: float = 10.0       # prior deviation of the cell-edge SNR offset
-    user_weight_sd: float = 0.5      # prior deviation of a nominal user's share of its rates
+    user_weight_sd: float = 0.5      # prior deviation of a user's share of its rates (0: off)
     user_group_m: float = 200.0      # users this close share their fate (correlated shares)
     user_misfit_sd: float = 0.3      # relative misfit of a point mean in the users' fit
     beta: float = 0.5                # optimism: posterior deviations added when exploring
