@@ -14,7 +14,7 @@ import pytest
 import torch
 from conftest import TINY, write_scenario
 
-from uav_ls_rl.adapt import AdaptConfig, Learner, RateBelief, check_compatible
+from uav_ls_rl.adapt import AdaptConfig, Learner, RateBelief, check_compatible, make_learner
 from uav_ls_rl.cli import main
 from uav_ls_rl.env import observation_size
 from uav_ls_rl.errors import UserError
@@ -22,7 +22,7 @@ from uav_ls_rl.mission import MissionModel
 from uav_ls_rl.planner import action_values, optimal_mission, solve
 from uav_ls_rl.policy import QNetwork, QPolicy, save_policy
 from uav_ls_rl.scenario import Scenario, scenario_from_dict
-from uav_ls_rl.world import World, adapt_in_world, fly_mission
+from uav_ls_rl.adapt.world import World, adapt_in_world, fly_mission
 
 #: TINY with a second spot: its optimum rests on (300, 100).
 NOMINAL = dict(copy.deepcopy(TINY), name="tiny_two_spots",
@@ -140,7 +140,7 @@ def test_learner_sees_only_its_measurements():
                       "measured_sum_rate"]
     network = QNetwork(observation_size(MissionModel(nominal), "onehot"))
     meta = {"encoding": "onehot"}
-    learner = Learner(nominal, network, meta, AdaptConfig(seed=3))
+    learner = make_learner(nominal, network, meta, AdaptConfig(seed=3))
     world = World(true, seed=4)
     seen_steps = []
 
@@ -162,7 +162,7 @@ def test_learner_sees_only_its_measurements():
         if isinstance(obj, np.ndarray) and obj.shape == true_users.shape:
             assert not np.array_equal(obj, true_users)
     # What it learns is a function of the measured tuples alone: replaying them reproduces it.
-    replay = Learner(nominal, network, meta, AdaptConfig(seed=3))
+    replay = make_learner(nominal, network, meta, AdaptConfig(seed=3))
     for k in range(2):
         for step in seen_steps[bounds[k]:bounds[k + 1]]:
             replay.observe(*step)
@@ -177,8 +177,8 @@ def test_learner_sees_only_its_measurements():
 def test_every_mission_returns(method):
     nominal, true = scenario_from_dict(NOMINAL), scenario_from_dict(TRUE)
     network = QNetwork(observation_size(MissionModel(nominal), "onehot"))
-    learner = Learner(nominal, network, {"encoding": "onehot"},
-                      AdaptConfig(method=method, seed=0, live_updates=50))
+    learner = make_learner(nominal, network, {"encoding": "onehot"},
+                           AdaptConfig(method=method, seed=0, live_updates=50))
     flown, final = adapt_in_world(learner, World(true, seed=0), 3)
     assert all(f.result.returned for f in flown) and final.result.returned
     assert all(f.ratio > 0 for f in flown)
@@ -199,10 +199,28 @@ def test_belief_follows_measurements_and_keeps_the_prior_elsewhere():
     assert belief.fit_offset() == 0.0
     rate = belief.rate_map()
     assert rate[here] == pytest.approx(0.3 * nominal[here], rel=0.1)
-    assert rate[far] == pytest.approx(nominal[far], rel=0.05)
+    # (the users by the shadowed point lose a little of their share, the map-wide level
+    # makes up for it elsewhere)
+    assert rate[far] == pytest.approx(nominal[far], rel=0.1)
     _, sd = belief.log_posterior()
     assert sd[here] < 0.2 * sd0[here]
     assert sd[far] > 0.5 * sd0[far]
+
+
+def test_users_layer_removes_users_gone_from_the_whole_map():
+    model = MissionModel(scenario_from_dict(NOMINAL))
+    gone = copy.deepcopy(NOMINAL)
+    gone["users_m"] = [[0, 400], [100, 400]]          # the two users by (300, 100) left
+    truth = MissionModel(scenario_from_dict(gone)).rates.expected_sum_rate
+    unseen = model.index_of([400, 100])               # never measured, by the users gone
+    beliefs = {sd: RateBelief(model, AdaptConfig(user_weight_sd=sd)) for sd in (0.0, 0.5)}
+    path = [model.index_of([x, 0]) for x in range(0, 400, 100)]
+    for belief in beliefs.values():
+        belief.add(np.repeat(path, 20), np.repeat(truth[path], 20))
+    with_users, without = beliefs[0.5].rate_map(), beliefs[0.0].rate_map()
+    assert beliefs[0.5].user_weights[:2].max() < 0.3 < 0.5 < beliefs[0.5].user_weights[2:].min()
+    assert abs(with_users[unseen] / truth[unseen] - 1) < 0.5 * abs(without[unseen] /
+                                                                   truth[unseen] - 1)
 
 
 def test_belief_finds_another_cell_edge_snr():

@@ -13,12 +13,12 @@ import time
 
 from std_srvs.srv import Trigger
 
+from uav_ls_rl.adapt.world import Flown
 from uav_ls_rl.mission import MissionResult
 from uav_ls_rl.nodes.harness import (FOLLOWED_TOPICS, NodeFailed, NodeGroup, Observing,
                                      start_mission, wait_until)
 from uav_ls_rl.nodes.messages import grid_point
 from uav_ls_rl.nodes.mission_report import report_values
-from uav_ls_rl.world import Flown
 
 
 def _learned(observer, mission: int) -> bool:

@@ -50,19 +50,19 @@ class MissionTally(DataTally):
         self.sum_rate_intruders, self.conflict_warned = 0, False
         self.closed = False    # reported: later answers are not tallied
 
-    def on_answer(self, msg) -> bool:
-        """Tally one ``step_sum_rate`` message; false if it was malformed, dropped or late."""
+    def on_answer(self, msg):
+        """Tally one ``step_sum_rate`` message: its answer, None if malformed, dropped or late."""
         try:
             answer = answer_from_msg(msg)
         except ValueError as exc:
             self.bad_answer(f"dropped step_sum_rate: {exc}")
-            return False
+            return None
         if self.closed:
-            return False
+            return None
         if not self.add_rate(answer):
             self.untallied(f"dropped step_sum_rate: channel {answer.channel} answers step "
                            f"{answer.step}, beyond the states received (or too many channels)")
-            return False
+            return None
         self.last_rate = time.monotonic()
         if self.conflict and not self.conflict_warned:
             self.conflict_warned = True
@@ -70,7 +70,7 @@ class MissionTally(DataTally):
                 f"{len(self.answers)} channel runs answer this mission at once on "
                 f"{self.intruders.answers}: only one may; a step counts only if every "
                 f"run answered it, at the lowest of their rates: CONFLICT")
-        return True
+        return answer
 
     def check_sum_rate(self, settled: bool = False) -> None:
         """Note, and warn once, a ``sum_rate`` publisher that is not a channel."""

@@ -42,6 +42,11 @@ class PolicyLearning:
         self.online.record_action(self.pending_index, action)
         return action
 
+    def measured(self, step: int, rate: float) -> None:
+        """One step's measured rate, as it arrives: the learner may re-plan within the mission."""
+        if step in self.learned_index:
+            self.online.measured(self.learned_index[step], rate)
+
     def end_mission(self, mission: int, report, rates_by_step: dict[int, float]) -> None:
         """Hand a finished mission's rates (by step) over to learn from, in the background."""
         self.reports[mission] = report

@@ -7,9 +7,10 @@ point it leads to on ``/uav/waypoint``; it sends nothing before the graph is rea
 another node commands (:class:`CommandGate`), and warns and waits without a state for
 ``state_timeout_s``. It tallies the channel's answers on ``step_sum_rate`` by step and at
 ``done`` logs and publishes the mission's report on the latched ``~/mission_report``
-(:mod:`uav_ls_rl.nodes.mission_report`). With ``learn`` it adapts its policy after each
-mission from the rates it measured (:mod:`uav_ls_rl.nodes.policy_learning`, shield always
-on), saves the weights to ``save_weights`` and flies the next mission with it.
+(:mod:`uav_ls_rl.nodes.mission_report`). With ``learn`` it re-plans within a mission as the
+rates arrive, adapts its policy after each mission from the rates it measured
+(:mod:`uav_ls_rl.nodes.policy_learning`, shield always on), saves the weights to
+``save_weights`` and flies the next mission with it.
 """
 
 from __future__ import annotations
@@ -165,7 +166,10 @@ class PolicyNode(Node):
 
     def on_answer(self, msg: Float64MultiArray) -> None:
         """Tally the channel's answer for one step; the tally drops what is not ours."""
-        if self.tally.on_answer(msg) and self.done_at is not None and self.tally.complete:
+        answer = self.tally.on_answer(msg)
+        if answer is not None and self.learner is not None and not self.tally.conflict:
+            self.learner.measured(answer.step, answer.sum_rate)   # learning within the mission
+        if answer is not None and self.done_at is not None and self.tally.complete:
             self.finish()
 
     def on_timer(self) -> None:

@@ -23,7 +23,7 @@ def adapt_missions(nominal, true, policy, learner: str, seed: int, missions: int
     The sweep's one call into the adaptation package, as ``uav-ls-rl adapt`` makes it: the
     run it returns holds its world, its learner and the missions flown.
     """
-    from uav_ls_rl.adapt_run import AdaptRun
+    from uav_ls_rl.adapt.run import AdaptRun
 
     run = AdaptRun(nominal, true, policy, learner, seed)
     for _ in range(missions):
