@@ -81,8 +81,8 @@ class IntakeMixin:
             mode=self._mode_name(self._custom_mode, self._base_mode)
             if self._custom_mode >= 0 else "",
             custom_mode=self._custom_mode, armed=self._armed,
-            on_ground=self._on_ground_locked(), phase=self._phase.value,
-            suspended=self._suspended, last_error=self._last_error,
+            on_ground=self._on_ground_locked(), phase=self._phases.phase.value,
+            suspended=self._authority.suspended, last_error=self._last_error,
             error_active=self._error_active, position_ned=self._position,
             battery_fraction=self._battery_fraction, voltage_v=self._voltage,
             current_a=self._current, statustext=self._statustext, target_ned=self._stream,
