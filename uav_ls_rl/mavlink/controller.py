@@ -24,7 +24,7 @@ from typing import Callable
 from uav_ls_rl.errors import UserError
 from uav_ls_rl.mavlink.authority import FlightAuthority
 from uav_ls_rl.mavlink.autopilots import Autopilot
-from uav_ls_rl.mavlink.commands import CommandFailed, CommandsMixin
+from uav_ls_rl.mavlink.commands import CommandFailed, Commander, CommandsMixin
 from uav_ls_rl.mavlink.config import BridgeConfig
 from uav_ls_rl.mavlink.geometry import MissionGeometry
 from uav_ls_rl.mavlink.link import LinkLost, LinkMixin, Stopping, now
@@ -110,13 +110,14 @@ class FlightController(ReportingMixin, LinkMixin, IntakeMixin, CommandsMixin,
         self._battery_from_status = False
         self._voltage: float | None = None
         self._current: float | None = None
-        self._acks: dict[int, int] = {}
         self._statustext = ""
         self._statustext_time = -math.inf
         self._statustext_seen: dict[str, float] = {}
         self._phases = PhaseMachine()
         self._logged_phase = Phase.STARTING
         self._authority = FlightAuthority()
+        self._commander = Commander(config, self._send_command, self._io_once, self._pump,
+                                    self._link_up, self._recent_statustext, self._log)
         self._last_error = ""
         self._error_active = False
         self._goal: Goal | None = None

@@ -55,6 +55,10 @@ class LinkMixin:
         return (self._conn is not None and not self._eof and self._autopilot is not None
                 and now() - self._last_hb <= self.config.heartbeat_timeout_s)
 
+    def _link_up(self) -> bool:
+        with self._lock:
+            return self._link_up_locked()
+
     def _open(self) -> None:
         conn = self.url.open(self.config.source_system, self.config.source_component)
         # pymavlink prints and retries by itself on EOF; we reconnect ourselves instead.
@@ -89,6 +93,10 @@ class LinkMixin:
             if exc.errno in (errno.ECONNREFUSED,) and not self.url.is_tcp_client:
                 return  # UDP peer not up yet: nothing to do but try again later
             raise LinkLost(f"send failed: {exc}") from None
+
+    def _send_command(self, command: int, attempt: int, params: list[float]) -> None:
+        self._send("command_long_send", self._target_sys, self._target_comp, command,
+                   attempt, *params)
 
     def _send_heartbeat(self) -> None:
         self._send("heartbeat_send", mavlink.MAV_TYPE_ONBOARD_CONTROLLER,

@@ -101,8 +101,7 @@ class IntakeMixin:
         if self._autopilot is None or src[0] != self._target_sys:
             return
         if kind == "COMMAND_ACK":
-            with self._lock:
-                self._acks[msg.command] = msg.result
+            self._commander.on_ack(msg.command, msg.result)
         elif kind == "LOCAL_POSITION_NED":
             with self._lock:
                 self._position = (msg.x, msg.y, msg.z)
@@ -148,6 +147,10 @@ class IntakeMixin:
                 self._home = (int(msg.latitude), int(msg.longitude), int(msg.altitude))
         elif kind in MISSION_MESSAGES:
             self._mission_inbox.append(msg)
+
+    def _recent_statustext(self) -> str:
+        """The autopilot's STATUSTEXT of the last 3 s; empty when none."""
+        return self._statustext if now() - self._statustext_time < 3.0 else ""
 
     def _on_statustext(self, msg) -> None:
         text = str(msg.text).rstrip("\x00").strip()
