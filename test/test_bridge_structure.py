@@ -99,3 +99,36 @@ def test_the_mission_end_forbids_take_off_even_after_a_landing():
     assert authority.resume(True) == (False, "the mission is over")
     authority.taking_off()
     assert authority.landed_mode is None
+
+
+def calls_in(path, class_name: str) -> set[str]:
+    """The ``self.<method>`` names that a class's methods call."""
+    tree = ast.parse(path.read_text(), str(path))
+    cls = next(node for node in tree.body
+               if isinstance(node, ast.ClassDef) and node.name == class_name)
+    return {node.func.attr for node in ast.walk(cls)
+            if isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute)
+            and getattr(node.func.value, "id", None) == "self"}
+
+
+def test_the_intake_records_and_never_calls_the_flights_decisions():
+    intake = calls_in(PACKAGE / "mavlink" / "telemetry.py", "IntakeMixin")
+    flight = {"_suspend", "_watch_vehicle", "_statustext_after_mode_change", "_set_phase",
+              "_command", "_take_off", "_report_step", "_stream_tick"}
+    assert intake & flight == set()
+    assert "_suspend" in calls_in(PACKAGE / "mavlink" / "controller.py", "FlightController")
+
+
+def test_one_battery_parser_reads_both_battery_messages():
+    from uav_ls_rl.mavlink.telemetry import battery_reading
+    from uav_ls_rl.mavlink.wire import mavlink
+    cells = [15800] + [0xFFFF] * 9
+    status = mavlink.MAVLink_battery_status_message(0, 0, 0, 0, cells, 1250, 0, 0, 87)
+    assert battery_reading(status) == (0.87, 15.8, 12.5)
+    unknown = mavlink.MAVLink_battery_status_message(0, 0, 0, 0, [0xFFFF] * 10, -1, 0, 0, -1)
+    assert battery_reading(unknown) == (None, None, None)
+    sys_status = mavlink.MAVLink_sys_status_message(0, 0, 0, 0, 12600, 300, 40, 0, 0, 0, 0,
+                                                    0, 0)
+    assert battery_reading(sys_status) == (0.4, 12.6, 3.0)
+    no_voltage = mavlink.MAVLink_sys_status_message(0, 0, 0, 0, 0, -1, -1, 0, 0, 0, 0, 0, 0)
+    assert battery_reading(no_voltage) == (None, None, None)

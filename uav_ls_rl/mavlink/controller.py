@@ -132,6 +132,9 @@ class FlightController(ReportingMixin, LinkMixin, IntakeMixin, CommandsMixin,
         self._origin: tuple[int, int] | None = None
         self._home: tuple[int, int, int] | None = None   # HOME_POSITION lat, lon (1e-7), mm
         self._mission_inbox: deque = deque(maxlen=256)
+        #: What the intake saw, for the flight to judge: ("heartbeat", was_armed) or
+        #: ("statustext", text).
+        self._vehicle_events: deque[tuple[str, object]] = deque()
         self._preflight_passed = False
         self._preflight_state = "not run"
         self._preflight_problems: tuple[str, ...] = ()
@@ -230,6 +233,23 @@ class FlightController(ReportingMixin, LinkMixin, IntakeMixin, CommandsMixin,
         return self._thread is not None and self._thread.is_alive()
 
     # ------------------------------------------------------------------ safety
+
+    def _io_once(self, timeout: float) -> None:
+        """One step of I/O, then the flight judges what the vehicle said and streams."""
+        try:
+            self._pump_link(timeout)
+        finally:
+            self._judge_vehicle_events()
+        self._stream_tick(now())
+
+    def _judge_vehicle_events(self) -> None:
+        while self._vehicle_events:
+            kind, value = self._vehicle_events.popleft()
+            if kind == "heartbeat":
+                self._watch_vehicle(bool(value))
+                self._emit_status()
+            else:
+                self._statustext_after_mode_change(str(value))
 
     def _suspend(self, reason: str) -> None:
         """Stop commanding and wait for the operator; never take the vehicle back."""

@@ -2,10 +2,10 @@
 # SPDX-License-Identifier: Apache-2.0
 """The autopilot link: one pymavlink connection, our heartbeat, and the I/O pump.
 
-Only the bridge's worker thread touches the connection. Every wait of the flight code runs
-:meth:`LinkMixin._io_once`, which reads and dispatches messages, sends our heartbeat
-(``heartbeat_rate_hz``), streams the current setpoint, and raises :class:`LinkLost` when
-the vehicle falls silent.
+Only the bridge's worker thread touches the connection. :meth:`LinkMixin._pump_link` reads
+and takes in messages, sends our heartbeat (``heartbeat_rate_hz``), and raises
+:class:`LinkLost` when the vehicle falls silent; every wait of the flight code runs it through
+the flight's ``_io_once``, which then judges the vehicle's events and streams the setpoint.
 """
 
 from __future__ import annotations
@@ -130,7 +130,8 @@ class LinkMixin:
             self._io_once(min(end - now(), 0.02))
         return True
 
-    def _io_once(self, timeout: float) -> None:
+    def _pump_link(self, timeout: float) -> None:
+        """Read and take in what came, send our heartbeat, notice a dead link."""
         if self._stop_requested and not self._exiting:
             raise Stopping()
         conn = self._conn
@@ -166,7 +167,6 @@ class LinkMixin:
             self._send_heartbeat()
         if self._autopilot is not None and t - self._last_hb > self.config.heartbeat_timeout_s:
             raise LinkLost(f"no HEARTBEAT for {self.config.heartbeat_timeout_s:g} s")
-        self._stream_tick(t)
 
     def _sleep(self, seconds: float) -> bool:
         """Wait without a link; return True if shutdown was requested."""
