@@ -132,3 +132,22 @@ def test_one_battery_parser_reads_both_battery_messages():
     assert battery_reading(sys_status) == (0.4, 12.6, 3.0)
     no_voltage = mavlink.MAVLink_sys_status_message(0, 0, 0, 0, 0, -1, -1, 0, 0, 0, 0, 0, 0)
     assert battery_reading(no_voltage) == (None, None, None)
+
+
+def test_the_setpoint_stream_counts_latency_once_per_target_and_stops():
+    from uav_ls_rl.mavlink.link import now
+    from uav_ls_rl.mavlink.stream import SetpointStream
+    sent = []
+    stream = SetpointStream(sent.append)
+    stream.hold_at((1.0, 2.0, -10.0), stream=False)
+    assert stream.target is None and stream.hold == (1.0, 2.0, -10.0)
+    stream.stream_hold()
+    assert stream.target == (1.0, 2.0, -10.0)
+    stream.airborne()
+    stream.aim((5.0, 0.0, -10.0), received=now() - 100.0)   # waited for the take-off
+    stream.send(stream.target)
+    assert sent == [(5.0, 0.0, -10.0)] * 2 and stream.sent_count == 2
+    assert len(stream.latency_s) == 1 and 0.0 <= stream.latency_s[0] < 50.0
+    assert stream.due(now() + 1.0, 10.0) and not stream.due(now() - 1.0, 10.0)
+    stream.stop()
+    assert stream.target is None and stream.hold == (5.0, 0.0, -10.0)

@@ -31,6 +31,7 @@ from uav_ls_rl.mavlink.link import LinkLost, LinkMixin, Stopping, now
 from uav_ls_rl.mavlink.missions import MissionsMixin
 from uav_ls_rl.mavlink.phases import Phase, PhaseMachine
 from uav_ls_rl.mavlink.reporting import ReportingMixin
+from uav_ls_rl.mavlink.stream import SetpointStream
 from uav_ls_rl.mavlink.telemetry import IntakeMixin, Telemetry
 from uav_ls_rl.mavlink.vehicle_setup import PreflightMixin
 from uav_ls_rl.mavlink.wire import mavlink
@@ -123,9 +124,7 @@ class FlightController(ReportingMixin, LinkMixin, IntakeMixin, CommandsMixin,
         self._goal: Goal | None = None
         self._goal_seq = 0
         self._step_done = -1
-        self._stream: tuple[float, float, float] | None = None
-        self._stream_sent = self._stream_set = self._airborne_since = -math.inf
-        self._hold: tuple[float, float, float] | None = None
+        self._setpoints = SetpointStream(self._send_setpoint)
         self._last_status_key = None
         self._start_time = now()
         self._params: dict[str, float] = {}
@@ -144,9 +143,6 @@ class FlightController(ReportingMixin, LinkMixin, IntakeMixin, CommandsMixin,
         self._failsafe_until = -math.inf   # a STATUSTEXT until then may name the failsafe
         self._failsafe_landing = ""
         self._last_step_time = -math.inf
-        self.setpoints_sent = 0
-        #: Seconds from a new target to its first SET_POSITION_TARGET_LOCAL_NED.
-        self.setpoint_latency_s: list[float] = []
 
     # ------------------------------------------------------------------ public API
 
@@ -185,7 +181,7 @@ class FlightController(ReportingMixin, LinkMixin, IntakeMixin, CommandsMixin,
         with self._lock:
             if not self._authority.end_mission():
                 return
-            target = self._hold or self._stream
+            target = self._setpoints.hold or self._setpoints.target
             if land and target is not None:
                 self._goal_seq += 1
                 self._goal = Goal(self._goal_seq, target[0], target[1], target[2], True,
@@ -228,6 +224,16 @@ class FlightController(ReportingMixin, LinkMixin, IntakeMixin, CommandsMixin,
         self._wake_r = self._wake_w = -1
 
     @property
+    def setpoints_sent(self) -> int:
+        """How many SET_POSITION_TARGET_LOCAL_NED the bridge has sent."""
+        return self._setpoints.sent_count
+
+    @property
+    def setpoint_latency_s(self) -> list[float]:
+        """Seconds from each new target to its first SET_POSITION_TARGET_LOCAL_NED."""
+        return self._setpoints.latency_s
+
+    @property
     def running(self) -> bool:
         """Whether the worker thread is alive."""
         return self._thread is not None and self._thread.is_alive()
@@ -256,7 +262,7 @@ class FlightController(ReportingMixin, LinkMixin, IntakeMixin, CommandsMixin,
         with self._lock:
             if not self._authority.suspend(reason):
                 return
-            self._stream = None
+            self._setpoints.stop()
         self._log("warn", f"suspended: {reason}; no targets, no arming and no take-off "
                   "until the operator calls ~/resume")
         self._emit_status()
@@ -383,9 +389,7 @@ class FlightController(ReportingMixin, LinkMixin, IntakeMixin, CommandsMixin,
                 if hold is None:
                     north, east, _ = self._wait_position()
                     hold = (north, east, -self.config.altitude_m)
-                    with self._lock:
-                        self._hold = hold
-                        self._stream = hold if ap.takeoff_by_setpoint else None
+                    self._setpoints.hold_at(hold, stream=ap.takeoff_by_setpoint)
                     if ap.takeoff_by_setpoint:   # PX4 refuses OFFBOARD without a stream
                         self._pump(0.5)
                 if not self._preflight():
@@ -431,9 +435,9 @@ class FlightController(ReportingMixin, LinkMixin, IntakeMixin, CommandsMixin,
             self._suspend(f"mode changed to {self.telemetry().mode} during take-off")
             return
         with self._lock:
-            self._stream = hold
+            self._setpoints.stream_hold()
             self._authority.airborne()
-            self._airborne_since = now()
+            self._setpoints.airborne()
         self._log("info", f"airborne at {self.config.altitude_m:g} m")
 
     def _fly(self) -> None:
@@ -442,8 +446,8 @@ class FlightController(ReportingMixin, LinkMixin, IntakeMixin, CommandsMixin,
             try:
                 self._fly_once()
             except CommandFailed as exc:
-                with self._lock:
-                    self._stream = self._stream if self._authority.controlling else None
+                if not self._authority.controlling:
+                    self._setpoints.stop()
                 self._error(str(exc))
                 self._pump(max(self.config.arm_retry_s, 1.0))
 
@@ -465,7 +469,7 @@ class FlightController(ReportingMixin, LinkMixin, IntakeMixin, CommandsMixin,
         self._ensure_airborne()   # on the first start: take off and hold where we are
         if self._authority.suspended:
             return
-        target = (goal.north, goal.east, goal.down) if goal is not None else self._hold
+        target = (goal.north, goal.east, goal.down) if goal is not None else self._setpoints.hold
         if target is None:
             north, east, _ = self._wait_position()
             target = (north, east, -self.config.altitude_m)
@@ -483,12 +487,7 @@ class FlightController(ReportingMixin, LinkMixin, IntakeMixin, CommandsMixin,
 
     def _set_stream(self, target: tuple[float, float, float], goal: Goal | None) -> None:
         """Stream a new target; its latency counts from the waypoint's arrival."""
-        with self._lock:
-            self._stream = target
-            self._hold = target
-            # A take-off in between is not latency: count from when flying could start.
-            self._stream_set = max(goal.received, self._airborne_since) if goal else now()
-        self._send_setpoint(target)
+        self._setpoints.aim(target, goal.received if goal is not None else None)
 
     def _land_at(self, goal: Goal) -> None:
         """Fly to the goal at altitude, land there, wait on the ground."""
@@ -514,7 +513,7 @@ class FlightController(ReportingMixin, LinkMixin, IntakeMixin, CommandsMixin,
         """Stop streaming setpoints and command MAV_CMD_NAV_LAND where the vehicle is."""
         with self._lock:
             self._authority.release_control()
-            self._stream = None
+            self._setpoints.stop()
         self._set_phase(Phase.LANDING)
         self._command(mavlink.MAV_CMD_NAV_LAND, 0, 0, 0, math.nan, 0, 0, 0)
 
@@ -535,7 +534,7 @@ class FlightController(ReportingMixin, LinkMixin, IntakeMixin, CommandsMixin,
         # Wait for the auto-disarm, so that a later mode change is the pilot's or a reboot.
         self._wait(lambda: not self._armed, max(5.0, 2 * self.config.heartbeat_timeout_s))
         with self._lock:
-            self._hold = None
+            self._setpoints.hold_at(None, stream=False)
             self._authority.landed(self._custom_mode)
         return True
 
@@ -555,7 +554,7 @@ class FlightController(ReportingMixin, LinkMixin, IntakeMixin, CommandsMixin,
 
     def _stream_tick(self, t: float) -> None:
         with self._lock:
-            target = self._stream
+            target = self._setpoints.target
             goal = self._goal
         if target is None:
             return
@@ -563,8 +562,8 @@ class FlightController(ReportingMixin, LinkMixin, IntakeMixin, CommandsMixin,
         rate = self.config.setpoint_rate_hz
         if reached and not (self._autopilot and self._autopilot.takeoff_by_setpoint):
             rate = 1.0  # ArduPilot holds the last target by itself; PX4 needs the stream
-        if t - self._stream_sent >= 1.0 / rate:
-            self._send_setpoint(target)
+        if self._setpoints.due(t, rate):
+            self._setpoints.send(target)
         self._check_step(goal, reached, t)
 
     def _distance(self, ned: tuple[float, float, float]) -> float:
@@ -607,7 +606,7 @@ class FlightController(ReportingMixin, LinkMixin, IntakeMixin, CommandsMixin,
         if self._airborne() and self._in_guided():
             with self._lock:
                 self._authority.take_control()
-                self._stream = self._hold   # hold where we were until the next goal
+                self._setpoints.stream_hold()   # hold where we were until the next goal
             return
         state = "flying" if self._airborne() else "on the ground"
         armed = "armed" if self._armed else "disarmed"
@@ -644,7 +643,7 @@ class FlightController(ReportingMixin, LinkMixin, IntakeMixin, CommandsMixin,
                 with self._lock:
                     was_up = self._autopilot is not None
                     self._authority.release_control()
-                    self._stream = None   # nothing is sent until the vehicle is judged
+                    self._setpoints.stop()   # nothing is sent until the vehicle is judged
                 self._error(f"link lost: {exc}" if was_up else f"no link: {exc}")
                 self._set_phase(Phase.LINK_LOST)
                 self._close()
@@ -668,7 +667,7 @@ class FlightController(ReportingMixin, LinkMixin, IntakeMixin, CommandsMixin,
             elif alive and self._airborne():
                 self._log("warn", "shutting down while flying, land_on_exit is false: "
                           "the vehicle keeps its last target")
-            elif self._land_on_stop and not alive and self._hold is not None:
+            elif self._land_on_stop and not alive and self._setpoints.hold is not None:
                 self._log("error", "shutting down without a live link: cannot land; the "
                           "autopilot's own link-loss failsafe applies")
         except (LinkLost, CommandFailed, OSError) as exc:

@@ -108,10 +108,6 @@ class LinkMixin:
         self._send("set_position_target_local_ned_send", boot_ms, self._target_sys,
                    self._target_comp, mavlink.MAV_FRAME_LOCAL_NED, POSITION_ONLY_MASK,
                    ned[0], ned[1], ned[2], 0, 0, 0, 0, 0, 0, 0, 0)
-        if self._stream_sent < self._stream_set:
-            self.setpoint_latency_s.append(now() - self._stream_set)
-        self._stream_sent = now()
-        self.setpoints_sent += 1
 
     def _pump(self, duration: float) -> None:
         """Do I/O for ``duration`` seconds (at least once)."""

@@ -90,7 +90,8 @@ class IntakeMixin:
             suspended=self._authority.suspended, last_error=self._last_error,
             error_active=self._error_active, position_ned=self._position,
             battery_fraction=self._battery_fraction, voltage_v=self._voltage,
-            current_a=self._current, statustext=self._statustext, target_ned=self._stream,
+            current_a=self._current, statustext=self._statustext,
+            target_ned=self._setpoints.target,
             step=step, heartbeats=self._hb_count, preflight=self._preflight_state,
             preflight_problems=self._preflight_problems, failsafe=self._failsafe,
             failsafe_landing=self._failsafe_landing)
