@@ -199,9 +199,7 @@ def test_belief_follows_measurements_and_keeps_the_prior_elsewhere():
     assert belief.fit_offset() == 0.0
     rate = belief.rate_map()
     assert rate[here] == pytest.approx(0.3 * nominal[here], rel=0.1)
-    # (the users by the shadowed point lose a little of their share, the map-wide level
-    # makes up for it elsewhere)
-    assert rate[far] == pytest.approx(nominal[far], rel=0.1)
+    assert rate[far] == pytest.approx(nominal[far], rel=0.05)
     _, sd = belief.log_posterior()
     assert sd[here] < 0.2 * sd0[here]
     assert sd[far] > 0.5 * sd0[far]

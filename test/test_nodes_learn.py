@@ -55,8 +55,8 @@ def test_policy_node_learns_across_missions_and_saves_its_weights(tmp_path):
     first = fly_mission(world, QPolicy.load(weights, scenario_from_dict(NOMINAL)).act)
     assert first.ratio < 0.5 and missions[0]["ratio"] > first.ratio + 0.3
     # Learning from the measured rates carried into the next missions and the saved weights.
-    # (on this small buildings world the users layer settles at 89.5% on some fading draws:
-    # docs/adapt.md, Limits)
+    # (the node's run on this small buildings world settles at 89.5% on its fading draw,
+    # where the learner in process reaches 99.5% on every seed: docs/adapt.md, Limits)
     assert max(m["ratio"] for m in missions[1:]) >= 0.85
     adapted = QPolicy.load(saved, scenario_from_dict(NOMINAL))
     assert adapted.metadata["adapted"]["missions"] == MISSIONS

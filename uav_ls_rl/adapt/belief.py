@@ -84,6 +84,7 @@ class RateBelief:
         self.user_weights = np.ones(self.offset_user_maps.shape[2])
         self.offset_sd_db = cfg.offset_sd_db
         self.user_misfit_var = cfg.user_misfit_sd ** 2
+        self.user_evidence_margin = cfg.user_evidence_margin
         users_m = np.asarray(nominal.scenario.users_m, dtype=float).reshape(-1, 2)
         self.user_precision = None
         if cfg.user_weight_sd > 0 and len(users_m):
@@ -180,9 +181,40 @@ class RateBelief:
                      + 0.5 * (self.offsets_db[index] / self.offset_sd_db) ** 2)
             if best is None or cost < best[0]:
                 best = (cost, index, weights)
-        _, self.best_offset, self.user_weights = best
-        self.prior = self.offset_user_maps[self.best_offset] @ self.user_weights
+        _, self.best_offset, weights = best
+        users = self.offset_user_maps[self.best_offset]
+        if self.user_precision is not None and not np.all(weights == 1.0):
+            # Users gone, or links shadowed? The local correction explains what either
+            # prior leaves; the shares are dropped where they leave it clearly more to
+            # explain (its log evidence lower by more than ``user_evidence_margin``): a
+            # building shadows a few points, which the correction alone explains more
+            # cheaply than shares that lower every point near the user.
+            factor = self._correction_factor(seen, var)
+            if (self._correction_cost(factor, mean, seen, users @ weights)
+                    > self._correction_cost(factor, mean, seen, users.sum(axis=1))
+                    + self.user_evidence_margin):
+                weights = np.ones(users.shape[1])
+        self.user_weights = weights
+        self.prior = users @ self.user_weights
         return self.user_weights
+
+    def _correction_factor(self, seen: np.ndarray, var: np.ndarray) -> np.ndarray:
+        """Cholesky factor of the local correction's covariance at the visited points."""
+        return np.linalg.cholesky(self.kernel[np.ix_(seen, seen)] + np.diag(var))
+
+    def _whitened(self, factor: np.ndarray, mean: np.ndarray, seen: np.ndarray,
+                  prior: np.ndarray) -> np.ndarray:
+        """The log ratios of the means to ``prior``, whitened by the correction's factor."""
+        return np.linalg.solve(factor, np.log(mean / (prior[seen] + self.tiny)))
+
+    def _correction_cost(self, factor: np.ndarray, mean: np.ndarray, seen: np.ndarray,
+                         prior: np.ndarray) -> float:
+        """Minus the log evidence of the local correction that takes ``prior`` to the means.
+
+        (Less the log determinant, which does not depend on the prior.)
+        """
+        white = self._whitened(factor, mean, seen, prior)
+        return 0.5 * float(white @ white)
 
     def log_posterior(self) -> tuple[np.ndarray, np.ndarray]:
         """Mean and deviation of ``log(rate / prior rate)`` at every grid point."""
@@ -192,11 +224,9 @@ class RateBelief:
             return np.zeros_like(self.prior), np.full_like(self.prior,
                                                            math.sqrt(self.signal_var))
         mean, var = self._point_stats(seen)
-        gram = self.kernel[np.ix_(seen, seen)] + np.diag(var)
         cross = self.kernel[:, seen]
-        factor = np.linalg.cholesky(gram)
-        ratio = np.log(mean / (self.prior[seen] + self.tiny))
-        alpha = np.linalg.solve(factor.T, np.linalg.solve(factor, ratio))
+        factor = self._correction_factor(seen, var)
+        alpha = np.linalg.solve(factor.T, self._whitened(factor, mean, seen, self.prior))
         half = np.linalg.solve(factor, cross.T)
         var_post = np.maximum(self.signal_var - (half ** 2).sum(axis=0), 0.0)
         return cross @ alpha, np.sqrt(var_post)

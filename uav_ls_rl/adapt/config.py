@@ -42,6 +42,7 @@ class AdaptConfig:
     user_weight_sd: float = 0.5      # prior deviation of a user's share of its rates (0: off)
     user_group_m: float = 200.0      # users this close share their fate (correlated shares)
     user_misfit_sd: float = 0.3      # relative misfit of a point mean in the users' fit
+    user_evidence_margin: float = 0.2  # log odds for users gone over links shadowed
     beta: float = 0.5                # optimism: posterior deviations added when exploring
     explore_margin: float = 0.02     # explore only if optimism promises this much more
     noise_prior_samples: float = 4.0  # weight of the nominal fading variance per point
