@@ -244,9 +244,12 @@ def test_reboot_mid_mission_waits_for_resume(px4, launch, probe):  # noqa: F811
     probe.send(*goal, ALT)
     probe.wait(lambda: (probe.states[-1].x_m, probe.states[-1].y_m) == goal, 30,
                f"the state at {goal}")
+    seen = len(probe.diagnostics)
     px4.reboot()   # SIH starts again at home, on the ground
-    probe.wait(lambda: probe.diagnostics[-1].level == DiagnosticStatus.WARN
-               and "after a link loss" in probe.diagnostics[-1].message, 60,
+    # Suspended, whichever the bridge noticed first: the link loss, or the rebooted
+    # vehicle's mode or disarmed state.
+    probe.wait(lambda: any(s.level == DiagnosticStatus.WARN and s.message.startswith("suspended:")
+                           for s in probe.diagnostics[seen:]), 60,
                "diagnostics WARN: suspended after the reboot")
     monitor = Px4Monitor(px4.monitor_url)
     try:
