@@ -27,13 +27,15 @@ ARGUMENTS = {
     "seed": ("int", "fleet_channel_node fading seed"),
     "step_period_s": ("float", "uav_sim_node: 0 steps at once, > 0 paces in real time"),
     "frame_id": ("str", "frame of the published poses, paths, markers and waypoints"),
+    "min_subscribers": ("int", "fleet_policy_node: first command once uav/cmd has this many "
+                        "subscribers (more to let observers see every command)"),
 }
 #: The executables started, with the launch arguments each receives as parameters.
 NODES = {
     "reservation_node": ("scenario", "uavs"),
     "fleet_channel_node": ("scenario", "uavs", "expected", "seed"),
     "uav_sim_node": ("scenario", "step_period_s", "frame_id"),
-    "fleet_policy_node": ("scenario", "planner", "weights", "frame_id"),
+    "fleet_policy_node": ("scenario", "planner", "weights", "frame_id", "min_subscribers"),
 }
 #: One of each per UAV, in its namespace; the others serve the fleet from the root.
 PER_UAV = ("uav_sim_node", "fleet_policy_node")

@@ -205,14 +205,15 @@ def generate_launch_description():
 def _fly_fleet_launch(install, tmp_path, model, reference, *arguments):
     """Launch ``fleet.launch.py uavs:=2`` on fleet_two; check tallies and separation.
 
-    The simulators pace their steps, so that the observer, matched while the nodes start,
-    sees the first state on a loaded machine too.
+    Each policy waits for two subscribers of its ``uav/cmd`` (its simulator and the
+    observer), so the observer sees the first command and answer on a loaded machine too.
     """
     from uav_ls_rl.nodes.fleet_observer import FleetObserving
     domain = free_domain()
     with FleetObserving(domain, model) as observer, \
             Launched(install, domain, tmp_path, "fleet.launch.py", "uavs:=2",
                      f"scenario:={FLEET_TWO}", "expected:=true", "step_period_s:=0.2",
+                     "min_subscribers:=2",
                      *arguments) as launched:
         launched.wait_for(lambda: observer.done and observer.complete, 120, "the fleet's end")
         tallies = launched.wait_for(lambda: len(re.findall(
