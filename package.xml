@@ -4,7 +4,7 @@
   <name>uav_ls_rl</name>
   <!-- The one place of the version: setup.py and uav_ls_rl.__version__ read it. -->
   <version>0.1.0</version>
-  <description>UAV-mounted base station with landing spots: mission model, exact optimum, DQN trainer and ROS 2 nodes (simulated UAV, channel, policy, MAVLink bridge).</description>
+  <description>UAV-mounted base station with landing spots: mission model, exact optimum, DQN trainer and ROS 2 nodes (simulated UAV, channel, policy, MAVLink bridge, recorder, fleet).</description>
   <maintainer email="uav-ls-rl@example.org">uav_ls_rl authors</maintainer>
   <license>Apache-2.0</license>
 

@@ -1,6 +1,6 @@
 # Copyright 2026 The uav_ls_rl authors
 # SPDX-License-Identifier: Apache-2.0
-"""ament_python package: core library, the ``uav-ls-rl`` command and five ROS 2 nodes."""
+"""ament_python package: core library, the ``uav-ls-rl`` command and the ROS 2 nodes."""
 
 import xml.etree.ElementTree as ElementTree
 from glob import glob

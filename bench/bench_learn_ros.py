@@ -5,7 +5,7 @@
 1. For each pair of ``bench_adapt.py``: ``uav-ls-rl demo --learn --json`` (three node
    processes over DDS) and the in-process adaptation, same seed and missions; the
    per-mission shares of the true optimum side by side, and the decision latency that
-   ``policy_node`` logs for each mission (learning on).
+   ``policy_node`` reports for each mission (learning on; its ``~/mission_report``).
 2. The same ``demo`` without ``--learn`` (one mission, learning off) for its latency.
 3. In process: decisions timed while :class:`OnlineLearner` learns in its background
    thread (the worst case: a next mission started before learning is over).
@@ -53,7 +53,8 @@ def ros_vs_adapt(pair: str, seed: int, missions: int, cache: Path, pairs: Path) 
     ros = json.loads(done.stdout)
     local = bench_adapt.run_one(pair, "model", seed, missions, weights)
     for k, entry in enumerate(ros["missions"]):
-        p50, p99 = _P99.search(entry["policy_node"]).groups()
+        report = entry["mission_report"]
+        p50, p99 = report["latency_p50_ms"], report["latency_p99_ms"]
         print(f"| {pair} | {k + 1} | {100 * entry['ratio']:.1f}% | "
               f"{100 * local['ratios'][k]:.1f}% | {p50} | {p99} |", flush=True)
     print(f"| {pair} | final | {100 * ros['final']['ratio']:.1f}% | "

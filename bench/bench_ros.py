@@ -3,13 +3,15 @@
 """Benchmark of the ROS 2 closed loop over DDS (not a test): steps/s and decision latency.
 
 Each mission runs ``uav_sim_node``, ``channel_node`` (expected rates) and ``policy_node``
-as separate processes on a private domain (``--observer`` adds the demo's subscriber to
-every topic, which costs CPU on a small machine). Reported:
+as separate processes on a private domain; the bench subscribes only to ``policy_node``'s
+latched ``~/mission_report`` (``--observer`` adds the demo's subscriber to every topic,
+which costs CPU on a small machine). Reported, from the report's values:
 
-- closed loop steps/s: steps over the time from the first step's state to the last one,
-  as ``uav_sim_node`` logs it (sim step -> state -> policy -> command -> sim ...);
+- closed loop steps/s (``loop_steps_per_s``): steps over the time from the first step's
+  state to the last one, as ``policy_node`` receives them (sim step -> state -> policy ->
+  command -> sim ...);
 - decision latency in ``policy_node`` (``/uav/state`` callback entered -> ``/uav/cmd``
-  and ``/uav/waypoint`` published), p50/p99 as the node logs them.
+  and ``/uav/waypoint`` published): ``latency_p50_ms`` and ``latency_p99_ms``.
 
 By default the mission is the paper's Fig. 3 scenario with a 10x battery and untrained
 weights (a longer mission, ~320 decisions); ``--scenario`` / ``--weights`` fly others.
@@ -20,8 +22,6 @@ Run: ``python bench/bench_ros.py [--missions 3]`` (prints a Markdown table).
 from __future__ import annotations
 
 import argparse
-import contextlib
-import re
 import tempfile
 import time
 from pathlib import Path
@@ -30,9 +30,10 @@ import numpy as np
 import yaml
 
 from uav_ls_rl.domains import DEMO_DOMAINS
+from uav_ls_rl.mission import MissionModel
 from uav_ls_rl.nodes.harness import (NodeGroup, Observing, params_file, start_mission,
                                      wait_until)
-from uav_ls_rl.mission import MissionModel
+from uav_ls_rl.nodes.mission_report import report_values
 from uav_ls_rl.scenario import load_scenario, resolve_scenario_path
 
 
@@ -51,37 +52,40 @@ def untrained_weights(path: Path, scenario_path: Path) -> Path:
     return path
 
 
+def start_unobserved(group: NodeGroup, watcher, params: dict, deadline: float) -> None:
+    """Start the nodes one at a time, as ``start_mission`` does, each once the graph lists it.
+
+    ``watcher`` subscribes to none of the mission's topics, so it only reads the graph:
+    the loop runs without a fourth process receiving every message.
+    """
+    for name, topic in (("uav_sim_node", "uav/state"), ("channel_node", "step_sum_rate"),
+                        ("policy_node", None)):
+        group.start(name, params[name], params_file())
+        if topic is not None:
+            wait_until(group, deadline, f"{name} did not come up",
+                       lambda: watcher.count_publishers(topic) > 0)
+
+
 def fly_one(scenario_path: Path, weights: Path, domain: int, log_dir: Path,
             observe: bool) -> dict:
-    """One mission over DDS; its timings from the nodes' logs (and the observer's)."""
+    """One mission over DDS; its figures from ``policy_node``'s report (and the observer's)."""
     model = MissionModel(load_scenario(scenario_path))
     params = {"uav_sim_node": {"scenario": scenario_path},
               "channel_node": {"scenario": scenario_path, "expected": True},
               "policy_node": {"scenario": scenario_path, "weights": weights}}
-    with contextlib.ExitStack() as stack:
-        observer = None
+    with Observing(domain, model, topics=None if observe else ()) as (observer, _):
+        with NodeGroup(domain, log_dir) as group:
+            deadline = time.monotonic() + 120
+            (start_mission if observe else start_unobserved)(group, observer, params, deadline)
+            wait_until(group, deadline, "the mission did not end and get reported",
+                       lambda: 1 in observer.reports)
+        report = report_values(observer.reports[1])
+        run = {"steps": int(report["steps"]), "steps_per_s": float(report["loop_steps_per_s"]),
+               "node_p50": float(report["latency_p50_ms"]),
+               "node_p99": float(report["latency_p99_ms"])}
         if observe:
-            observer, _ = stack.enter_context(Observing(domain, model))
-        group = stack.enter_context(NodeGroup(domain, log_dir))
-        deadline = time.monotonic() + 120
-        if observe:
-            start_mission(group, observer, params, deadline)
-        else:   # one at a time, as start_mission does, each once it is up
-            for name in ("uav_sim_node", "channel_node", "policy_node"):
-                node = group.start(name, params[name], params_file())
-                wait_until(group, deadline, f"{name} did not come up",
-                           lambda: f"[{name}]: scenario" in node.output())
-        sim, policy = group.nodes[0], group.nodes[-1]
-        wait_until(group, deadline, "the mission did not end",
-                   lambda: "mission done:" in policy.output())
-        sim_line, policy_line = sim.output(), policy.output()
-    loop = re.search(r"after (\d+) steps.*, (\d+) steps/s", sim_line)
-    node = re.search(r"p50 ([0-9.]+) ms p99 ([0-9.]+) ms", policy_line)
-    run = {"steps": int(loop.group(1)), "steps_per_s": float(loop.group(2)),
-           "node_p50": float(node.group(1)), "node_p99": float(node.group(2))}
-    if observe:
-        result, _, elapsed = observer.result()
-        run["observed_steps_per_s"] = (result.steps - 1) / elapsed
+            result, _, elapsed = observer.result()
+            run["observed_steps_per_s"] = (result.steps - 1) / elapsed
     return run
 
 
@@ -122,7 +126,7 @@ def main() -> None:
           f" | value |")
     print("|---|---|")
     rates = [r["steps_per_s"] for r in runs]
-    print(f"| steps/s at uav_sim_node (median, min) | {np.median(rates):.0f}, {min(rates):.0f} |")
+    print(f"| steps/s at policy_node (median, min) | {np.median(rates):.0f}, {min(rates):.0f} |")
     if args.observer:
         print(f"| steps/s seen by the observer (median) | "
               f"{np.median([r['observed_steps_per_s'] for r in runs]):.0f} |")

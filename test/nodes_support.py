@@ -147,7 +147,8 @@ def read_recording(path) -> list[tuple[str, object]]:
 
 def retally(path, namespace: str, model) -> tuple[float, int, set]:
     """Collected data, states and topics of a recording, from its uav/state and step_sum_rate."""
-    from uav_ls_rl.nodes.messages import answer_from_msg, DataTally, state_from_msg
+    from uav_ls_rl.nodes.messages import answer_from_msg, state_from_msg
+    from uav_ls_rl.nodes.tally import DataTally
     tally, topics, states = DataTally.of(model), set(), 0
     for topic, msg in read_recording(path):
         topics.add(topic)

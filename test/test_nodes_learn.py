@@ -49,6 +49,8 @@ def test_policy_node_learns_across_missions_and_saves_its_weights(tmp_path):
     # Each mission's line is the message of policy_node's report (~/mission_report).
     assert all(re.match(r"collected [\d.]+ bit/Hz over \d+ steps", m["policy_node"])
                for m in missions), missions
+    assert [(m["mission_report"]["mission"], m["mission_report"]["learning"])
+            for m in missions] == [(str(k), "adapted") for k in range(1, MISSIONS + 1)]
     # Mission 1 flies the prior's plan, re-planned as the rates arrive: not the untrained
     # weights' mission.
     world = World(scenario_from_dict(TRUE))

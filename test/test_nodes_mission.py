@@ -39,7 +39,8 @@ def mission(tmp_path_factory):
     from uav_ls_rl.policy import QPolicy
 
     tmp = tmp_path_factory.mktemp("mission")
-    weights = make_weights(tmp / "weights.pt", SCENARIO, seed=3)
+    (tmp / "run").mkdir()   # the policy gets the folder, as ``train --out`` writes it
+    weights = make_weights(tmp / "run" / "policy.pt", SCENARIO, seed=3)
     scenario = load_scenario(SCENARIO)
     model = MissionModel(scenario)
     policy = QPolicy.load(weights, scenario)
@@ -47,14 +48,14 @@ def mission(tmp_path_factory):
     path = str(resolve_scenario_path(SCENARIO))
     params = {"uav_sim_node": {"scenario": path},
               "channel_node": {"scenario": path, "expected": True},
-              "policy_node": {"scenario": path, "weights": weights}}
+              "policy_node": {"scenario": path, "weights": weights.parent}}
     with Observing(domain, model) as (observer, _):
         group = NodeGroup(domain, tmp)
         try:
             start_mission(group, observer, params, time.monotonic() + 30)
             policy_node = group.nodes[-1]
             wait_for(lambda: observer.done, 30, "the done state")
-            wait_for(lambda: "mission done:" in policy_node.output(), 10, "the policy's tally")
+            wait_for(lambda: 1 in observer.reports, 10, "the policy's mission report")
             cmd_pub = observer.create_publisher(UInt8, "/uav/cmd", RELIABLE)
             yield SimpleNamespace(observer=observer, group=group, model=model, policy=policy,
                                   weights=weights, policy_node=policy_node, cmd_pub=cmd_pub,
@@ -92,7 +93,7 @@ def test_the_mission_report_is_latched_and_says_what_the_tally_says(mission):
     observer = mission.observer
     wait_for(lambda: 1 in observer.reports, 10, "the mission report")
     report, values = observer.reports[1], report_values(observer.reports[1])
-    result, _, _ = observer.result()
+    result, _, elapsed = observer.result()
     assert (report.name, report.level) == ("policy_node: mission 1", DiagnosticStatus.OK)
     logged = re.search(r"mission done: (.*)$", mission.policy_node.output(), re.M).group(1)
     assert report.message == logged.strip()
@@ -101,6 +102,8 @@ def test_the_mission_report_is_latched_and_says_what_the_tally_says(mission):
     assert int(values["steps"]) == int(values["paired_steps"]) == result.steps
     assert float(values["collected_bit_per_hz"]) == result.collected_data   # the same answers
     assert int(values["decisions"]) == result.steps - 1   # the first waits for the gate
+    loop_s = (result.steps - 1) / float(values["loop_steps_per_s"])   # the same states' times
+    assert abs(loop_s - elapsed) < 0.5 * max(loop_s, elapsed) + 0.25, (loop_s, elapsed)
     late = []   # a reader that joins after the mission: transient local hands it the report
     observer.create_subscription(DiagnosticStatus, "/policy_node/mission_report", late.append,
                                  LATCHED_QUEUE)

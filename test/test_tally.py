@@ -9,9 +9,9 @@ import math
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from uav_ls_rl.nodes.messages import (AHEAD_STEPS, Answer, answer_from_msg, answer_to_msg,
-                                      DataTally, MAX_CHANNELS, state_from_msg, state_to_msg,
-                                      tally_report, UavState)
+from uav_ls_rl.nodes.messages import (Answer, answer_from_msg, answer_to_msg, state_from_msg,
+                                      state_to_msg, UavState)
+from uav_ls_rl.nodes.tally import AHEAD_STEPS, DataTally, MAX_CHANNELS, tally_report
 
 #: Depth of the simulator's latched ``/uav/state`` history (``LATCHED`` in nodes.common).
 HISTORY = 10

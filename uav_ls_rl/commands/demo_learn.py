@@ -52,12 +52,13 @@ def run_learning(args, nominal_path: Path) -> int:
     log_dir = Path(tempfile.mkdtemp(prefix="uav_ls_rl_demo_"))
     try:
         from uav_ls_rl.nodes.learning_run import fly_missions
-        flown, policy_lines = fly_missions(world, domain, node_params, log_dir, args.missions,
-                                           args.timeout, progress=not args.json)
+        flown, reports = fly_missions(world, domain, node_params, log_dir, args.missions,
+                                      args.timeout, progress=not args.json)
     except BaseException:
         print(f"demo: node logs kept in {log_dir}", file=sys.stderr)
         raise
     shutil.rmtree(log_dir, ignore_errors=True)
+    from uav_ls_rl.nodes.mission_report import report_values
     from uav_ls_rl.policy import read_metadata
     saved_missions = (read_metadata(save).get("adapted", {}).get("missions")
                       if save.is_file() else None)
@@ -68,8 +69,9 @@ def run_learning(args, nominal_path: Path) -> int:
     final = fly_mission(world, QPolicy.load(save, nominal).act) if save.is_file() else None
     out = {"scenario": nominal.name, "world": true.name, "seed": args.seed,
            "optimal": world.optimal_data,
-           "missions": [{"mission": k + 1, **f.to_json(), "policy_node": line}
-                        for k, (f, line) in enumerate(zip(flown, policy_lines))],
+           "missions": [{"mission": k + 1, **f.to_json(), "policy_node": r.message,
+                         "mission_report": report_values(r)}
+                        for k, (f, r) in enumerate(zip(flown, reports))],
            "final": final.to_json() if final is not None else None,
            "final_adapted": saved_missions == args.missions, "weights": str(save)}
     if args.json:

@@ -1,6 +1,6 @@
 # Copyright 2026 The uav_ls_rl authors
 # SPDX-License-Identifier: Apache-2.0
-"""When ``policy_node`` may command: one commander only, and not before the graph is ready.
+"""When ``policy_node`` may command: one commander, not before the graph is ready, fresh states.
 
 A command published before ``/uav/cmd`` matches the simulator's subscription is lost (the
 topic is volatile) and the mission would stall; a ``step_sum_rate`` answer sent before the
@@ -9,7 +9,8 @@ running mission gets the simulator's latched history as one burst and must answe
 the newest state, so the gate also waits until ``/uav/state`` has been quiet for
 :data:`HISTORY_SETTLE_S`. Two commanders would both answer every state (twice the
 commands, the shield of each defeated by the other's moves), so while another node
-publishes on ``/uav/cmd`` the policy sends nothing.
+publishes on ``/uav/cmd`` the policy sends nothing. Without a state for a while it says
+so once, and again when states come back.
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ HISTORY_SETTLE_S = 0.2
 
 
 class CommandGate:
-    """The start gate and the one-commander rule of a node's ``/uav/cmd`` publisher."""
+    """The start gate, the one-commander rule and the state watchdog of ``/uav/cmd``."""
 
     def __init__(self, node, cmd_pub, answer_sub, min_subscribers: int,
                  channel_wait_s: float):
@@ -30,6 +31,28 @@ class CommandGate:
         self.min_subscribers, self.channel_wait_s = min_subscribers, channel_wait_s
         self.open = False
         self.blocked = False   # another commander is on /uav/cmd
+        self.stale = False     # no /uav/state for the watchdog's timeout
+        self.last_state = time.monotonic()      # the newest well-formed state's arrival
+        self.first_state: float | None = None  # the first state's that waited for the gate
+
+    def state_arrived(self) -> None:
+        """Feed the watchdog with a well-formed state."""
+        self.last_state = time.monotonic()
+        if self.stale:
+            self.stale = False
+            self.node.get_logger().info("/uav/state is back: commanding again")
+
+    def hold(self) -> None:
+        """A state waits for the gate to open (the channel wait counts from the first)."""
+        if self.first_state is None:
+            self.first_state = time.monotonic()
+
+    def watch(self, timeout_s: float) -> None:
+        """Warn once when no state arrived for ``timeout_s``."""
+        if not self.stale and time.monotonic() - self.last_state > timeout_s:
+            self.stale = True
+            self.node.get_logger().warn(f"no /uav/state for {timeout_s:g} s: stopped "
+                                        f"commanding until a state arrives")
 
     def other_commanders(self) -> bool:
         """Whether another node publishes on ``/uav/cmd``; log each change loudly."""
@@ -49,19 +72,15 @@ class CommandGate:
                                         f"again")
         return self.blocked
 
-    def ready(self, last_state: float, first_state: float) -> bool:
-        """Whether the first command may go now; opens the gate for good once it may.
-
-        ``last_state`` and ``first_state``: monotonic times of the newest and the first
-        state received while waiting.
-        """
-        if time.monotonic() - last_state < HISTORY_SETTLE_S or self.other_commanders():
+    def ready(self) -> bool:
+        """Whether the first command may go now; opens the gate for good once it may."""
+        if time.monotonic() - self.last_state < HISTORY_SETTLE_S or self.other_commanders():
             return False
         if self.cmd_pub.get_subscription_count() < self.min_subscribers:
             return False
         matched = self.answer_sub.get_publisher_count()
         if matched == 0 or matched < self.node.count_publishers(self.answer_sub.topic_name):
-            if time.monotonic() - first_state < self.channel_wait_s:
+            if time.monotonic() - self.first_state < self.channel_wait_s:
                 return False   # every answerer the graph lists must be heard from step 1
             if matched == 0:
                 self.node.get_logger().warn("no channel answers on step_sum_rate: collected "

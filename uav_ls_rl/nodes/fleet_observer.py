@@ -20,8 +20,8 @@ from uav_ls_rl.fleet_steps import FleetSteps
 from uav_ls_rl.mission import MissionResult
 from uav_ls_rl.nodes.common import LATCHED_QUEUE, RELIABLE_QUEUE
 from uav_ls_rl.nodes.fleet_wire import FLEET_ANSWERS, RESERVE_SERVICE, uav_namespace
-from uav_ls_rl.nodes.messages import (answer_from_msg, DataTally, grid_point, spent_of,
-                                      state_from_msg)
+from uav_ls_rl.nodes.messages import answer_from_msg, grid_point, spent_of, state_from_msg
+from uav_ls_rl.nodes.tally import DataTally
 
 
 class FleetObserver(Node):

@@ -32,8 +32,8 @@ from uav_ls_rl.mission import NUM_ACTIONS
 from uav_ls_rl.nodes.common import (DEFAULT_SCENARIO, declare, LATCHED_QUEUE, RELIABLE,
                                     RELIABLE_QUEUE, RepeatedWarning, run)
 from uav_ls_rl.nodes.fleet_wire import request_to_srv, RESERVE_SERVICE, uav_namespace
-from uav_ls_rl.nodes.messages import (answer_from_msg, DataTally, grid_point, spent_of,
-                                      state_from_msg, tally_report)
+from uav_ls_rl.nodes.messages import answer_from_msg, grid_point, spent_of, state_from_msg
+from uav_ls_rl.nodes.tally import DataTally, tally_report
 from uav_ls_rl.scenario import load_fleet
 
 

@@ -32,9 +32,12 @@ def _learned(observer, mission: int) -> bool:
 
 def fly_missions(world, domain: int, node_params: dict, log_dir, missions: int,
                  timeout_s: float, progress: bool = True):
-    """Start the nodes, fly the missions, start each next one once the policy has learned."""
+    """Start the nodes, fly the missions, start each next one once the policy has learned.
+
+    Returns each mission's :class:`Flown` and ``policy_node``'s final report of it.
+    """
     model = world.model
-    flown, policy_lines = [], []
+    flown, reports = [], []
     with Observing(domain, model, topics=FOLLOWED_TOPICS) as (observer, _):
         client = observer.create_client(Trigger, "/uav_sim_node/start_mission")
         with NodeGroup(domain, log_dir) as group:
@@ -52,7 +55,7 @@ def fly_missions(world, domain: int, node_params: dict, log_dir, missions: int,
                                        [s.landed for s in states[1:]],
                                        points[-1] == model.final)
                 flown.append(Flown(result, world.ratio(result)))
-                policy_lines.append(observer.reports[k].message)
+                reports.append(observer.reports[k])
                 if progress:
                     print(f"  mission {k}: {100 * flown[-1].ratio:.1f}% of the optimum",
                           flush=True)
@@ -65,4 +68,4 @@ def fly_missions(world, domain: int, node_params: dict, log_dir, missions: int,
                 wait_until(group, deadline, "~/start_mission did not answer", future.done)
                 if not future.result().success:
                     raise NodeFailed(f"~/start_mission refused: {future.result().message}")
-    return flown, policy_lines
+    return flown, reports

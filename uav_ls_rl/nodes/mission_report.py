@@ -2,9 +2,10 @@
 # SPDX-License-Identifier: Apache-2.0
 """``policy_node``'s tally of a mission and its report on the latched ``~/mission_report``.
 
-:class:`MissionTally` is the node's side of the wire: it decodes the channel's answers
+:class:`MissionTally` is the node's record of one mission: it decodes the channel's answers
 into a :class:`DataTally`, warns about dropped answers, channels answering at once and
-foreign ``sum_rate`` publishers, and at the end makes the report.
+foreign ``sum_rate`` publishers, times the decisions and the loop, knows when the mission
+may be reported (every answer in, or ``tally_wait_s`` after the last) and makes the report.
 
 The report is one ``diagnostic_msgs/DiagnosticStatus`` per mission:
 topic ``~/mission_report`` (``/policy_node/mission_report`` in the root namespace,
@@ -12,9 +13,11 @@ topic ``~/mission_report`` (``/policy_node/mission_report`` in the root namespac
 (depth 10): a subscriber that joins after the mission still gets the last reports.
 ``name`` is ``policy_node: mission K``; ``level`` OK, or WARN for an INCOMPLETE or
 CONFLICT tally or failed learning; ``message`` the text of the ``mission done:`` log line;
-``values`` (strings) the figures under :data:`KEYS`. With ``learn`` the report of mission K
-is published twice: at its end with ``learning: learning``, and once learning from it
-ended with ``adapted`` or ``failed`` and the learner's line in ``learning_report``.
+``values`` (strings) the figures under :data:`KEYS` (``loop_steps_per_s``: the states'
+rate as the node received them, from the first step's to the last). With ``learn`` the
+report of mission K is published twice: at its end with ``learning: learning``, and once
+learning from it ended with ``adapted`` or ``failed`` and the learner's line in
+``learning_report``.
 """
 
 from __future__ import annotations
@@ -24,20 +27,22 @@ import time
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 
-from uav_ls_rl.nodes.messages import answer_from_msg, DataTally, longest_mission, tally_report
+from uav_ls_rl.nodes.messages import answer_from_msg
+from uav_ls_rl.nodes.tally import DataTally, longest_mission, tally_report
 
 #: The report's topic relative to the mission's namespace (the node's ``~/mission_report``).
 REPORT_TOPIC = "policy_node/mission_report"
 #: The report's values: the collected data, the steps flown and covered, the tally's state,
 #: the decision latency and where learning from the mission stands.
 KEYS = ("mission", "collected_bit_per_hz", "steps", "paired_steps", "complete", "conflict",
-        "decisions", "latency_p50_ms", "latency_p99_ms", "learning", "learning_report")
+        "decisions", "latency_p50_ms", "latency_p99_ms", "loop_steps_per_s", "learning",
+        "learning_report")
 #: ``learning``: off (no learn), learning (in the background), adapted, failed.
 LEARNING = ("off", "learning", "adapted", "failed")
 
 
 class MissionTally(DataTally):
-    """One mission's tally as ``policy_node`` keeps it, with the warnings a user must see.
+    """One mission's record as ``policy_node`` keeps it, with the warnings a user must see.
 
     ``warnings``: the node's two :class:`RepeatedWarning` for malformed and dropped answers.
     """
@@ -49,6 +54,21 @@ class MissionTally(DataTally):
         self.last_rate = 0.0   # monotonic time of the newest tallied answer
         self.sum_rate_intruders, self.conflict_warned = 0, False
         self.closed = False    # reported: later answers are not tallied
+        self.done_at: float | None = None   # monotonic time the done state arrived
+        self.latency_s: list[float] = []     # each timed decision's latency
+        self.first_step = self.newest_step = None   # (step, arrival) of states past step 0
+
+    def add_state(self, step: int) -> None:
+        """Count a received state and time the loop from the first step's state."""
+        super().add_state(step)
+        if step >= 1 and (self.newest_step is None or step > self.newest_step[0]):
+            self.newest_step = (step, time.monotonic())
+            self.first_step = self.first_step or self.newest_step
+
+    def due(self, wait_s: float) -> bool:
+        """Whether the done mission may be reported: every answer in, or ``wait_s`` since."""
+        return self.done_at is not None and (
+            self.complete or time.monotonic() - max(self.done_at, self.last_rate) >= wait_s)
 
     def on_answer(self, msg):
         """Tally one ``step_sum_rate`` message: its answer, None if malformed, dropped or late."""
@@ -81,12 +101,20 @@ class MissionTally(DataTally):
                 f"their rates are not tallied (only step_sum_rate is): CONFLICT")
         self.sum_rate_intruders = max(self.sum_rate_intruders, extra)
 
-    def report(self, mission: int, latency_s: list[float], learning: str) -> DiagnosticStatus:
+    def steps_per_s(self) -> float:
+        """The loop's rate: steps over the time from the first step's state to the newest."""
+        if self.newest_step is None or self.newest_step == self.first_step:
+            return float("nan")
+        (first, t0), (newest, t1) = self.first_step, self.newest_step
+        return (newest - first) / max(t1 - t0, 1e-9)
+
+    def report(self, mission: int, learning: str) -> DiagnosticStatus:
         """The mission's report; its warnings and ``mission done:`` line are logged."""
         self.closed = True
         self.check_sum_rate(settled=True)
-        report, warnings = mission_report(self.node.get_name(), mission, self,
-                                          latency_s, self.sum_rate_intruders, learning)
+        report, warnings = mission_report(self.node.get_name(), mission, self, self.latency_s,
+                                          self.sum_rate_intruders, learning,
+                                          self.steps_per_s())
         for warning in warnings:
             self.node.get_logger().warn(warning)
         self.node.get_logger().info(f"mission done: {report.message}")
@@ -94,8 +122,8 @@ class MissionTally(DataTally):
 
 
 def mission_report(node_name: str, mission: int, tally: DataTally, latency_s: list[float],
-                   sum_rate_intruders: int, learning: str) -> tuple[DiagnosticStatus,
-                                                                    list[str]]:
+                   sum_rate_intruders: int, learning: str,
+                   steps_per_s: float = float("nan")) -> tuple[DiagnosticStatus, list[str]]:
     """The report of a finished mission, and the tally's warnings to log."""
     warnings, gap = tally_report(tally, sum_rate_intruders)
     lat_ms = np.array(latency_s or [float("nan")]) * 1e3
@@ -109,7 +137,8 @@ def mission_report(node_name: str, mission: int, tally: DataTally, latency_s: li
               "steps": tally.steps, "paired_steps": tally.paired_steps,
               "complete": tally.complete, "conflict": tally.conflict or sum_rate_intruders > 0,
               "decisions": len(latency_s), "latency_p50_ms": f"{p50:.3f}",
-              "latency_p99_ms": f"{p99:.3f}", "learning": learning, "learning_report": ""}
+              "latency_p99_ms": f"{p99:.3f}", "loop_steps_per_s": f"{steps_per_s:.1f}",
+              "learning": learning, "learning_report": ""}
     status.values = [KeyValue(key=k, value=str(v).lower() if isinstance(v, bool) else str(v))
                      for k, v in values.items()]
     return status, warnings

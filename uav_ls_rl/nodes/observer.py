@@ -16,8 +16,9 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.node import Node
 
 from uav_ls_rl.nodes.common import LATCHED_QUEUE, RELIABLE_QUEUE
-from uav_ls_rl.nodes.messages import answer_from_msg, DataTally, grid_point, state_from_msg
+from uav_ls_rl.nodes.messages import answer_from_msg, grid_point, state_from_msg
 from uav_ls_rl.nodes.mission_report import REPORT_TOPIC, report_values
+from uav_ls_rl.nodes.tally import DataTally
 from uav_ls_rl.nodes.topics import message_class, TOPICS
 
 

@@ -3,14 +3,12 @@
 """``policy_node``: the trained Q-network deciding each move from ``/uav/state``.
 
 On every state that is not ``done`` it publishes the action on ``/uav/cmd`` and the grid
-point it leads to on ``/uav/waypoint``; it sends nothing before the graph is ready or while
-another node commands (:class:`CommandGate`), and warns and waits without a state for
-``state_timeout_s``. It tallies the channel's answers on ``step_sum_rate`` by step and at
-``done`` logs and publishes the mission's report on the latched ``~/mission_report``
-(:mod:`uav_ls_rl.nodes.mission_report`). With ``learn`` it re-plans within a mission as the
-rates arrive, adapts its policy after each mission from the rates it measured
-(:mod:`uav_ls_rl.nodes.policy_learning`, shield always on), saves the weights to
-``save_weights`` and flies the next mission with it.
+point it leads to on ``/uav/waypoint``, when :class:`CommandGate` lets it (the graph ready,
+no other commander, states fresh). :class:`MissionTally` sums the channel's answers on
+``step_sum_rate`` by step; at ``done`` the mission's report goes out on the latched
+``~/mission_report``. With ``learn`` :class:`PolicyLearning` re-plans within a mission,
+adapts the policy after it (shield always on), saves it to ``save_weights`` and flies the
+next mission with it.
 """
 
 from __future__ import annotations
@@ -41,8 +39,8 @@ class PolicyNode(Node):
         super().__init__("policy_node")
         scenario = load_scenario(declare(
             self, "scenario", DEFAULT_SCENARIO, "scenario YAML path or shipped name"))
-        weights = declare(self, "weights", "",
-                          "weights file; empty: the shipped weights matching the scenario")
+        weights = declare(self, "weights", "", "weights file or train output folder; "
+                          "empty: the shipped weights matching the scenario")
         self.shield = declare(self, "shield", True,
                               "only take actions after which the final point stays reachable")
         self.timeout_s = declare(self, "state_timeout_s", 5.0,
@@ -59,7 +57,7 @@ class PolicyNode(Node):
             "step_sum_rate publisher (the channel) so that the tally is complete", 0.0, 60.0)
         self.frame_id = declare(self, "frame_id", "map",
                                 "frame of the published waypoints")
-        learn = declare(self, "learn", False, "adapt the policy from the measured /sum_rate "
+        learn = declare(self, "learn", False, "adapt the policy from the measured rates "
                         "after each mission and fly the next mission with it")
         save_weights = declare(self, "save_weights", "", "with learn: write the adapted "
                                "weights here (atomically) after each mission; empty: do not")
@@ -69,9 +67,9 @@ class PolicyNode(Node):
             check_writable(save_weights, "save_weights file")
         import torch
 
-        from uav_ls_rl.policy import QPolicy  # torch is heavy: only the policy node needs it
+        from uav_ls_rl.policy import QPolicy, resolve_weights  # torch: only this node needs it
         torch.set_num_threads(1)  # one small forward pass per step: threads only add latency
-        self.policy = QPolicy.load(weights or None, scenario)
+        self.policy = QPolicy.load(resolve_weights(weights or None), scenario)
         self.model = self.policy.model
         self.report_pub = self.create_publisher(DiagnosticStatus, "~/mission_report", LATCHED)
         self.learner = None
@@ -80,13 +78,10 @@ class PolicyNode(Node):
             self.learner = PolicyLearning(self, scenario, self.policy, learn_seed,
                                           save_weights or None, self.report_pub.publish)
             self.shield = True
-        self.missions = 0
-        self.last_state = time.monotonic()
-        self.stale = self.finished = False
-        self.first_state: float | None = None
+        self.missions, self.finished, self.pending = 0, False, None
         self.bad_state, *self.bad_answers = (RepeatedWarning(self) for _ in range(3))
         self.intruders = SumRateIntruders(self)
-        self.new_mission_record()
+        self.tally = MissionTally(self, self.model, self.intruders, self.bad_answers)
 
         self.cmd_pub = self.create_publisher(UInt8, "uav/cmd", RELIABLE)
         self.waypoint_pub = self.create_publisher(PoseStamped, "uav/waypoint", RELIABLE)
@@ -101,13 +96,6 @@ class PolicyNode(Node):
             f"scenario {scenario.name}: weights {self.policy.path}, "
             f"shield {'on' if self.shield else 'off'}; waiting for /uav/state")
 
-    def new_mission_record(self) -> None:
-        """A new mission's tally and latencies; nothing pending."""
-        self.tally = MissionTally(self, self.model, self.intruders, self.bad_answers)
-        self.latency_s: list[float] = []
-        self.pending: tuple[int, int, float] | None = None
-        self.done_at: float | None = None
-
     def on_state(self, msg: Float64MultiArray) -> None:
         """Decide and publish one action; drop what is malformed."""
         received = time.perf_counter()
@@ -118,32 +106,27 @@ class PolicyNode(Node):
         except ValueError as exc:
             self.bad_state(f"dropped /uav/state: {exc}")
             return
-        self.last_state = time.monotonic()
-        if self.stale:
-            self.stale = False
-            self.get_logger().info("/uav/state is back: commanding again")
+        self.gate.state_arrived()
         if self.finished and self.learner is not None and spent == 0 and not state.done:
             self.next_mission()
-        if self.finished or self.done_at is not None:
+        if self.finished or self.tally.done_at is not None:
             return
         self.tally.add_state(state.step)
         if self.learner is not None:
             self.learner.record_state(state.step, point, spent)
         if state.done:
-            self.pending = None
-            self.done_at = time.monotonic()
+            self.pending, self.tally.done_at = None, time.monotonic()
             self.on_timer()
             return
         self.pending = (point, spent, received)
         if self.gate.open:
             self.decide()
-        elif self.first_state is None:
-            self.first_state = time.monotonic()
+        else:
+            self.gate.hold()
 
     def open_gate(self) -> None:
         """Before the first command: wait until it cannot be lost and rates can be tallied."""
-        if (not self.gate.open and self.pending is not None
-                and self.gate.ready(self.last_state, self.first_state)):
+        if not self.gate.open and self.pending is not None and self.gate.ready():
             self.gate_timer.cancel()
             self.destroy_timer(self.gate_timer)
             self.decide(gated=True)
@@ -160,7 +143,7 @@ class PolicyNode(Node):
         self.waypoint_pub.publish(waypoint_msg(self.model, point, action, self.frame_id,
                                                self.get_clock().now().to_msg()))
         if not gated:   # the first decision's wait for matching is not decision latency
-            self.latency_s.append(time.perf_counter() - received)
+            self.tally.latency_s.append(time.perf_counter() - received)
         self.get_logger().debug(f"point {point}, spent {spent} -> {action} "
                                 f"{ACTION_NAMES[action]}")
 
@@ -169,40 +152,35 @@ class PolicyNode(Node):
         answer = self.tally.on_answer(msg)
         if answer is not None and self.learner is not None and not self.tally.conflict:
             self.learner.measured(answer.step, answer.sum_rate)   # learning within the mission
-        if answer is not None and self.done_at is not None and self.tally.complete:
+        if answer is not None and self.tally.due(self.tally_wait_s):
             self.finish()
 
     def on_timer(self) -> None:
         """Watchdog for ``/uav/state``; at done, report the tally once the last rate is in."""
-        now = time.monotonic()
-        if not self.finished:
-            self.tally.check_sum_rate()
-        if self.done_at is not None and not self.finished:
-            if (self.tally.complete
-                    or now - max(self.done_at, self.tally.last_rate) >= self.tally_wait_s):
+        if self.finished:
+            return
+        self.tally.check_sum_rate()
+        if self.tally.done_at is not None:
+            if self.tally.due(self.tally_wait_s):
                 self.finish()
             return
         if self.gate.blocked and self.gate.open:
             self.decide(gated=True)   # the other commander may be gone
-        if not self.finished and not self.stale and now - self.last_state > self.timeout_s:
-            self.stale = True
-            self.get_logger().warn(f"no /uav/state for {self.timeout_s:g} s: stopped "
-                                   f"commanding until a state arrives")
+        self.gate.watch(self.timeout_s)
 
     def finish(self) -> None:
         """Log and publish the mission's report, then stop (or learn from it)."""
         self.finished = True
         self.missions += 1
-        report = self.tally.report(self.missions, self.latency_s,
-                                   "off" if self.learner is None else "learning")
+        report = self.tally.report(self.missions, "off" if self.learner is None else "learning")
         self.report_pub.publish(report)
         if self.learner is not None:
             self.learner.end_mission(self.missions, report, self.tally.rates_by_step())
 
     def next_mission(self) -> None:
         """A fresh start state after a finished mission: fly it with the latest policy."""
-        self.finished = False
-        self.new_mission_record()
+        self.finished, self.pending = False, None
+        self.tally = MissionTally(self, self.model, self.intruders, self.bad_answers)
         self.get_logger().info(f"next mission: {self.learner.new_mission()}")
 
 
