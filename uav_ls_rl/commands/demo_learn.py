@@ -26,7 +26,7 @@ def run_learning(args, nominal_path: Path) -> int:
     import json
 
     from uav_ls_rl.adapt import check_compatible
-    from uav_ls_rl.policy import QPolicy, resolve_weights
+    from uav_ls_rl.policy import POLICY_FILE, QPolicy, resolve_weights
     from uav_ls_rl.scenario import load_scenario, resolve_scenario_path
     from uav_ls_rl.adapt.world import World, fly_mission
 
@@ -37,7 +37,7 @@ def run_learning(args, nominal_path: Path) -> int:
     policy = QPolicy.load(resolve_weights(args.weights), nominal)
     world = World(true)
     save = Path(args.save_weights or Path(tempfile.mkdtemp(prefix="uav_ls_rl_learn_"))
-                / "policy.pt").resolve()
+                / POLICY_FILE).resolve()
     claim = None if args.domain_id is not None else claim_domain(DEMO_DOMAINS)
     domain = args.domain_id if claim is None else claim.domain_id
     node_params = {
