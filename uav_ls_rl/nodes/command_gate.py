@@ -33,7 +33,7 @@ class CommandGate:
         self.blocked = False   # another commander is on /uav/cmd
         self.stale = False     # no /uav/state for the watchdog's timeout
         self.last_state = time.monotonic()      # the newest well-formed state's arrival
-        self.first_state: float | None = None  # the first state's that waited for the gate
+        self.first_state: float | None = None  # arrival of the first state held by the gate
 
     def state_arrived(self) -> None:
         """Feed the watchdog with a well-formed state."""

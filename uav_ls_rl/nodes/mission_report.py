@@ -33,7 +33,7 @@ from uav_ls_rl.nodes.tally import DataTally, longest_mission, tally_report
 #: The report's topic relative to the mission's namespace (the node's ``~/mission_report``).
 REPORT_TOPIC = "policy_node/mission_report"
 #: The report's values: the collected data, the steps flown and covered, the tally's state,
-#: the decision latency and where learning from the mission stands.
+#: the decision latency, the loop rate and where learning from the mission stands.
 KEYS = ("mission", "collected_bit_per_hz", "steps", "paired_steps", "complete", "conflict",
         "decisions", "latency_p50_ms", "latency_p99_ms", "loop_steps_per_s", "learning",
         "learning_report")
