@@ -5,6 +5,7 @@
 No ROS in here: ``mavlink_bridge_node`` is a thin shell around :class:`FlightController`.
 One concern per module: :mod:`.url` (the ``fcu_url``), :mod:`.link` (connection and
 pump), :mod:`.telemetry` (message intake), :mod:`.commands` (acks and retries),
+:mod:`.authority` (the safety decisions), :mod:`.stream` (the setpoint stream),
 :mod:`.autopilots` (modes from pymavlink's tables), :mod:`.phases` (the state machine),
 :mod:`.mapping` (grid <-> local NED), :mod:`.energy` (the mission's battery),
 :mod:`.config` (parameters), :mod:`.preflight` (the contract on the autopilot's parameters),

@@ -4,6 +4,9 @@
 
 from __future__ import annotations
 
+import threading
+from typing import Callable
+
 from uav_ls_rl.mavlink.link import LinkLost, now
 from uav_ls_rl.mavlink.phases import Phase
 from uav_ls_rl.mavlink.telemetry import TELEMETRY_RATES_HZ
@@ -36,38 +39,60 @@ def result_name(result: int | None) -> str:
     return entry.name.removeprefix("MAV_RESULT_") if entry is not None else str(result)
 
 
-class CommandsMixin:
-    """Command sending of :class:`~uav_ls_rl.mavlink.FlightController`."""
+class Commander:
+    """COMMAND_LONG and its COMMAND_ACK: the one owner of the acks still pending.
 
-    def _require_link(self) -> None:
+    The intake hands it each COMMAND_ACK (:meth:`on_ack`); :meth:`command` sends, waits for
+    the ack of its own command while pumping I/O, and retries with back-off.
+    """
+
+    def __init__(self, config, send: Callable[[int, int, list[float]], None],
+                 io_once: Callable[[float], None], pump: Callable[[float], None],
+                 link_up: Callable[[], bool], recent_text: Callable[[], str],
+                 log: Callable[[str, str], None]):
+        """``send(command, attempt, params)`` puts one COMMAND_LONG on the link.
+
+        ``recent_text()`` is the autopilot's STATUSTEXT of the last seconds (empty: none),
+        quoted when a command is refused.
+        """
+        self._config = config
+        self._send = send
+        self._io_once = io_once
+        self._pump = pump
+        self._link_up = link_up
+        self._recent_text = recent_text
+        self._log = log
+        self._lock = threading.Lock()
+        self._acks: dict[int, int] = {}
+
+    def on_ack(self, command: int, result: int) -> None:
+        """A COMMAND_ACK came (called by the intake)."""
         with self._lock:
-            alive = self._link_up_locked()
-        if not alive:
-            raise LinkLost("no live HEARTBEAT")
+            self._acks[command] = result
 
-    def _command(self, command: int, *params: float, retries: int | None = None) -> None:
+    def command(self, command: int, *params: float, retries: int | None = None) -> None:
         """Send COMMAND_LONG, wait for its COMMAND_ACK, retry with back-off.
 
         ACCEPTED returns; TEMPORARILY_REJECTED or no ack retries (waits 0.2, 0.4, 0.8 s
         ...); DENIED, FAILED, UNSUPPORTED or CANCELLED raise :class:`CommandFailed`.
         """
         name = command_name(command)
-        attempts = retries if retries is not None else self.config.command_retries
+        attempts = retries if retries is not None else self._config.command_retries
         padded = (list(params) + [0.0] * 7)[:7]
         backoff = 0.2
         result = None
         for attempt in range(max(attempts, 1)):
-            self._require_link()
+            if not self._link_up():
+                raise LinkLost("no live HEARTBEAT")
             with self._lock:
                 self._acks.pop(command, None)
-            self._send("command_long_send", self._target_sys, self._target_comp, command,
-                       min(attempt, 255), *padded)
+            self._send(command, min(attempt, 255), padded)
             result = self._wait_ack(command)
             if result == mavlink.MAV_RESULT_ACCEPTED:
                 return
             if result in _FAILED_RESULTS:
-                recent = now() - self._statustext_time < 3.0
-                reason = f" ({self._statustext})" if recent and self._statustext else ""
+                text = self._recent_text()
+                reason = f" ({text})" if text else ""
                 raise CommandFailed(f"{name} refused: {result_name(result)}{reason}", result)
             self._log("warn", f"{name}: {result_name(result)}, retrying in {backoff:.1f} s")
             self._pump(backoff)
@@ -76,16 +101,23 @@ class CommandsMixin:
                             result)
 
     def _wait_ack(self, command: int) -> int | None:
-        end = now() + self.config.ack_timeout_s
+        end = now() + self._config.ack_timeout_s
         while now() < end:
             self._io_once(min(end - now(), 0.02))
             with self._lock:
                 result = self._acks.pop(command, None)
             if result == mavlink.MAV_RESULT_IN_PROGRESS:
-                end = now() + self.config.ack_timeout_s * 5
+                end = now() + self._config.ack_timeout_s * 5
             elif result is not None:
                 return result
         return None
+
+
+class CommandsMixin:
+    """Commands of :class:`~uav_ls_rl.mavlink.FlightController` that need the vehicle's state."""
+
+    def _command(self, command: int, *params: float, retries: int | None = None) -> None:
+        self._commander.command(command, *params, retries=retries)
 
     def _request_telemetry(self) -> None:
         """Ask for LOCAL_POSITION_NED, BATTERY_STATUS, SYS_STATUS, EXTENDED_SYS_STATE."""

@@ -22,14 +22,16 @@ from dataclasses import dataclass
 from typing import Callable
 
 from uav_ls_rl.errors import UserError
+from uav_ls_rl.mavlink.authority import FlightAuthority
 from uav_ls_rl.mavlink.autopilots import Autopilot
-from uav_ls_rl.mavlink.commands import CommandFailed, CommandsMixin
+from uav_ls_rl.mavlink.commands import CommandFailed, Commander, CommandsMixin
 from uav_ls_rl.mavlink.config import BridgeConfig
 from uav_ls_rl.mavlink.geometry import MissionGeometry
 from uav_ls_rl.mavlink.link import LinkLost, LinkMixin, Stopping, now
 from uav_ls_rl.mavlink.missions import MissionsMixin
-from uav_ls_rl.mavlink.phases import Phase
+from uav_ls_rl.mavlink.phases import Phase, PhaseMachine
 from uav_ls_rl.mavlink.reporting import ReportingMixin
+from uav_ls_rl.mavlink.stream import SetpointStream
 from uav_ls_rl.mavlink.telemetry import IntakeMixin, Telemetry
 from uav_ls_rl.mavlink.vehicle_setup import PreflightMixin
 from uav_ls_rl.mavlink.wire import mavlink
@@ -109,32 +111,29 @@ class FlightController(ReportingMixin, LinkMixin, IntakeMixin, CommandsMixin,
         self._battery_from_status = False
         self._voltage: float | None = None
         self._current: float | None = None
-        self._acks: dict[int, int] = {}
         self._statustext = ""
         self._statustext_time = -math.inf
         self._statustext_seen: dict[str, float] = {}
-        self._phase = Phase.STARTING
+        self._phases = PhaseMachine()
         self._logged_phase = Phase.STARTING
-        self._suspended = ""
-        self._controlling = False
-        self._flown = False          # taken off at least once: the mission has started
-        self._takeoff_ok = True      # may arm and take off without the operator
-        self._landed_mode: int | None = None   # the mode our landing left the vehicle in
-        self._mission_over = False
+        self._authority = FlightAuthority()
+        self._commander = Commander(config, self._send_command, self._io_once, self._pump,
+                                    self._link_up, self._recent_statustext, self._log)
         self._last_error = ""
         self._error_active = False
         self._goal: Goal | None = None
         self._goal_seq = 0
         self._step_done = -1
-        self._stream: tuple[float, float, float] | None = None
-        self._stream_sent = self._stream_set = self._airborne_since = -math.inf
-        self._hold: tuple[float, float, float] | None = None
+        self._setpoints = SetpointStream(self._send_setpoint)
         self._last_status_key = None
         self._start_time = now()
         self._params: dict[str, float] = {}
         self._origin: tuple[int, int] | None = None
         self._home: tuple[int, int, int] | None = None   # HOME_POSITION lat, lon (1e-7), mm
         self._mission_inbox: deque = deque(maxlen=256)
+        #: What the intake saw, for the flight to judge: ("heartbeat", was_armed) or
+        #: ("statustext", text).
+        self._vehicle_events: deque[tuple[str, object]] = deque()
         self._preflight_passed = False
         self._preflight_state = "not run"
         self._preflight_problems: tuple[str, ...] = ()
@@ -144,9 +143,6 @@ class FlightController(ReportingMixin, LinkMixin, IntakeMixin, CommandsMixin,
         self._failsafe_until = -math.inf   # a STATUSTEXT until then may name the failsafe
         self._failsafe_landing = ""
         self._last_step_time = -math.inf
-        self.setpoints_sent = 0
-        #: Seconds from a new target to its first SET_POSITION_TARGET_LOCAL_NED.
-        self.setpoint_latency_s: list[float] = []
 
     # ------------------------------------------------------------------ public API
 
@@ -171,7 +167,7 @@ class FlightController(ReportingMixin, LinkMixin, IntakeMixin, CommandsMixin,
         bridge takes no new targets on a dead link) and after the mission is over.
         """
         with self._lock:
-            if not self._link_up_locked() or self._mission_over:
+            if not self._link_up_locked() or self._authority.mission_over:
                 return False
             north, east, _ = self.config.mapping.to_ned(x, y, 0.0)
             self._goal_seq += 1
@@ -183,11 +179,9 @@ class FlightController(ReportingMixin, LinkMixin, IntakeMixin, CommandsMixin,
     def end_mission(self, land: bool) -> None:
         """The mission is done: take no more waypoints; land where it is if ``land``."""
         with self._lock:
-            if self._mission_over:
+            if not self._authority.end_mission():
                 return
-            self._mission_over = True
-            self._takeoff_ok = False
-            target = self._hold or self._stream
+            target = self._setpoints.hold or self._setpoints.target
             if land and target is not None:
                 self._goal_seq += 1
                 self._goal = Goal(self._goal_seq, target[0], target[1], target[2], True,
@@ -197,14 +191,9 @@ class FlightController(ReportingMixin, LinkMixin, IntakeMixin, CommandsMixin,
     def resume(self) -> tuple[bool, str]:
         """The operator's go-ahead after a suspension; ``(accepted, why)``."""
         with self._lock:
-            if not self._suspended:
-                return False, "not suspended"
-            if not self._link_up_locked():
-                return False, "no live link to the autopilot"
-            if self._mission_over:
-                return False, "the mission is over"
-            reason, self._suspended = self._suspended, ""
-            self._takeoff_ok = True
+            ok, reason = self._authority.resume(self._link_up_locked())
+        if not ok:
+            return False, reason
         self._log("warn", f"resumed by the operator (was suspended: {reason})")
         self._wake()
         return True, f"resumed (was suspended: {reason})"
@@ -235,41 +224,65 @@ class FlightController(ReportingMixin, LinkMixin, IntakeMixin, CommandsMixin,
         self._wake_r = self._wake_w = -1
 
     @property
+    def setpoints_sent(self) -> int:
+        """How many SET_POSITION_TARGET_LOCAL_NED the bridge has sent."""
+        return self._setpoints.sent_count
+
+    @property
+    def setpoint_latency_s(self) -> list[float]:
+        """Seconds from each new target to its first SET_POSITION_TARGET_LOCAL_NED."""
+        return self._setpoints.latency_s
+
+    @property
     def running(self) -> bool:
         """Whether the worker thread is alive."""
         return self._thread is not None and self._thread.is_alive()
 
     # ------------------------------------------------------------------ safety
 
+    def _io_once(self, timeout: float) -> None:
+        """One step of I/O, then the flight judges what the vehicle said and streams."""
+        try:
+            self._pump_link(timeout)
+        finally:
+            self._judge_vehicle_events()
+        self._stream_tick(now())
+
+    def _judge_vehicle_events(self) -> None:
+        while self._vehicle_events:
+            kind, value = self._vehicle_events.popleft()
+            if kind == "heartbeat":
+                self._watch_vehicle(bool(value))
+                self._emit_status()
+            else:
+                self._statustext_after_mode_change(str(value))
+
     def _suspend(self, reason: str) -> None:
         """Stop commanding and wait for the operator; never take the vehicle back."""
         with self._lock:
-            if self._suspended:
+            if not self._authority.suspend(reason):
                 return
-            self._suspended = reason
-            self._stream = None
-            self._controlling = False
-            self._takeoff_ok = False
+            self._setpoints.stop()
         self._log("warn", f"suspended: {reason}; no targets, no arming and no take-off "
                   "until the operator calls ~/resume")
         self._emit_status()
 
     def _watch_vehicle(self, was_armed: bool) -> None:
         """At each HEARTBEAT: suspend when the vehicle is no longer where we left it."""
-        if self._suspended or self._mission_over:
+        if not self._authority.may_command():
             return
         mode = self._mode_name(self._custom_mode, self._base_mode)
-        if self._controlling and not self._in_guided():
+        if self._authority.controlling and not self._in_guided():
             cause = self._failsafe_cause()
             with self._lock:
                 self._failsafe = cause
                 self._failsafe_until = now() + 3.0
             self._suspend(f"{cause} failsafe: the autopilot switched to {mode}" if cause
                           else f"mode changed to {mode} by the pilot or a failsafe")
-        elif self._controlling and was_armed and not self._armed \
-                and self._phase in (Phase.HOLDING, Phase.FLYING):
+        elif self._authority.controlling and was_armed and not self._armed \
+                and self._phases.phase in (Phase.HOLDING, Phase.FLYING):
             self._suspend("found disarmed in flight")
-        elif self._landed_mode is not None and self._custom_mode != self._landed_mode:
+        elif self._authority.landed_mode not in (None, self._custom_mode):
             self._suspend(f"mode changed to {mode} while landed")
 
     def _failsafe_cause(self) -> str:
@@ -292,7 +305,8 @@ class FlightController(ReportingMixin, LinkMixin, IntakeMixin, CommandsMixin,
             mode = self.telemetry().mode
             with self._lock:
                 self._failsafe = cause
-                self._suspended = f"{cause} failsafe: the autopilot switched to {mode}"
+                self._authority.suspend(f"{cause} failsafe: the autopilot switched to {mode}",
+                                        rename=True)
             self._log("warn", f"the autopilot's {cause} failsafe took the vehicle "
                       f"({text}); the bridge stays suspended and does not re-arm")
             self._emit_status()
@@ -301,7 +315,7 @@ class FlightController(ReportingMixin, LinkMixin, IntakeMixin, CommandsMixin,
         """Flying, the step reported, and no waypoint since for ``policy_timeout_s``."""
         goal = self._goal
         key = goal.seq if goal is not None else 0
-        if (self._suspended or self._mission_over or not self._controlling
+        if (not self._authority.may_command() or not self._authority.controlling
                 or self._step_done != key):
             return False
         return now() - self._last_step_time > self.config.policy_timeout_s
@@ -351,14 +365,13 @@ class FlightController(ReportingMixin, LinkMixin, IntakeMixin, CommandsMixin,
         """On the ground: guided mode, arm (retrying while not ready) and take off."""
         if self._airborne():
             if not self._in_guided():
-                if not self._takeoff_ok:
+                if not self._authority.may_take_off():
                     self._suspend(f"flying in {self.telemetry().mode}")
                     return
                 self._ensure_guided()   # the operator resumed: take it back
-            with self._lock:
-                self._controlling = True
+            self._authority.take_control()
             return
-        if not self._takeoff_ok:
+        if not self._authority.may_take_off():
             self._suspend("on the ground, disarmed or rebooted; the bridge does not arm "
                           "by itself")
             return
@@ -366,9 +379,7 @@ class FlightController(ReportingMixin, LinkMixin, IntakeMixin, CommandsMixin,
 
     def _take_off(self) -> None:
         ap = self._autopilot
-        with self._lock:
-            self._controlling = False
-            self._landed_mode = None
+        self._authority.taking_off()
         hold = None
         # A SITL needs half a minute after boot (no position estimate, GUIDED refused or
         # lost, arming refused): every step of getting ready is retried until arm_timeout_s.
@@ -378,9 +389,7 @@ class FlightController(ReportingMixin, LinkMixin, IntakeMixin, CommandsMixin,
                 if hold is None:
                     north, east, _ = self._wait_position()
                     hold = (north, east, -self.config.altitude_m)
-                    with self._lock:
-                        self._hold = hold
-                        self._stream = hold if ap.takeoff_by_setpoint else None
+                    self._setpoints.hold_at(hold, stream=ap.takeoff_by_setpoint)
                     if ap.takeoff_by_setpoint:   # PX4 refuses OFFBOARD without a stream
                         self._pump(0.5)
                 if not self._preflight():
@@ -426,10 +435,9 @@ class FlightController(ReportingMixin, LinkMixin, IntakeMixin, CommandsMixin,
             self._suspend(f"mode changed to {self.telemetry().mode} during take-off")
             return
         with self._lock:
-            self._stream = hold
-            self._controlling = True
-            self._flown = True
-            self._airborne_since = now()
+            self._setpoints.stream_hold()
+            self._authority.airborne()
+            self._setpoints.airborne()
         self._log("info", f"airborne at {self.config.altitude_m:g} m")
 
     def _fly(self) -> None:
@@ -438,19 +446,20 @@ class FlightController(ReportingMixin, LinkMixin, IntakeMixin, CommandsMixin,
             try:
                 self._fly_once()
             except CommandFailed as exc:
-                with self._lock:
-                    self._stream = self._stream if self._controlling else None
+                if not self._authority.controlling:
+                    self._setpoints.stop()
                 self._error(str(exc))
                 self._pump(max(self.config.arm_retry_s, 1.0))
 
     def _fly_once(self) -> None:
-        if self._suspended:
+        if self._authority.suspended:
             self._set_phase(Phase.SUSPENDED)
             self._tell_failsafe_landing()
             self._pump(0.1)
             return
         goal = self._goal
-        if self._mission_over and (goal is None or not goal.land or not self._airborne()):
+        if self._authority.mission_over and (goal is None or not goal.land
+                                             or not self._airborne()):
             self._set_phase(Phase.DONE)
             self._pump(0.1)
             return
@@ -458,16 +467,16 @@ class FlightController(ReportingMixin, LinkMixin, IntakeMixin, CommandsMixin,
             self._land_at(goal)
             return
         self._ensure_airborne()   # on the first start: take off and hold where we are
-        if self._suspended:
+        if self._authority.suspended:
             return
-        target = (goal.north, goal.east, goal.down) if goal is not None else self._hold
+        target = (goal.north, goal.east, goal.down) if goal is not None else self._setpoints.hold
         if target is None:
             north, east, _ = self._wait_position()
             target = (north, east, -self.config.altitude_m)
         self._set_stream(target, goal)
         self._set_phase(Phase.FLYING if goal is not None else Phase.HOLDING)
         seq = goal.seq if goal is not None else 0
-        while not self._suspended:
+        while not self._authority.suspended:
             current = self._goal
             if (current.seq if current is not None else 0) != seq:
                 return
@@ -478,12 +487,7 @@ class FlightController(ReportingMixin, LinkMixin, IntakeMixin, CommandsMixin,
 
     def _set_stream(self, target: tuple[float, float, float], goal: Goal | None) -> None:
         """Stream a new target; its latency counts from the waypoint's arrival."""
-        with self._lock:
-            self._stream = target
-            self._hold = target
-            # A take-off in between is not latency: count from when flying could start.
-            self._stream_set = max(goal.received, self._airborne_since) if goal else now()
-        self._send_setpoint(target)
+        self._setpoints.aim(target, goal.received if goal is not None else None)
 
     def _land_at(self, goal: Goal) -> None:
         """Fly to the goal at altitude, land there, wait on the ground."""
@@ -494,12 +498,12 @@ class FlightController(ReportingMixin, LinkMixin, IntakeMixin, CommandsMixin,
             self._landed(goal)
             return
         self._ensure_airborne()   # takes off if allowed; suspends otherwise
-        if self._suspended:
+        if self._authority.suspended:
             return
         self._set_stream(target, goal)
         self._set_phase(Phase.FLYING)
         while self._distance(target) > self.config.acceptance_radius_m:
-            if self._goal is not goal or self._suspended:
+            if self._goal is not goal or self._authority.suspended:
                 return
             self._io_once(0.02)
         if self._land_here():
@@ -508,8 +512,8 @@ class FlightController(ReportingMixin, LinkMixin, IntakeMixin, CommandsMixin,
     def _start_landing(self) -> None:
         """Stop streaming setpoints and command MAV_CMD_NAV_LAND where the vehicle is."""
         with self._lock:
-            self._controlling = False
-            self._stream = None
+            self._authority.release_control()
+            self._setpoints.stop()
         self._set_phase(Phase.LANDING)
         self._command(mavlink.MAV_CMD_NAV_LAND, 0, 0, 0, math.nan, 0, 0, 0)
 
@@ -530,19 +534,18 @@ class FlightController(ReportingMixin, LinkMixin, IntakeMixin, CommandsMixin,
         # Wait for the auto-disarm, so that a later mode change is the pilot's or a reboot.
         self._wait(lambda: not self._armed, max(5.0, 2 * self.config.heartbeat_timeout_s))
         with self._lock:
-            self._hold = None
-            self._landed_mode = self._custom_mode
-            self._takeoff_ok = not self._mission_over
+            self._setpoints.hold_at(None, stream=False)
+            self._authority.landed(self._custom_mode)
         return True
 
     def _landed(self, goal: Goal) -> None:
         """Sit on the ground; the step is complete after ``min_step_s``."""
-        if self._mission_over:
+        if self._authority.mission_over:
             self._set_phase(Phase.DONE)
             self._log("info", "mission over: landed")
             return
         self._set_phase(Phase.LANDED)
-        while self._goal is goal and not self._suspended:
+        while self._goal is goal and not self._authority.suspended:
             if (self._step_done != goal.seq
                     and now() - goal.received >= self.config.min_step_s):
                 self._step_done = goal.seq
@@ -551,7 +554,7 @@ class FlightController(ReportingMixin, LinkMixin, IntakeMixin, CommandsMixin,
 
     def _stream_tick(self, t: float) -> None:
         with self._lock:
-            target = self._stream
+            target = self._setpoints.target
             goal = self._goal
         if target is None:
             return
@@ -559,8 +562,8 @@ class FlightController(ReportingMixin, LinkMixin, IntakeMixin, CommandsMixin,
         rate = self.config.setpoint_rate_hz
         if reached and not (self._autopilot and self._autopilot.takeoff_by_setpoint):
             rate = 1.0  # ArduPilot holds the last target by itself; PX4 needs the stream
-        if t - self._stream_sent >= 1.0 / rate:
-            self._send_setpoint(target)
+        if self._setpoints.due(t, rate):
+            self._setpoints.send(target)
         self._check_step(goal, reached, t)
 
     def _distance(self, ned: tuple[float, float, float]) -> float:
@@ -571,8 +574,8 @@ class FlightController(ReportingMixin, LinkMixin, IntakeMixin, CommandsMixin,
 
     def _check_step(self, goal: Goal | None, reached: bool, t: float) -> None:
         key = goal.seq if goal is not None else 0
-        if (key == self._step_done or not reached or self._mission_over
-                or self._phase not in (Phase.FLYING, Phase.HOLDING)):
+        if (key == self._step_done or not reached or self._authority.mission_over
+                or self._phases.phase not in (Phase.FLYING, Phase.HOLDING)):
             return
         if goal is not None and goal.land:
             return
@@ -598,12 +601,12 @@ class FlightController(ReportingMixin, LinkMixin, IntakeMixin, CommandsMixin,
 
     def _after_reconnect(self) -> None:
         """After a link loss: keep flying only a vehicle still flying in our mode."""
-        if not self._flown or self._suspended or self._mission_over:
+        if not self._authority.flown or not self._authority.may_command():
             return
         if self._airborne() and self._in_guided():
             with self._lock:
-                self._controlling = True
-                self._stream = self._hold   # hold where we were until the next goal
+                self._authority.take_control()
+                self._setpoints.stream_hold()   # hold where we were until the next goal
             return
         state = "flying" if self._airborne() else "on the ground"
         armed = "armed" if self._armed else "disarmed"
@@ -639,8 +642,8 @@ class FlightController(ReportingMixin, LinkMixin, IntakeMixin, CommandsMixin,
                     break
                 with self._lock:
                     was_up = self._autopilot is not None
-                    self._controlling = False
-                    self._stream = None   # nothing is sent until the vehicle is judged
+                    self._authority.release_control()
+                    self._setpoints.stop()   # nothing is sent until the vehicle is judged
                 self._error(f"link lost: {exc}" if was_up else f"no link: {exc}")
                 self._set_phase(Phase.LINK_LOST)
                 self._close()
@@ -664,14 +667,13 @@ class FlightController(ReportingMixin, LinkMixin, IntakeMixin, CommandsMixin,
             elif alive and self._airborne():
                 self._log("warn", "shutting down while flying, land_on_exit is false: "
                           "the vehicle keeps its last target")
-            elif self._land_on_stop and not alive and self._hold is not None:
+            elif self._land_on_stop and not alive and self._setpoints.hold is not None:
                 self._log("error", "shutting down without a live link: cannot land; the "
                           "autopilot's own link-loss failsafe applies")
         except (LinkLost, CommandFailed, OSError) as exc:
             self._error(f"landing on exit failed: {exc}")
         finally:
-            with self._lock:
-                self._phase = Phase.STOPPED
+            self._phases.go(Phase.STOPPED)
             self._emit_status()
             self._close()
 

@@ -2,10 +2,10 @@
 # SPDX-License-Identifier: Apache-2.0
 """The autopilot link: one pymavlink connection, our heartbeat, and the I/O pump.
 
-Only the bridge's worker thread touches the connection. Every wait of the flight code runs
-:meth:`LinkMixin._io_once`, which reads and dispatches messages, sends our heartbeat
-(``heartbeat_rate_hz``), streams the current setpoint, and raises :class:`LinkLost` when
-the vehicle falls silent.
+Only the bridge's worker thread touches the connection. :meth:`LinkMixin._pump_link` reads
+and takes in messages, sends our heartbeat (``heartbeat_rate_hz``), and raises
+:class:`LinkLost` when the vehicle falls silent; every wait of the flight code runs it through
+the flight's ``_io_once``, which then judges the vehicle's events and streams the setpoint.
 """
 
 from __future__ import annotations
@@ -55,6 +55,10 @@ class LinkMixin:
         return (self._conn is not None and not self._eof and self._autopilot is not None
                 and now() - self._last_hb <= self.config.heartbeat_timeout_s)
 
+    def _link_up(self) -> bool:
+        with self._lock:
+            return self._link_up_locked()
+
     def _open(self) -> None:
         conn = self.url.open(self.config.source_system, self.config.source_component)
         # pymavlink prints and retries by itself on EOF; we reconnect ourselves instead.
@@ -90,6 +94,10 @@ class LinkMixin:
                 return  # UDP peer not up yet: nothing to do but try again later
             raise LinkLost(f"send failed: {exc}") from None
 
+    def _send_command(self, command: int, attempt: int, params: list[float]) -> None:
+        self._send("command_long_send", self._target_sys, self._target_comp, command,
+                   attempt, *params)
+
     def _send_heartbeat(self) -> None:
         self._send("heartbeat_send", mavlink.MAV_TYPE_ONBOARD_CONTROLLER,
                    mavlink.MAV_AUTOPILOT_INVALID, 0, 0, mavlink.MAV_STATE_ACTIVE)
@@ -100,10 +108,6 @@ class LinkMixin:
         self._send("set_position_target_local_ned_send", boot_ms, self._target_sys,
                    self._target_comp, mavlink.MAV_FRAME_LOCAL_NED, POSITION_ONLY_MASK,
                    ned[0], ned[1], ned[2], 0, 0, 0, 0, 0, 0, 0, 0)
-        if self._stream_sent < self._stream_set:
-            self.setpoint_latency_s.append(now() - self._stream_set)
-        self._stream_sent = now()
-        self.setpoints_sent += 1
 
     def _pump(self, duration: float) -> None:
         """Do I/O for ``duration`` seconds (at least once)."""
@@ -122,7 +126,8 @@ class LinkMixin:
             self._io_once(min(end - now(), 0.02))
         return True
 
-    def _io_once(self, timeout: float) -> None:
+    def _pump_link(self, timeout: float) -> None:
+        """Read and take in what came, send our heartbeat, notice a dead link."""
         if self._stop_requested and not self._exiting:
             raise Stopping()
         conn = self._conn
@@ -158,7 +163,6 @@ class LinkMixin:
             self._send_heartbeat()
         if self._autopilot is not None and t - self._last_hb > self.config.heartbeat_timeout_s:
             raise LinkLost(f"no HEARTBEAT for {self.config.heartbeat_timeout_s:g} s")
-        self._stream_tick(t)
 
     def _sleep(self, seconds: float) -> bool:
         """Wait without a link; return True if shutdown was requested."""

@@ -7,7 +7,7 @@ from __future__ import annotations
 import logging
 
 from uav_ls_rl.mavlink.link import now
-from uav_ls_rl.mavlink.phases import Phase, check_transition
+from uav_ls_rl.mavlink.phases import Phase
 
 
 class ReportingMixin:
@@ -38,11 +38,8 @@ class ReportingMixin:
             self._log("error", f"callback failed: {exc!r}")
 
     def _set_phase(self, phase: Phase) -> None:
-        if phase == self._phase:
+        if not self._phases.go(phase):
             return
-        check_transition(self._phase, phase)
-        with self._lock:
-            self._phase = phase
         if phase != self._logged_phase and phase != Phase.CONNECTING:
             self._logged_phase = phase   # a reconnect loop logs "link lost" once
             self._log("info", f"phase: {phase.value}")

@@ -1,6 +1,11 @@
 # Copyright 2026 The uav_ls_rl authors
 # SPDX-License-Identifier: Apache-2.0
-"""What the vehicle tells the bridge: message intake and the :class:`Telemetry` snapshot."""
+"""What the vehicle tells the bridge: message intake and the :class:`Telemetry` snapshot.
+
+The intake only records: it updates the vehicle's state through one dispatch table and
+queues the events the flight judges (a HEARTBEAT, a STATUSTEXT); it never calls the flight's
+decisions itself.
+"""
 
 from __future__ import annotations
 
@@ -81,16 +86,18 @@ class IntakeMixin:
             mode=self._mode_name(self._custom_mode, self._base_mode)
             if self._custom_mode >= 0 else "",
             custom_mode=self._custom_mode, armed=self._armed,
-            on_ground=self._on_ground_locked(), phase=self._phase.value,
-            suspended=self._suspended, last_error=self._last_error,
+            on_ground=self._on_ground_locked(), phase=self._phases.phase.value,
+            suspended=self._authority.suspended, last_error=self._last_error,
             error_active=self._error_active, position_ned=self._position,
             battery_fraction=self._battery_fraction, voltage_v=self._voltage,
-            current_a=self._current, statustext=self._statustext, target_ned=self._stream,
+            current_a=self._current, statustext=self._statustext,
+            target_ned=self._setpoints.target,
             step=step, heartbeats=self._hb_count, preflight=self._preflight_state,
             preflight_problems=self._preflight_problems, failsafe=self._failsafe,
             failsafe_landing=self._failsafe_landing)
 
     def _handle(self, msg) -> None:
+        """Take one message in: update the vehicle's state, queue what the flight judges."""
         kind = msg.get_type()
         if kind == "BAD_DATA":
             return
@@ -100,54 +107,58 @@ class IntakeMixin:
             return
         if self._autopilot is None or src[0] != self._target_sys:
             return
-        if kind == "COMMAND_ACK":
-            with self._lock:
-                self._acks[msg.command] = msg.result
-        elif kind == "LOCAL_POSITION_NED":
-            with self._lock:
-                self._position = (msg.x, msg.y, msg.z)
-            self._call(self.on_position, *self.config.mapping.from_ned(msg.x, msg.y, msg.z))
-        elif kind == "BATTERY_STATUS":
-            if msg.id != 0:
-                return
-            with self._lock:
-                if msg.battery_remaining >= 0:
-                    self._battery_fraction = msg.battery_remaining / 100.0
-                if msg.voltages and msg.voltages[0] != 0xFFFF:
-                    self._voltage = msg.voltages[0] / 1000.0
-                if msg.current_battery >= 0:
-                    self._current = msg.current_battery / 100.0
-                self._battery_from_status = True
-            self._call(self.on_battery, self.telemetry())
-        elif kind == "SYS_STATUS":
-            if self._battery_from_status:
-                return
-            with self._lock:
-                if msg.battery_remaining >= 0:
-                    self._battery_fraction = msg.battery_remaining / 100.0
-                if msg.voltage_battery not in (0, 0xFFFF):
-                    self._voltage = msg.voltage_battery / 1000.0
-                if msg.current_battery >= 0:
-                    self._current = msg.current_battery / 100.0
-            self._call(self.on_battery, self.telemetry())
-        elif kind == "EXTENDED_SYS_STATE":
-            with self._lock:
-                self._landed_state = msg.landed_state
-        elif kind == "STATUSTEXT":
-            self._on_statustext(msg)
-        elif kind == "PARAM_VALUE":
-            value = (self._autopilot.param_value(msg.param_value, msg.param_type)
-                     if self._autopilot else float(msg.param_value))
-            with self._lock:
-                self._params[str(msg.param_id).rstrip("\x00")] = value
-        elif kind == "GPS_GLOBAL_ORIGIN":
-            with self._lock:
-                self._origin = (int(msg.latitude), int(msg.longitude))
-        elif kind == "HOME_POSITION":
-            with self._lock:
-                self._home = (int(msg.latitude), int(msg.longitude), int(msg.altitude))
-        elif kind in MISSION_MESSAGES:
+        if kind in MISSION_MESSAGES:
             self._mission_inbox.append(msg)
+            return
+        handler = _INTAKE.get(kind)
+        if handler is not None:
+            handler(self, msg)
+
+    def _on_ack(self, msg) -> None:
+        self._commander.on_ack(msg.command, msg.result)
+
+    def _on_position(self, msg) -> None:
+        with self._lock:
+            self._position = (msg.x, msg.y, msg.z)
+        self._call(self.on_position, *self.config.mapping.from_ned(msg.x, msg.y, msg.z))
+
+    def _on_battery(self, msg) -> None:
+        """BATTERY_STATUS (battery 0) or, while none comes, SYS_STATUS."""
+        from_status = msg.get_type() == "BATTERY_STATUS"
+        if (msg.id != 0) if from_status else self._battery_from_status:
+            return
+        fraction, voltage, current = battery_reading(msg)
+        with self._lock:
+            if fraction is not None:
+                self._battery_fraction = fraction
+            if voltage is not None:
+                self._voltage = voltage
+            if current is not None:
+                self._current = current
+            self._battery_from_status |= from_status
+        self._call(self.on_battery, self.telemetry())
+
+    def _on_landed_state(self, msg) -> None:
+        with self._lock:
+            self._landed_state = msg.landed_state
+
+    def _on_param(self, msg) -> None:
+        value = (self._autopilot.param_value(msg.param_value, msg.param_type)
+                 if self._autopilot else float(msg.param_value))
+        with self._lock:
+            self._params[str(msg.param_id).rstrip("\x00")] = value
+
+    def _on_origin(self, msg) -> None:
+        with self._lock:
+            self._origin = (int(msg.latitude), int(msg.longitude))
+
+    def _on_home(self, msg) -> None:
+        with self._lock:
+            self._home = (int(msg.latitude), int(msg.longitude), int(msg.altitude))
+
+    def _recent_statustext(self) -> str:
+        """The autopilot's STATUSTEXT of the last 3 s; empty when none."""
+        return self._statustext if now() - self._statustext_time < 3.0 else ""
 
     def _on_statustext(self, msg) -> None:
         text = str(msg.text).rstrip("\x00").strip()
@@ -159,7 +170,7 @@ class IntakeMixin:
             self._log("warn" if msg.severity <= mavlink.MAV_SEVERITY_WARNING else "info",
                       f"autopilot: {text}")
         self._statustext_seen[text] = t
-        self._statustext_after_mode_change(text)
+        self._vehicle_events.append(("statustext", text))
 
     def _on_heartbeat(self, msg, src) -> None:
         if (msg.autopilot == mavlink.MAV_AUTOPILOT_INVALID
@@ -185,5 +196,29 @@ class IntakeMixin:
             self._custom_mode = msg.custom_mode
             self._base_mode = msg.base_mode
             self._armed = bool(msg.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
-        self._watch_vehicle(was_armed)
-        self._emit_status()
+        self._vehicle_events.append(("heartbeat", was_armed))
+
+
+def battery_reading(msg) -> tuple[float | None, float | None, float | None]:
+    """``(fraction, volts, amps)`` of a BATTERY_STATUS or SYS_STATUS; ``None``: not sent."""
+    if msg.get_type() == "BATTERY_STATUS":
+        millivolts = msg.voltages[0] if msg.voltages and msg.voltages[0] != 0xFFFF else None
+    else:
+        millivolts = msg.voltage_battery if msg.voltage_battery not in (0, 0xFFFF) else None
+    return (msg.battery_remaining / 100.0 if msg.battery_remaining >= 0 else None,
+            millivolts / 1000.0 if millivolts is not None else None,
+            msg.current_battery / 100.0 if msg.current_battery >= 0 else None)
+
+
+#: The intake's dispatch table: message type -> the handler that takes it in.
+_INTAKE = {
+    "COMMAND_ACK": IntakeMixin._on_ack,
+    "LOCAL_POSITION_NED": IntakeMixin._on_position,
+    "BATTERY_STATUS": IntakeMixin._on_battery,
+    "SYS_STATUS": IntakeMixin._on_battery,
+    "EXTENDED_SYS_STATE": IntakeMixin._on_landed_state,
+    "STATUSTEXT": IntakeMixin._on_statustext,
+    "PARAM_VALUE": IntakeMixin._on_param,
+    "GPS_GLOBAL_ORIGIN": IntakeMixin._on_origin,
+    "HOME_POSITION": IntakeMixin._on_home,
+}
