@@ -8,7 +8,6 @@ import threading
 from typing import Callable
 
 from uav_ls_rl.mavlink.link import LinkLost, now
-from uav_ls_rl.mavlink.phases import Phase
 from uav_ls_rl.mavlink.telemetry import TELEMETRY_RATES_HZ
 from uav_ls_rl.mavlink.wire import mavlink
 
@@ -42,8 +41,8 @@ def result_name(result: int | None) -> str:
 class Commander:
     """COMMAND_LONG and its COMMAND_ACK: the one owner of the acks still pending.
 
-    The intake hands it each COMMAND_ACK (:meth:`on_ack`); :meth:`command` sends, waits for
-    the ack of its own command while pumping I/O, and retries with back-off.
+    The flight hands it each COMMAND_ACK the intake took in (:meth:`on_ack`); :meth:`command`
+    sends, waits for the ack of its own command while pumping I/O, and retries with back-off.
     """
 
     def __init__(self, config, send: Callable[[int, int, list[float]], None],
@@ -66,7 +65,7 @@ class Commander:
         self._acks: dict[int, int] = {}
 
     def on_ack(self, command: int, result: int) -> None:
-        """A COMMAND_ACK came (called by the intake)."""
+        """A COMMAND_ACK came."""
         with self._lock:
             self._acks[command] = result
 
@@ -100,6 +99,23 @@ class Commander:
         raise CommandFailed(f"{name} failed after {attempts} tries: {result_name(result)}",
                             result)
 
+    def request_telemetry(self, fallback: Callable[[], None]) -> None:
+        """Ask for LOCAL_POSITION_NED, BATTERY_STATUS, SYS_STATUS, EXTENDED_SYS_STATE.
+
+        ``fallback()`` asks for all data streams the old way, when a request was refused.
+        """
+        refused = False
+        for msg_id, hz in TELEMETRY_RATES_HZ.items():
+            rate = hz or self._config.telemetry_rate_hz
+            try:
+                self.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, float(msg_id), 1e6 / rate,
+                             retries=2)
+            except CommandFailed as exc:
+                self._log("warn", f"telemetry request for message {msg_id}: {exc}")
+                refused = True
+        if refused:
+            fallback()
+
     def _wait_ack(self, command: int) -> int | None:
         end = now() + self._config.ack_timeout_s
         while now() < end:
@@ -111,45 +127,3 @@ class Commander:
             elif result is not None:
                 return result
         return None
-
-
-class CommandsMixin:
-    """Commands of :class:`~uav_ls_rl.mavlink.FlightController` that need the vehicle's state."""
-
-    def _command(self, command: int, *params: float, retries: int | None = None) -> None:
-        self._commander.command(command, *params, retries=retries)
-
-    def _request_telemetry(self) -> None:
-        """Ask for LOCAL_POSITION_NED, BATTERY_STATUS, SYS_STATUS, EXTENDED_SYS_STATE."""
-        fallback = False
-        for msg_id, hz in TELEMETRY_RATES_HZ.items():
-            rate = hz or self.config.telemetry_rate_hz
-            try:
-                self._command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, float(msg_id),
-                              1e6 / rate, retries=2)
-            except CommandFailed as exc:
-                self._log("warn", f"telemetry request for message {msg_id}: {exc}")
-                fallback = True
-        if fallback:
-            self._send("request_data_stream_send", self._target_sys, self._target_comp,
-                       mavlink.MAV_DATA_STREAM_ALL, int(self.config.telemetry_rate_hz), 1)
-
-    def _in_guided(self) -> bool:
-        return self._autopilot is not None and self._autopilot.is_guided(self._custom_mode)
-
-    def _ensure_guided(self) -> None:
-        """Request the guided mode until a fresh HEARTBEAT confirms it."""
-        ap = self._autopilot
-        for _ in range(5):
-            if self._in_guided():
-                return
-            self._set_phase(Phase.SETTING_MODE)
-            self._command(mavlink.MAV_CMD_DO_SET_MODE, *ap.guided_params())
-            seen = self._hb_count
-            # Confirm from a HEARTBEAT sent after the ack, not from an older one.
-            if self._wait(lambda: self._hb_count >= seen + 1 and self._in_guided(),
-                          max(2.5, 2.5 * self.config.heartbeat_timeout_s)):
-                return
-            self._log("warn", f"{ap.guided_name} acknowledged but HEARTBEAT shows "
-                      f"{self.telemetry().mode}; requesting again")
-        raise CommandFailed(f"{ap.guided_name} not confirmed by HEARTBEAT")
