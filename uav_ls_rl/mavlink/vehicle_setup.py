@@ -23,6 +23,8 @@ from uav_ls_rl.mavlink.wire import mavlink
 
 #: Read-back positions must match the upload this closely (m).
 READ_BACK_TOLERANCE_M = 1.0
+#: How often a fence or rally transfer is tried before it counts as a problem.
+TRANSFER_TRIES = 2
 
 
 class Preflight:
@@ -129,6 +131,21 @@ class Preflight:
                  for p in self.geometry.rally_points_m]
         return {mavlink.MAV_MISSION_TYPE_FENCE: fence, mavlink.MAV_MISSION_TYPE_RALLY: rally}
 
+    def _transfer(self, mission_type: int, items: list[Item]) -> list[Item]:
+        """Upload ``items`` and read them back; a broken transfer is tried again.
+
+        PX4 gives a transfer up after its own timeout, which at a lockstep speed factor is
+        a fraction of a second of wall clock: a bridge stalled by a loaded machine misses it.
+        """
+        for _ in range(TRANSFER_TRIES - 1):
+            try:
+                self._missions.upload(mission_type, items)
+                return self._missions.download(mission_type)
+            except CommandFailed as exc:
+                self._log("warn", f"preflight: {exc}; transferring again")
+        self._missions.upload(mission_type, items)   # the last try: its failure counts
+        return self._missions.download(mission_type)
+
     def _put_geometry(self) -> list[str]:
         """Upload fence and rally points, read them back; the problems, one line each."""
         origin = self._global_origin()
@@ -138,8 +155,7 @@ class Preflight:
         for mission_type, items in self._geometry_items(origin).items():
             name = type_name(mission_type)
             try:
-                self._missions.upload(mission_type, items)
-                got = self._missions.download(mission_type)
+                got = self._transfer(mission_type, items)
             except CommandFailed as exc:
                 problems.append(str(exc))
                 continue
