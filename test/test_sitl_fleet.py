@@ -5,7 +5,9 @@
 Each SITL (its own instance number, speedup 10, the mission's parameters) is flown by a
 ``mavlink_bridge_node`` in its UAV's namespace, with the bridge's origin at that UAV's
 start point: each autopilot's home is its UAV's start. The fleet's shared nodes and each
-UAV's ``fleet_policy_node`` fly the small fleet scenario's plan to its end. A monitor on
+UAV's ``fleet_policy_node`` fly the small fleet scenario to its end with fleet weights
+trained in the test (some 600 missions, seconds): each UAV's tally is the figure
+``evaluate --json`` gives for the same weights. A monitor on
 each SITL's second port follows the vehicles in the autopilots' own positions; they never
 come within one cell of each other, so none lands on a spot another holds and none meets
 another at a point. Runs when ``UAV_LS_RL_SITL`` names a ``run-sitl`` launcher.
@@ -13,8 +15,11 @@ another at a point. Runs when ``UAV_LS_RL_SITL`` names a ``run-sitl`` launcher.
 
 from __future__ import annotations
 
+import json
 import math
 import os
+import re
+import subprocess
 import sys
 import threading
 import time
@@ -26,8 +31,7 @@ from nodes_support import free_domain, NodeGroup, REPO  # noqa: E402
 from sitl_support import (HEARTBEAT_RATE_HZ, launcher, mission_params, Monitor,  # noqa: E402
                           Sitl, skip_reason)
 
-from uav_ls_rl.fleet import FleetModel, fly_fleet  # noqa: E402
-from uav_ls_rl.fleet_deciders import decider_for  # noqa: E402
+from uav_ls_rl.fleet import FleetModel  # noqa: E402
 from uav_ls_rl.scenario import load_fleet  # noqa: E402
 
 pytestmark = pytest.mark.skipif(launcher() is None, reason=skip_reason())
@@ -99,11 +103,28 @@ class Watch:
             monitor.close()
 
 
-def test_two_sitls_fly_the_fleet_mission_apart_with_the_tally_of_the_plan(tmp_path):
+def learned_weights(out):
+    """Fleet weights of fleet_two trained to its joint optimum, and ``evaluate --json`` of them."""
+    cli = [sys.executable, "-m", "uav_ls_rl.cli"]
+    train = subprocess.run(cli + ["train", "--scenario", str(FLEET_TWO), "--out", str(out),
+                                  "--episodes", "4000", "--stop-ratio", "1.0", "--no-progress"],
+                           capture_output=True, text=True, timeout=600)
+    assert train.returncode == 0, train.stdout + train.stderr
+    evaluate = subprocess.run(cli + ["evaluate", "--scenario", str(FLEET_TWO), "--weights",
+                                     str(out), "--json"], capture_output=True, text=True,
+                              timeout=300)
+    assert evaluate.returncode == 0, evaluate.stderr
+    expected = json.loads(evaluate.stdout)
+    assert expected["kind"] == "fleet" and expected["returned"]
+    return expected
+
+
+def test_two_sitls_fly_learned_fleet_weights_apart_with_the_tally_of_evaluate(tmp_path):
     from uav_ls_rl.nodes.fleet_observer import FleetObserving
     from uav_ls_rl.nodes.fleet_wire import FLEET_ANSWERS, uav_namespace
+    weights = tmp_path / "weights"
+    expected = learned_weights(weights)
     model = FleetModel(load_fleet(FLEET_TWO))
-    reference = fly_fleet(model, decider_for(model, "priority").act)
     cell = model.fleet.members[0].cell_m
     # each autopilot's home is its UAV's start: grid (0, 0) lies at minus the start
     origins = [(-m.scenario.start_m[1], -m.scenario.start_m[0]) for m in model.models]
@@ -150,12 +171,16 @@ def test_two_sitls_fly_the_fleet_mission_apart_with_the_tally_of_the_plan(tmp_pa
                 watch = Watch(sitls, origins, model.fleet.members[0].landing_spots_m)
                 wait(lambda: watch.error is not None or watch.monitors, "both monitors", groups)
                 assert watch.error is None, repr(watch.error)
+                policies = []
                 for u, group in enumerate(groups[1:]):
-                    group.start("fleet_policy_node", {"scenario": FLEET_TWO, "uav": u + 1,
-                                                      "min_subscribers": 2})
+                    policies.append(group.start("fleet_policy_node", {
+                        "scenario": FLEET_TWO, "uav": u + 1, "weights": weights,
+                        "min_subscribers": 2}))
                 wait(lambda: observer.done and observer.complete, "the fleet's end", groups)
                 wait(lambda: all("mission over: landing" in b.output() for b in bridges),
                      "both landings", groups)
+                wait(lambda: all("mission done: collected" in p.output() for p in policies),
+                     "both policies' tallies", groups)
                 for u, member in enumerate(model.models):
                     x, y = member.scenario.final_m
                     north, east = origins[u]
@@ -169,11 +194,18 @@ def test_two_sitls_fly_the_fleet_mission_apart_with_the_tally_of_the_plan(tmp_pa
                     group.stop()
         assert watch.error is None, repr(watch.error)
         seen = observer.result()
-        assert seen.returned and observer.broken == [] and observer.checked == reference.steps
-        assert seen.collected_data == pytest.approx(reference.collected_data, rel=1e-9)
-        for flown, planned in zip(seen.uavs, reference.uavs):
-            assert flown.collected_data == pytest.approx(planned.collected_data, rel=1e-9)
-            assert flown.trajectory == planned.trajectory
+        assert seen.returned and observer.broken == [] and observer.checked == expected["steps"]
+        assert seen.collected_data == pytest.approx(expected["collected_data"], rel=1e-9)
+        for u, (flown, evaluated) in enumerate(zip(seen.uavs, expected["uavs"])):
+            assert flown.collected_data == pytest.approx(evaluated["collected_data"], rel=1e-9)
+            assert flown.trajectory == evaluated["trajectory"]
+            assert flown.landed_steps == evaluated["landed_steps"]
+            # the UAV's own policy node tallies the same from its step_sum_rate
+            policy_log = policies[u].output()
+            assert "learned policy" in policy_log
+            tally = re.findall(r"mission done: collected ([\d.]+) bit/Hz", policy_log)
+            assert [float(t) for t in tally] == [
+                pytest.approx(evaluated["collected_data"], abs=1e-5)], policy_log[-2000:]
         # the autopilots' own positions: none within one cell of a vehicle resting on a
         # spot, none at another's point (the closest two in flight between points are
         # more than half a cell apart)
