@@ -15,10 +15,12 @@ them a fleet, each in one place:
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
 
+from uav_ls_rl.fleet_shield import FleetShield
 from uav_ls_rl.mission import MissionModel, MissionResult
 from uav_ls_rl.scenario import FleetScenario
 
@@ -57,6 +59,11 @@ class FleetModel:
         self.points_m = first.points_m
         #: E[R_k] of each UAV at each point, ``(U, points, K)``.
         self.user_rates = np.stack([m.rates.expected_rates for m in self.models])
+
+    @functools.cached_property
+    def shield(self) -> FleetShield:
+        """Every UAV's battery shield, with the done UAVs in its way."""
+        return FleetShield(self.models)
 
     @property
     def starts(self) -> np.ndarray:

@@ -5,14 +5,15 @@
 Every rule comes from :mod:`uav_ls_rl.fleet` and the UAVs' own
 :class:`~uav_ls_rl.mission.MissionModel`: moves and energy from each UAV's model,
 association from :meth:`FleetModel.serving`, separation from :func:`fleet.separated`, the
-battery shield from :meth:`MissionModel.shield_mask`. This module only composes them:
+battery shield from :class:`uav_ls_rl.fleet_shield.FleetShield`. This module only composes them:
 
 - a **joint action** of ``U`` UAVs is one index ``sum_u a_u * 9^(U-1-u)`` into
   :func:`joint_actions` (81 for two UAVs);
 - :func:`joint_mask` allows a joint action when every active UAV's action passes its
-  shield, every done UAV stays, and the step keeps the fleet separated; where no joint
-  action passes the shields (a UAV beyond return, or one boxed in), the separated ones
-  are allowed (the shield's own fallback to plain greedy). "Everyone stays" is always
+  shield (:mod:`uav_ls_rl.fleet_shield`: its own, with the done UAVs in its way), every
+  done UAV stays, and the step keeps the fleet separated; where no joint action passes
+  every shield (one UAV boxed in by another), the separated ones that pass the most are
+  allowed, so one UAV's trouble frees no other of its shield. "Everyone stays" is always
   separated, so the mask is never empty;
 - :class:`BatchedFleetEnv` steps ``num_envs`` fleet missions at once and refuses a joint
   step that breaks separation, as the model requires.
@@ -55,22 +56,29 @@ def active_of(model: FleetModel, spent: np.ndarray) -> np.ndarray:
 
 
 def joint_mask(model: FleetModel, points: np.ndarray, spent: np.ndarray) -> np.ndarray:
-    """Allowed joint actions ``(N, 9^U)`` of fleet states ``points, spent`` ``(N, U)``."""
+    """Allowed joint actions ``(N, 9^U)`` of fleet states ``points, spent`` ``(N, U)``.
+
+    Separated, every done UAV staying, and of those the joint actions that pass the most
+    active UAVs' battery shields (:class:`uav_ls_rl.fleet_shield.FleetShield`): all of
+    them wherever some joint action does.
+    """
     points = np.asarray(points, dtype=np.int64)
     spent = np.asarray(spent, dtype=np.int64)
     table = joint_actions(model.size)                       # (A, U)
     active = active_of(model, spent)                        # (N, U)
+    own = model.shield.masks(points, spent, active)         # (N, U, 9)
     after = np.empty((len(points), len(table), model.size), dtype=np.int64)
-    shielded = np.ones((len(points), len(table)), dtype=bool)
+    passing = np.zeros((len(points), len(table)), dtype=np.int64)
+    allowed = np.ones((len(points), len(table)), dtype=bool)
     for u, member in enumerate(model.models):
         moved = member.next_point[points[:, u][:, None], table[None, :, u]]
         after[..., u] = np.where(active[:, u, None], moved, points[:, u, None])
-        own = member.shield_mask(points[:, u], spent[:, u])          # (N, 9)
-        own = np.where(active[:, u, None], own, np.arange(NUM_ACTIONS) == 0)
-        shielded &= own[:, table[:, u]]
-    apart = separated(points[:, None, :], after)
-    allowed = apart & shielded
-    return np.where(allowed.any(axis=1, keepdims=True), allowed, apart)
+        passes = own[:, u][:, table[:, u]]
+        passing += passes & active[:, u, None]
+        allowed &= passes | active[:, u, None]             # a done UAV stays
+    allowed &= separated(points[:, None, :], after)
+    best = np.where(allowed, passing, -1).max(axis=1, keepdims=True)
+    return allowed & (passing == best)
 
 
 class BatchedFleetEnv:

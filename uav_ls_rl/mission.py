@@ -159,13 +159,15 @@ class MissionModel:
         return (self.next_point[point, action], np.asarray(spent) + self.step_cost[point, action],
                 self.lands[point, action], self.off_grid[point, action])
 
-    def can_return(self, point: np.ndarray, spent: np.ndarray) -> np.ndarray:
+    def can_return(self, point: np.ndarray, spent: np.ndarray,
+                   steps: np.ndarray | None = None) -> np.ndarray:
         """Whether a mission in this state can still end at ``final_m``.
 
         It must start the last of ``D`` (Chebyshev distance) flying steps before the battery
-        runs out; once at the final point it hovers there until the end.
+        runs out; once at the final point it hovers there until the end. ``steps``: ``D``
+        of each ``point`` where the route is longer (around a fleet's done UAVs).
         """
-        dist = self.steps_to_final[np.asarray(point)]
+        dist = self.steps_to_final[np.asarray(point)] if steps is None else np.asarray(steps)
         spent = np.asarray(spent)
         return (dist == 0) | (spent + (dist - 1) * self.energy.flight_units
                               <= self.energy.last_spent)
