@@ -389,3 +389,29 @@ def test_fleet_channel_drops_a_malformed_state_and_answers_the_next_step(tmp_pat
         finally:
             node.destroy_node()
             rclpy.try_shutdown(context=context)
+
+
+def test_the_fleet_channel_warns_of_another_channel_and_foreign_sum_rate_publishers(tmp_path):
+    """Another run answering on ``/uav2/step_sum_rate``, a stray ``/fleet/sum_rate`` publisher."""
+    from std_msgs.msg import Float64, Float64MultiArray
+
+    from uav_ls_rl.nodes.common import RELIABLE
+    from uav_ls_rl.nodes.fleet_observer import FleetObserving
+    from uav_ls_rl.nodes.fleet_wire import FLEET_ANSWERS, FLEET_SUM_RATE
+    from uav_ls_rl.nodes.messages import Answer, answer_to_msg
+    model = FleetModel(load_fleet(FLEET_TWO))
+    domain = free_domain()
+    with FleetObserving(domain, model) as observer, NodeGroup(domain, tmp_path) as group:
+        channel = group.start("fleet_channel_node", {"scenario": FLEET_TWO, "expected": True})
+        wait_for(lambda: observer.matched(FLEET_ANSWERS), 60, "the fleet channel")
+        assert "another publisher" not in channel.output()
+        answers = observer.create_publisher(Float64MultiArray, "/uav2/step_sum_rate", RELIABLE)
+        stray = observer.create_publisher(Float64, FLEET_SUM_RATE, RELIABLE)
+        wait_for(lambda: answers.get_subscription_count() >= 2, 60, "the channel's watch")
+        answers.publish(answer_to_msg(Answer(1, 50.0, 12345)))
+        stray.publish(Float64(data=1e6))
+        wait_for(lambda: "another publisher answers on /uav2/step_sum_rate (channel 12345)"
+                 in channel.output() and "1 other publisher(s) on /fleet/sum_rate"
+                 in channel.output(), 60, "both warnings")
+        assert "/uav1/sum_rate" not in channel.output()   # its own publishers are no stray
+        assert channel.process.poll() is None

@@ -22,11 +22,11 @@ from rclpy.node import Node
 from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
 
 from uav_ls_rl.mission import MissionModel
+from uav_ls_rl.nodes.channel_guard import ChannelGuard
 from uav_ls_rl.nodes.common import (DEFAULT_SCENARIO, declare, LATCHED_QUEUE, RELIABLE,
-                                    RELIABLE_QUEUE, RepeatedWarning, run,
-                                    SumRateIntruders)
-from uav_ls_rl.nodes.messages import (Answer, answer_from_msg, answer_to_msg,
-                                      EXACT_INTEGERS, grid_point, state_from_msg)
+                                    RepeatedWarning, run)
+from uav_ls_rl.nodes.messages import (Answer, answer_to_msg, EXACT_INTEGERS, grid_point,
+                                      state_from_msg)
 from uav_ls_rl.scenario import load_scenario
 
 
@@ -43,16 +43,12 @@ class ChannelNode(Node):
         self.model = MissionModel(scenario)
         self.rng = np.random.default_rng(seed)
         self.channel = 1 + secrets.randbelow(EXACT_INTEGERS - 1)   # this run, on the wire
-        self.dropped, self.others, self.foreign_sum_rate = (RepeatedWarning(self)
-                                                            for _ in range(3))
+        self.dropped = RepeatedWarning(self)
         self.rates_pub = self.create_publisher(Float64MultiArray, "user_rates", RELIABLE)
         self.sum_pub = self.create_publisher(Float64, "sum_rate", RELIABLE)
         self.answer_pub = self.create_publisher(Float64MultiArray, "step_sum_rate", RELIABLE)
         self.create_subscription(Float64MultiArray, "uav/state", self.on_state, LATCHED_QUEUE)
-        self.create_subscription(Float64MultiArray, "step_sum_rate", self.on_answer,
-                                 RELIABLE_QUEUE)
-        self.intruders = SumRateIntruders(self)
-        self.create_timer(0.5, self.check_sum_rate)
+        self.guard = ChannelGuard(self, self.channel, [("step_sum_rate", "sum_rate")])
         self.get_logger().info(
             f"scenario {scenario.name}: {len(scenario.users_m)} users, "
             f"{'expected rates' if self.expected else f'{scenario.fading} fading, seed {seed}'}"
@@ -78,27 +74,6 @@ class ChannelNode(Node):
         self.rates_pub.publish(out)
         self.sum_pub.publish(Float64(data=total))
         self.answer_pub.publish(answer_to_msg(Answer(state.step, total, self.channel)))
-
-    def on_answer(self, msg: Float64MultiArray) -> None:
-        """Warn while another channel run answers this mission's states."""
-        try:
-            answer = answer_from_msg(msg)
-        except ValueError:
-            answer = None
-        if answer is not None and answer.channel == self.channel:
-            return
-        whose = "malformed" if answer is None else f"channel {answer.channel}"
-        self.others(f"another publisher answers on {self.answer_pub.topic_name} ({whose}): "
-                    f"only one channel may answer a mission; its tally is CONFLICT")
-
-    def check_sum_rate(self) -> None:
-        """Warn while ``sum_rate`` has a publisher that is not a channel."""
-        extra = self.intruders.count()
-        if extra:
-            self.foreign_sum_rate(
-                f"{extra} other publisher(s) on {self.sum_pub.topic_name}: subscribers of "
-                f"plain sum_rate get their messages mixed with this channel's (the policy "
-                f"tallies step_sum_rate only)")
 
 
 def main(args: list[str] | None = None) -> int:

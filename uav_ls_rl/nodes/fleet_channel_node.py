@@ -9,7 +9,10 @@ on ``/uav<k>/step_sum_rate`` (``[step, sum_rate, channel]``, the rates of the us
 serves) and ``/uav<k>/sum_rate``, the fleet on ``/fleet/step_sum_rate`` and
 ``/fleet/sum_rate``. Rates are the expected ones with ``expected:=true``, else the fading
 of each user's associated link is drawn (seeded). A malformed or off-grid state is logged
-(throttled) and dropped.
+(throttled) and dropped. Only one channel may answer a fleet: it warns while another run
+answers on any of its answer topics or something else publishes on one of its
+``sum_rate`` topics (:class:`uav_ls_rl.nodes.channel_guard.ChannelGuard`, as
+``channel_node``).
 """
 
 from __future__ import annotations
@@ -24,6 +27,7 @@ from std_msgs.msg import Float64, Float64MultiArray
 from uav_ls_rl.fleet import FleetModel
 from uav_ls_rl.fleet_steps import FleetSteps
 from uav_ls_rl.limits import MAX_FLEET_UAVS
+from uav_ls_rl.nodes.channel_guard import ChannelGuard
 from uav_ls_rl.nodes.common import (DEFAULT_SCENARIO, declare, LATCHED_QUEUE, RELIABLE,
                                     RepeatedWarning, run)
 from uav_ls_rl.nodes.fleet_wire import (check_size, FLEET_ANSWERS, FLEET_SUM_RATE,
@@ -62,6 +66,9 @@ class FleetChannelNode(Node):
         self.fleet_answer_pub = self.create_publisher(Float64MultiArray, FLEET_ANSWERS,
                                                       RELIABLE)
         self.fleet_sum_pub = self.create_publisher(Float64, FLEET_SUM_RATE, RELIABLE)
+        self.guard = ChannelGuard(self, self.channel, [
+            *((f"{uav_namespace(u)}/step_sum_rate", f"{uav_namespace(u)}/sum_rate")
+              for u in range(self.model.size)), (FLEET_ANSWERS, FLEET_SUM_RATE)])
         self.get_logger().info(
             f"scenario {fleet.name}: {fleet.size} UAVs, {len(fleet.members[0].users_m)} users"
             f", {'expected rates' if self.expected else f'sampled fading, seed {seed}'}, "
