@@ -124,6 +124,9 @@ def test_separation_rule():
     assert not separated(np.array([0, 1]), np.array([2, 2]))        # one point
     assert not separated(np.array([0, 1]), np.array([1, 0]))        # a swap
     assert separated(np.array([0, 1]), np.array([1, 2]))            # a follow is fine
+    # crossing diagonals (3 x 3 points: 0 -> 4 and 1 -> 3 cross between the four) are
+    # neither a shared point nor a swap: the model allows them
+    assert separated(np.array([0, 1]), np.array([4, 3]))
     assert not separated(np.array([[0, 1], [0, 1]]), np.array([[1, 0], [2, 3]])).all()
 
 
