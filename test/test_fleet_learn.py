@@ -164,8 +164,8 @@ def test_fleet_weights_load_only_for_their_fleet(tmp_path):
 
 
 def test_train_evaluate_and_plot_on_a_fleet(trained, crossing_file, capsys, tmp_path):
-    for name in ("policy.pt", "metrics.csv", "greedy.csv", "learning_curve.png",
-                 "trajectory.png"):
+    for name in ("checkpoint.pt", "policy.pt", "metrics.csv", "greedy.csv",
+                 "learning_curve.png", "trajectory.png"):
         assert (trained / name).stat().st_size > 0, name
     assert not [p for p in trained.iterdir() if p.name.startswith(".")], "temporary files"
     assert weights_kind(trained / "policy.pt") == "fleet"
@@ -195,16 +195,60 @@ def test_train_evaluate_and_plot_on_a_fleet(trained, crossing_file, capsys, tmp_
 
 @pytest.mark.parametrize("extra, message", [
     (["--preset", "default"], "--preset is a single-UAV option"),
-    (["--set", "gamma=0.9"], "--set is a single-UAV option"),
-    (["--print-config"], "--print-config is a single-UAV option"),
+    (["--set", "gama=0.9"], "--set: unknown field 'gama', did you mean 'gamma'? (the fleet "
+                            "learner's fields"),
+    (["--set", "plan_starts=1.5"], "--set: plan_starts: must be a number in [0, 1], got 1.5"),
+    (["--set", "rates=fading"], "--set: rates: must be one of sampled, expected"),
+    (["--set", "num_envs=0"], "--set: num_envs: must be in 1..4,096"),
+    (["--set", "exploring_starts=0.8"], "exploring_starts + plan_starts: 0.8 + 0.3 is above 1"),
 ])
-def test_train_refuses_single_uav_options_for_a_fleet(crossing_file, tmp_path, capsys,
-                                                      extra, message):
+def test_train_refuses_single_uav_options_and_bad_settings_for_a_fleet(
+        crossing_file, tmp_path, capsys, extra, message):
     code = main(["train", "--scenario", str(crossing_file), "--out", str(tmp_path / "o"),
                  "--episodes", "5", *extra])
     err = capsys.readouterr().err
-    assert code == 2 and message in err and len(err.strip().splitlines()) == 1
+    assert code == 2 and message in err and len(err.strip().splitlines()) == 1, err
     assert not (tmp_path / "o").exists()
+
+
+def test_fleet_settings_reach_the_run_and_resume_continues_its_counters(
+        crossing_file, tmp_path, capsys):
+    """``--set`` as single ``train``; ``--resume`` goes on from the checkpoint, refusing --set."""
+    from uav_ls_rl.fleet_config import FLEET_DEFAULT
+    out = tmp_path / "run"
+    sets = ["--set", "num_envs=8", "--set", "eval_every_episodes=10",
+            "--set", "learning_starts=100", "--set", "hidden=[32, 32]"]
+    assert main(["train", "--scenario", str(crossing_file), "--print-config", *sets]) == 0
+    printed = yaml.safe_load(capsys.readouterr().out)
+    assert printed == dict(FLEET_DEFAULT.to_dict(), num_envs=8, eval_every_episodes=10,
+                           learning_starts=100, hidden=[32, 32])
+    assert main(["train", "--scenario", str(crossing_file), "--out", str(out), "--episodes",
+                 "40", "--no-progress", *sets]) == 0
+    first = (out / "metrics.csv").read_text().splitlines()
+    saved = torch.load(out / "checkpoint.pt", weights_only=True)
+    assert saved["kind"] == "fleet" and saved["config"]["num_envs"] == 8
+    assert saved["state"]["episodes"] == len(first) - 1 >= 40
+    meta = torch.load(out / "policy.pt", weights_only=True)["metadata"]
+    assert meta["hidden"] == [32, 32] and meta["config"]["learning_starts"] == 100
+    capsys.readouterr()
+    assert main(["train", "--scenario", str(crossing_file), "--resume", str(out),
+                 "--set", "gamma=0.9"]) == 2
+    assert "cannot change a resumed run" in capsys.readouterr().err
+    assert main(["train", "--scenario", str(crossing_file), "--resume", str(out),
+                 "--episodes", "80", "--no-progress"]) == 0
+    again = (out / "metrics.csv").read_text().splitlines()
+    assert again[:len(first)] == first and len(again) - 1 >= 80
+    resumed = torch.load(out / "checkpoint.pt", weights_only=True)
+    assert resumed["state"]["episodes"] == len(again) - 1
+    assert resumed["state"]["gradient_steps"] > saved["state"]["gradient_steps"]
+    meta = torch.load(out / "policy.pt", weights_only=True)["metadata"]
+    assert meta["training"]["episodes"] == len(again) - 1 and meta["hidden"] == [32, 32]
+    capsys.readouterr()
+    single = tmp_path / "single"
+    assert main(["train", "--scenario", "paper_fig3_snr10", "--resume", str(out),
+                 "--out", str(single), "--episodes", "5"]) == 2
+    assert "checkpoint is for another scenario" in capsys.readouterr().err
+    assert not single.exists()
 
 
 def test_evaluate_refuses_bad_fleet_input_in_one_line(trained, crossing_file, capsys):

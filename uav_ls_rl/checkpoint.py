@@ -179,10 +179,14 @@ def state_from_checkpoint(model: MissionModel, saved: dict[str, Any]) -> tuple[D
                         f"reads (1 to {FORMAT_VERSION}): resume it with the version that "
                         f"wrote it")
     cfg = config_from_dict(saved["config"])
-    state = new_state(model, cfg, 0)
+    return cfg, restore_state(new_state(model, cfg, 0), saved)
+
+
+def restore_state(state: TrainState, saved: dict[str, Any]) -> TrainState:
+    """Fill a fresh ``state`` with a format-2 checkpoint's fields; restore the torch generator."""
     values = saved["state"]
     for f in fields(TrainState):
         fresh = getattr(state, f.name)
         setattr(state, f.name, _codec(fresh)[1](fresh, values[f.name]))
     torch.set_rng_state(saved["torch_rng"])
-    return cfg, state
+    return state

@@ -38,6 +38,7 @@ import torch
 from torch import nn
 
 from uav_ls_rl import __version__
+from uav_ls_rl.budgets import stop_reason
 from uav_ls_rl.checkpoint import (GREEDY_COLUMNS, METRIC_COLUMNS, TrainState, checkpoint_dict,
                                   new_state, q_state, save_checkpoint, state_from_checkpoint)
 from uav_ls_rl.env import BatchedMissionEnv
@@ -140,17 +141,10 @@ def train(model: MissionModel, cfg: DqnConfig, state: TrainState, *, optimal_dat
         while True:
             elapsed = time.perf_counter() - start_time
             state.wall_s = base_wall + elapsed
-            if episodes is not None and state.episodes >= episodes:
-                reason = "episodes"
+            stop = stop_reason(state, elapsed, episodes, time_limit_s, between_steps)
+            if stop is not None:
+                reason = stop
                 break
-            if time_limit_s is not None and elapsed >= time_limit_s:
-                reason = "time"
-                break
-            if between_steps is not None:
-                stop = between_steps(state)
-                if stop is not None:
-                    reason = stop
-                    break
 
             # Act: epsilon-greedy among the actions the shield allows.
             epsilon = epsilon_at(cfg, state.episodes - state.stage_start_episode)

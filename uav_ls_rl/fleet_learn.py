@@ -29,12 +29,10 @@ weights are ``uav_ls_rl.qnet``); :func:`weights_kind` tells them apart, and both
 from __future__ import annotations
 
 import copy
-import dataclasses
 import datetime
 import math
 import os
 import time
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
@@ -42,8 +40,13 @@ import numpy as np
 import torch
 from torch import nn
 
+from uav_ls_rl.budgets import stop_reason
+from uav_ls_rl.checkpoint import (GREEDY_COLUMNS, METRIC_COLUMNS,  # noqa: F401 (re-exported)
+                                  TrainState, checkpoint_dict, restore_state)
 from uav_ls_rl.dqn import TrainingDiverged, epsilon_at, q_state, td_update, versions
 from uav_ls_rl.errors import UserError
+from uav_ls_rl.fleet_config import (FLEET_DEFAULT,  # noqa: F401 (re-exported)
+                                    FleetDqnConfig, build_fleet_config)
 from uav_ls_rl.files import atomic_path, load_torch_file, shown_path
 from uav_ls_rl.fleet import FleetMissionResult, FleetModel, fly_fleet
 from uav_ls_rl.fleet_env import (MAX_LEARNED_FLEET, BatchedFleetEnv, FleetObservation,
@@ -59,48 +62,6 @@ from uav_ls_rl.scenario import FleetScenario
 FLEET_WEIGHTS_FORMAT = "uav_ls_rl.fleet_qnet"
 #: Version of their layout.
 FLEET_WEIGHTS_FORMAT_VERSION = 1
-
-
-@dataclass(frozen=True)
-class FleetDqnConfig:
-    """Every hyperparameter of one fleet training run (the names of :class:`DqnConfig`)."""
-
-    hidden: tuple[int, ...] = (128, 128)
-    num_envs: int = 32
-    gamma: float = 1.0
-    n_step: int = 32
-    n_step_cut: bool = True
-    double_dqn: bool = True
-    exploring_starts: float = 0.5     # missions started in a random feasible fleet state
-    plan_starts: float = 0.3          # missions started on the reference mission
-    demo_fraction: float = 0.25       # of each minibatch: the reference mission's own steps
-    learning_rate: float = 1e-3
-    adam_eps: float = 1e-8
-    batch_size: int = 256
-    buffer_size: int = 200_000
-    learning_starts: int = 2_000
-    gradient_steps: int = 2
-    target_update_steps: int = 100
-    huber_delta: float = 1.0
-    max_grad_norm: float = 10.0
-    eps_start: float = 1.0
-    eps_end: float = 0.02
-    eps_decay_episodes: float = 300.0
-    reward_divisor: float = 10.0
-    failed_return_penalty: float = 1.0   # per UAV away from its final point at the end
-    eval_every_episodes: int = 50
-    rates: str = "sampled"
-    torch_threads: int = 1
-
-    def to_dict(self) -> dict[str, Any]:
-        """Plain values for the weights metadata."""
-        out = dataclasses.asdict(self)
-        out["hidden"] = list(self.hidden)
-        return out
-
-
-#: The fleet learner's configuration.
-FLEET_DEFAULT = FleetDqnConfig()
 
 
 def check_learnable(model: FleetModel) -> None:
@@ -211,34 +172,8 @@ def feasible_fleet_states(model: FleetModel, rng: np.random.Generator, count: in
     return points[:count], spent[:count]
 
 
-@dataclass
-class FleetTrainState:
-    """Networks, optimizer, replay and counters of one fleet run."""
-
-    q_network: QNetwork
-    target_network: QNetwork
-    optimizer: torch.optim.Optimizer
-    buffer: ReplayBuffer
-    rng: np.random.Generator
-    episodes: int = 0
-    env_steps: int = 0
-    gradient_steps: int = 0
-    wall_s: float = 0.0
-    best_ratio: float = -math.inf
-    best_score: float = -math.inf
-    best_state: dict[str, torch.Tensor] | None = None
-    best_result: dict[str, Any] | None = None
-    metrics: list[tuple] = field(default_factory=list)
-    greedy: list[tuple] = field(default_factory=list)
-
-
-METRIC_COLUMNS = ("episode", "env_steps", "wall_s", "start", "collected_data", "steps",
-                  "epsilon", "loss")
-GREEDY_COLUMNS = ("episode", "env_steps", "wall_s", "collected_data", "ratio", "returned")
-
-
-def new_fleet_state(model: FleetModel, cfg: FleetDqnConfig, seed: int) -> FleetTrainState:
-    """Fresh shared network, target, optimizer and buffer."""
+def new_fleet_state(model: FleetModel, cfg: FleetDqnConfig, seed: int) -> TrainState:
+    """Fresh shared network, target, optimizer and buffer, in the single trainer's state."""
     check_learnable(model)
     torch.manual_seed(seed)
     obs_size = FleetObservation(model).obs_size
@@ -246,16 +181,16 @@ def new_fleet_state(model: FleetModel, cfg: FleetDqnConfig, seed: int) -> FleetT
     q_network = QNetwork(obs_size, cfg.hidden)
     optimizer = torch.optim.Adam(q_network.parameters(), lr=cfg.learning_rate,
                                  eps=cfg.adam_eps)
-    return FleetTrainState(q_network, copy.deepcopy(q_network), optimizer,
-                           ReplayBuffer(cfg.buffer_size), np.random.default_rng(seed))
+    return TrainState(q_network, copy.deepcopy(q_network), optimizer,
+                      ReplayBuffer(cfg.buffer_size), np.random.default_rng(seed))
 
 
-def train_fleet(model: FleetModel, cfg: FleetDqnConfig, state: FleetTrainState, *,
+def train_fleet(model: FleetModel, cfg: FleetDqnConfig, state: TrainState, *,
                 reference_data: float, reference: FleetMissionResult | None = None,
                 episodes: int | None = None,
                 time_limit_s: float | None = None, stop_ratio: float | None = None,
                 progress: Callable[..., None] | None = None,
-                between_steps: Callable[[FleetTrainState], str | None] | None = None) -> str:
+                between_steps: Callable[[TrainState], str | None] | None = None) -> str:
     """Train the shared network until a budget is spent; returns why it stopped.
 
     ``reference_data`` is what greedy checks are scored against (the joint optimum or the
@@ -308,17 +243,10 @@ def train_fleet(model: FleetModel, cfg: FleetDqnConfig, state: FleetTrainState, 
         while True:
             elapsed = time.perf_counter() - start_time
             state.wall_s = base_wall + elapsed
-            if episodes is not None and state.episodes >= episodes:
-                reason = "episodes"
+            stop = stop_reason(state, elapsed, episodes, time_limit_s, between_steps)
+            if stop is not None:
+                reason = stop
                 break
-            if time_limit_s is not None and elapsed >= time_limit_s:
-                reason = "time"
-                break
-            if between_steps is not None:
-                stop = between_steps(state)
-                if stop is not None:
-                    reason = stop
-                    break
 
             # Act: epsilon-greedy among the joint actions the masks allow.
             epsilon = epsilon_at(cfg, state.episodes)
@@ -408,7 +336,7 @@ def demonstrations(model: FleetModel, reference: FleetMissionResult, codec: Flee
     return buffer
 
 
-def fleet_greedy_check(model: FleetModel, state: FleetTrainState, reference_data: float,
+def fleet_greedy_check(model: FleetModel, state: TrainState, reference_data: float,
                        wall_s: float) -> float:
     """Fly the current greedy fleet policy; record it, keep the best weights; its ratio."""
     for name, tensor in state.q_network.state_dict().items():
@@ -586,6 +514,28 @@ def save_fleet_policy(path: str | os.PathLike, network: QNetwork, fleet: FleetSc
                               for k, v in network.state_dict().items()}}
     with atomic_path(path) as tmp:
         torch.save(payload, tmp)
+
+
+def save_fleet_checkpoint(path: str | os.PathLike, state: TrainState, cfg: FleetDqnConfig,
+                          fleet: FleetScenario, seed: int) -> None:
+    """The run's checkpoint (:func:`uav_ls_rl.checkpoint.checkpoint_dict`, ``kind: fleet``)."""
+    checkpoint = checkpoint_dict(state, cfg, fleet.content_hash)
+    checkpoint.update(kind="fleet", seed=int(seed))
+    with atomic_path(path) as tmp:
+        torch.save(checkpoint, tmp)
+
+
+def fleet_state_from_checkpoint(model: FleetModel, saved: dict[str, Any]
+                                ) -> tuple[FleetDqnConfig, TrainState]:
+    """Configuration and state of a fleet checkpoint (its configuration checked as ``--set``).
+
+    A field missing from the checkpoint is a KeyError (a corrupt checkpoint).
+    """
+    values = saved["config"]
+    if not isinstance(values, dict):
+        raise KeyError("config")
+    cfg = build_fleet_config([("checkpoint", values)])
+    return cfg, restore_state(new_fleet_state(model, cfg, 0), saved)
 
 
 def reference_mission(model: FleetModel) -> tuple[str, FleetMissionResult]:

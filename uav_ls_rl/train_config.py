@@ -223,21 +223,26 @@ def read_config_file(path: str | Path) -> dict[str, Any]:
     return data
 
 
+def refuse_unknown(source: str, values: dict[str, Any], known: tuple[str, ...],
+                   fields: str) -> None:
+    """A one-line UserError naming the first of ``values`` not in ``known`` (and a close one)."""
+    unknown = sorted(set(values) - set(known))
+    if unknown:
+        close = difflib.get_close_matches(str(unknown[0]), known, n=1)
+        hint = f", did you mean {close[0]!r}?" if close else ""
+        raise UserError(f"{source}: unknown field {quoted(unknown[0])}{hint} (the {fields}, "
+                        f"as --print-config shows them)")
+
+
 def build_config(preset_name: str | None, layers: list[tuple[str, dict[str, Any]]]) -> DqnConfig:
     """The preset (``default`` if None) with each ``(source, values)`` layer applied in order.
 
     A layer may name the base preset with ``preset`` (it must agree with ``preset_name``
     and any earlier layer); the base is chosen first, then every other value applied.
     """
-    known = field_names()
     chosen = preset_name
     for source, values in layers:
-        unknown = sorted(set(values) - set(known))
-        if unknown:
-            close = difflib.get_close_matches(str(unknown[0]), known, n=1)
-            hint = f", did you mean {close[0]!r}?" if close else ""
-            raise UserError(f"{source}: unknown field {quoted(unknown[0])}{hint} (the "
-                            f"DqnConfig fields, as --print-config shows them)")
+        refuse_unknown(source, values, field_names(), "DqnConfig fields")
         if "preset" in values:
             name = _check("preset", values["preset"], "default", source)
             if chosen is not None and name != chosen:

@@ -167,15 +167,16 @@ def run(args: argparse.Namespace) -> int:
 
     if not args.print_config:
         _check_args(args)
-    fleet = load_fleet(args.scenario)
-    if fleet.size > 1:
-        from uav_ls_rl.commands.train_fleet import run_fleet
-        return run_fleet(args, fleet, DEFAULT_TIME_LIMIT_S)
-    scenario = fleet.members[0]
-    model = MissionModel(scenario)
     if args.resume is not None and (args.assignments or args.config is not None):
         raise UserError("--config and --set cannot change a resumed run (it keeps the "
                         "configuration in its checkpoint)")
+    fleet = load_fleet(args.scenario)
+    if fleet.size > 1:
+        from uav_ls_rl.commands.train_fleet import run_fleet
+        return run_fleet(args, fleet, DEFAULT_TIME_LIMIT_S, config_layers,
+                         load_checkpoint)
+    scenario = fleet.members[0]
+    model = MissionModel(scenario)
     cfg = start_config(args, model) if args.resume is None or args.print_config else None
     if args.print_config:
         print(config_yaml(cfg), end="")
@@ -189,11 +190,10 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _train(args: argparse.Namespace, out: Path, stops, model, cfg) -> int:
-    import time
-
     from tqdm import tqdm
 
     from uav_ls_rl import curriculum, dqn
+    from uav_ls_rl.budgets import checkpointing
     from uav_ls_rl.commands.optimal import share_of_optimum
     from uav_ls_rl.errors import RunFailed
     from uav_ls_rl.planner import optimal_mission
@@ -237,8 +237,6 @@ def _train(args: argparse.Namespace, out: Path, stops, model, cfg) -> int:
         bar.set_postfix_str(f"{where}eps={epsilon:.3f} greedy={100 * ratio:.1f}% of opt "
                             f"best={100 * st.best_ratio:.1f}%")
 
-    last_checkpoint = time.monotonic()
-
     def save_checkpoint(st):
         """The checkpoint, only of finite weights: a diverged run keeps the last good one."""
         nonlocal kept
@@ -246,14 +244,7 @@ def _train(args: argparse.Namespace, out: Path, stops, model, cfg) -> int:
         dqn.save_checkpoint(checkpoint_path, st, cfg, scenario.content_hash, seed)
         kept = st.episodes
 
-    def between_steps(st):
-        nonlocal last_checkpoint
-        if stops.reason is not None:
-            return stops.reason
-        if time.monotonic() - last_checkpoint >= args.checkpoint_every:
-            save_checkpoint(st)
-            last_checkpoint = time.monotonic()
-        return None
+    between_steps = checkpointing(stops, args.checkpoint_every, save_checkpoint)
 
     try:
         reason = "interrupted" if stops.reason else curriculum.train(

@@ -26,15 +26,11 @@ from std_msgs.msg import Float64, Float64MultiArray
 
 from uav_ls_rl.fleet import FleetModel
 from uav_ls_rl.fleet_steps import FleetSteps
-from uav_ls_rl.limits import MAX_FLEET_UAVS
 from uav_ls_rl.nodes.channel_guard import ChannelGuard
-from uav_ls_rl.nodes.common import (DEFAULT_SCENARIO, declare, LATCHED_QUEUE, RELIABLE,
-                                    RepeatedWarning, run)
-from uav_ls_rl.nodes.fleet_wire import (check_size, FLEET_ANSWERS, FLEET_SUM_RATE,
-                                        uav_namespace)
-from uav_ls_rl.nodes.messages import (Answer, answer_to_msg, EXACT_INTEGERS, grid_point,
-                                      spent_of, state_from_msg)
-from uav_ls_rl.scenario import load_fleet
+from uav_ls_rl.nodes.common import declare, RELIABLE, RepeatedWarning, run
+from uav_ls_rl.nodes.fleet_wire import (declare_fleet, FLEET_ANSWERS, FLEET_SUM_RATE,
+                                        follow_states, uav_namespace)
+from uav_ls_rl.nodes.messages import Answer, answer_to_msg, EXACT_INTEGERS
 
 
 class FleetChannelNode(Node):
@@ -42,10 +38,7 @@ class FleetChannelNode(Node):
 
     def __init__(self):
         super().__init__("fleet_channel_node")
-        fleet = load_fleet(declare(self, "scenario", DEFAULT_SCENARIO,
-                                   "fleet scenario YAML path or shipped name"))
-        check_size(fleet, declare(self, "uavs", 0, "the fleet's size, checked against the "
-                                  "scenario's (0: the scenario's)", 0, MAX_FLEET_UAVS))
+        fleet = declare_fleet(self, size=True)
         self.expected = declare(self, "expected", False,
                                 "publish expected rates E[R_k] instead of sampled fading")
         seed = declare(self, "seed", 0, "seed of the fading generator", 0, 2 ** 31 - 1)
@@ -61,8 +54,7 @@ class FleetChannelNode(Node):
             self.answer_pubs.append(self.create_publisher(Float64MultiArray,
                                                           f"{ns}/step_sum_rate", RELIABLE))
             self.sum_pubs.append(self.create_publisher(Float64, f"{ns}/sum_rate", RELIABLE))
-            self.create_subscription(Float64MultiArray, f"{ns}/uav/state",
-                                     lambda msg, u=u: self.on_state(u, msg), LATCHED_QUEUE)
+        follow_states(self, self.model, self.steps, self.answer_steps, self.dropped)
         self.fleet_answer_pub = self.create_publisher(Float64MultiArray, FLEET_ANSWERS,
                                                       RELIABLE)
         self.fleet_sum_pub = self.create_publisher(Float64, FLEET_SUM_RATE, RELIABLE)
@@ -74,17 +66,8 @@ class FleetChannelNode(Node):
             f", {'expected rates' if self.expected else f'sampled fading, seed {seed}'}, "
             f"answering as channel {self.channel}")
 
-    def on_state(self, u: int, msg: Float64MultiArray) -> None:
-        """Record one UAV's state; answer every joint step it completes."""
-        member = self.model.models[u]
-        try:
-            state = state_from_msg(msg)
-            point = grid_point(member, state.x_m, state.y_m)
-            spent = spent_of(member, state)
-        except ValueError as exc:
-            self.dropped(f"dropped {uav_namespace(u)}/uav/state: {exc}")
-            return
-        self.steps.add(u, state.step, point, spent, state.done)
+    def answer_steps(self, u: int, state) -> None:
+        """Answer every joint step a UAV's state completed."""
         while (fleet := self.steps.at(self.next_step)) is not None and fleet.acted.any():
             self.answer(fleet)
             self.next_step += 1

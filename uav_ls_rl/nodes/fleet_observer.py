@@ -18,10 +18,11 @@ from std_msgs.msg import Float64MultiArray, UInt8
 from uav_ls_rl.fleet import FleetMissionResult, FleetModel, separated
 from uav_ls_rl.fleet_steps import FleetSteps
 from uav_ls_rl.mission import MissionResult
-from uav_ls_rl.nodes.common import LATCHED_QUEUE, RELIABLE_QUEUE
-from uav_ls_rl.nodes.fleet_wire import FLEET_ANSWERS, RESERVE_SERVICE, uav_namespace
-from uav_ls_rl.nodes.messages import (answer_from_msg, DataTally, grid_point, spent_of,
-                                      state_from_msg)
+from uav_ls_rl.nodes.common import RELIABLE_QUEUE
+from uav_ls_rl.nodes.fleet_wire import (FLEET_ANSWERS, follow_states, RESERVE_SERVICE,
+                                        uav_namespace)
+from uav_ls_rl.nodes.harness import Observing
+from uav_ls_rl.nodes.messages import answer_from_msg, DataTally
 
 
 class FleetObserver(Node):
@@ -38,12 +39,10 @@ class FleetObserver(Node):
         self.landed: list[dict[int, bool]] = [{} for _ in range(size)]
         self.checked = 0        # joint steps checked for separation
         self.broken: list[int] = []
-        self.subs = {}
+        self.subs = {f"{uav_namespace(u)}/uav/state": sub for u, sub in enumerate(
+            follow_states(self, model, self.steps, self.on_state))}
         for u in range(size):
             ns = uav_namespace(u)
-            self.subs[f"{ns}/uav/state"] = self.create_subscription(
-                Float64MultiArray, f"{ns}/uav/state", lambda m, u=u: self.on_state(u, m),
-                LATCHED_QUEUE)
             self.subs[f"{ns}/uav/cmd"] = self.create_subscription(
                 UInt8, f"{ns}/uav/cmd", lambda m, u=u: self.commands[u].append(int(m.data)),
                 RELIABLE_QUEUE)
@@ -59,16 +58,8 @@ class FleetObserver(Node):
         """Publishers matched by the subscription to ``topic`` (an absolute name)."""
         return self.subs[topic].get_publisher_count()
 
-    def on_state(self, u: int, msg) -> None:
-        """Record a state; check every joint step it completes."""
-        member = self.model.models[u]
-        try:
-            state = state_from_msg(msg)
-            point = grid_point(member, state.x_m, state.y_m)
-            spent = spent_of(member, state)
-        except ValueError:
-            return   # the nodes drop it as well
-        self.steps.add(u, state.step, point, spent, state.done)
+    def on_state(self, u: int, state) -> None:
+        """Record a state; check every joint step it completes (the nodes drop bad ones)."""
         self.landed[u][state.step] = state.landed
         self.tallies[u].add_state(state.step)
         self.fleet_tally.add_state(max(self.tallies[v].steps for v in range(self.model.size)))
@@ -114,7 +105,7 @@ class FleetObserver(Node):
         return FleetMissionResult(self.fleet_tally.collected, uavs)
 
 
-class FleetObserving:
+class FleetObserving(Observing):
     """rclpy on a private domain with a :class:`FleetObserver` spinning in a thread.
 
     ``with FleetObserving(domain, model) as observer:``; the main thread stays free to
@@ -122,32 +113,11 @@ class FleetObserving:
     """
 
     def __init__(self, domain_id: int, model: FleetModel):
-        self.domain_id, self.model = domain_id, model
+        super().__init__(domain_id, model, name="fleet_observer")
+
+    def make_observer(self) -> FleetObserver:
+        """The fleet's observer."""
+        return FleetObserver(self.context, self.model, self.name)
 
     def __enter__(self) -> FleetObserver:
-        import threading
-
-        from rclpy.executors import SingleThreadedExecutor
-
-        from uav_ls_rl.nodes.harness import init_ros
-        self.context = init_ros(self.domain_id)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.observer = FleetObserver(self.context, self.model)
-        self.executor.add_node(self.observer)
-        self.thread = threading.Thread(target=self._spin, daemon=True)
-        self.thread.start()
-        return self.observer
-
-    def _spin(self) -> None:
-        from rclpy.executors import ExternalShutdownException
-        try:
-            self.executor.spin()
-        except (ExternalShutdownException, RuntimeError):
-            pass
-
-    def __exit__(self, *exc) -> None:
-        import rclpy
-        self.executor.shutdown(timeout_sec=2.0)
-        self.thread.join(timeout=2.0)
-        self.observer.destroy_node()
-        rclpy.try_shutdown(context=self.context)
+        return super().__enter__()[0]

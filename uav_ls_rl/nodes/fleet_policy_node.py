@@ -29,12 +29,10 @@ from uav_ls_rl.fleet_reservation import Request
 from uav_ls_rl.fleet_steps import FleetSteps
 from uav_ls_rl.limits import MAX_FLEET_UAVS
 from uav_ls_rl.mission import NUM_ACTIONS
-from uav_ls_rl.nodes.common import (DEFAULT_SCENARIO, declare, LATCHED_QUEUE, RELIABLE,
-                                    RELIABLE_QUEUE, RepeatedWarning, run)
-from uav_ls_rl.nodes.fleet_wire import request_to_srv, RESERVE_SERVICE, uav_namespace
-from uav_ls_rl.nodes.messages import (answer_from_msg, DataTally, grid_point, spent_of,
-                                      state_from_msg, tally_report)
-from uav_ls_rl.scenario import load_fleet
+from uav_ls_rl.nodes.common import declare, RELIABLE, RELIABLE_QUEUE, RepeatedWarning, run
+from uav_ls_rl.nodes.fleet_wire import (declare_fleet, follow_states, request_to_srv,
+                                        RESERVE_SERVICE)
+from uav_ls_rl.nodes.messages import answer_from_msg, DataTally, tally_report
 
 
 class FleetPolicyNode(Node):
@@ -42,8 +40,7 @@ class FleetPolicyNode(Node):
 
     def __init__(self):
         super().__init__("fleet_policy_node")
-        fleet = load_fleet(declare(self, "scenario", DEFAULT_SCENARIO,
-                                   "fleet scenario YAML path or shipped name"))
+        fleet = declare_fleet(self)
         uav = declare(self, "uav", 1, "which UAV of the fleet this node commands (1-based)",
                       1, MAX_FLEET_UAVS)
         planner = declare(self, "planner", "priority",
@@ -75,9 +72,7 @@ class FleetPolicyNode(Node):
         self.bad_state, self.bad_answer = RepeatedWarning(self), RepeatedWarning(self)
         self.cmd_pub = self.create_publisher(UInt8, "uav/cmd", RELIABLE)
         self.waypoint_pub = self.create_publisher(PoseStamped, "uav/waypoint", RELIABLE)
-        for j in range(self.fleet.size):
-            self.create_subscription(Float64MultiArray, f"{uav_namespace(j)}/uav/state",
-                                     lambda msg, j=j: self.on_state(j, msg), LATCHED_QUEUE)
+        follow_states(self, self.fleet, self.steps, self.on_state, self.bad_state)
         self.answer_sub = self.create_subscription(Float64MultiArray, "step_sum_rate",
                                                    self.on_answer, RELIABLE_QUEUE)
         self.reserve = self.create_client(SetParametersAtomically, RESERVE_SERVICE)
@@ -85,17 +80,8 @@ class FleetPolicyNode(Node):
         self.get_logger().info(f"scenario {fleet.name}: UAV {uav} of {self.fleet.size}, "
                                f"{flown}; waiting for the fleet's states")
 
-    def on_state(self, j: int, msg: Float64MultiArray) -> None:
-        """Record a UAV's state; decide if the fleet's step is complete."""
-        member = self.fleet.models[j]
-        try:
-            state = state_from_msg(msg)
-            point = grid_point(member, state.x_m, state.y_m)
-            spent = spent_of(member, state)
-        except ValueError as exc:
-            self.bad_state(f"dropped {uav_namespace(j)}/uav/state: {exc}")
-            return
-        self.steps.add(j, state.step, point, spent, state.done)
+    def on_state(self, j: int, state) -> None:
+        """Count a state of this UAV's own; decide if the fleet's step is complete."""
         if j == self.u:
             self.tally.add_state(state.step)
             if state.done and self.done_at is None:

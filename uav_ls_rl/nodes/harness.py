@@ -211,8 +211,7 @@ class Observing:
         self.context = init_ros(self.domain_id)
         self.executor = SingleThreadedExecutor(context=self.context)
         try:
-            self.observer = make_observer(self.context, self.model, self.name, self.topics,
-                                          self.namespace)
+            self.observer = self.make_observer()
             self.executor.add_node(self.observer)
             for factory in self.extra:
                 self.extra_nodes.append(factory(self.context))
@@ -223,6 +222,10 @@ class Observing:
         self.thread = threading.Thread(target=self._spin, daemon=True)
         self.thread.start()
         return self.observer, self.context
+
+    def make_observer(self):
+        """The observer node (a subclass observes something else)."""
+        return make_observer(self.context, self.model, self.name, self.topics, self.namespace)
 
     def _spin(self) -> None:
         try:

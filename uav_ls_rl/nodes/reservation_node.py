@@ -18,11 +18,9 @@ from rclpy.node import Node
 
 from uav_ls_rl.fleet import FleetModel
 from uav_ls_rl.fleet_reservation import Grant, Reservations
-from uav_ls_rl.limits import MAX_FLEET_UAVS
-from uav_ls_rl.nodes.common import DEFAULT_SCENARIO, declare, RepeatedWarning, run
-from uav_ls_rl.nodes.fleet_wire import (check_size, grant_to_srv, request_from_srv,
+from uav_ls_rl.nodes.common import RepeatedWarning, run
+from uav_ls_rl.nodes.fleet_wire import (declare_fleet, grant_to_srv, request_from_srv,
                                         RESERVE_SERVICE)
-from uav_ls_rl.scenario import load_fleet
 
 
 class ReservationNode(Node):
@@ -30,10 +28,7 @@ class ReservationNode(Node):
 
     def __init__(self):
         super().__init__("reservation_node")
-        fleet = load_fleet(declare(self, "scenario", DEFAULT_SCENARIO,
-                                   "fleet scenario YAML path or shipped name"))
-        check_size(fleet, declare(self, "uavs", 0, "the fleet's size, checked against the "
-                                  "scenario's (0: the scenario's)", 0, MAX_FLEET_UAVS))
+        fleet = declare_fleet(self, size=True)
         self.reservations = Reservations(FleetModel(fleet))
         self.granted = self.refused = 0
         self.bad, self.refusal = RepeatedWarning(self), RepeatedWarning(self)
