@@ -302,3 +302,15 @@ def test_a_fleet_of_one_trains_as_the_single_uav_scenario(tmp_path, capsys):
     assert main(["train", "--scenario", str(one), "--print-config"]) == 0
     assert capsys.readouterr().out == expected
     assert "preset: default" in expected
+
+
+def test_printing_a_fleet_configuration_loads_no_torch(crossing_file):
+    import subprocess
+    import sys
+    code = ("import sys; from uav_ls_rl.cli import main; "
+            f"code = main(['train', '--scenario', {str(crossing_file)!r}, '--print-config', "
+            "'--set', 'rates=expected']); print('torch' in sys.modules, code)")
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=120)
+    assert run.returncode == 0, run.stderr
+    assert "rates: expected" in run.stdout and run.stdout.splitlines()[-1] == "False 0"

@@ -59,6 +59,7 @@ def run(args: argparse.Namespace) -> int:
     if args.plot:
         check_writable(args.plot, "--plot file")
     from uav_ls_rl.commands.optimal import describe, share_of_optimum
+    from uav_ls_rl.commands.run_outputs import sampled_line, sampled_summary
     from uav_ls_rl.mission import fly
     from uav_ls_rl.planner import optimal_mission
     from uav_ls_rl.policy import QPolicy, resolve_weights
@@ -83,9 +84,7 @@ def run(args: argparse.Namespace) -> int:
            "ratio": ratio if optimal.collected_data > 0 else None}
     if args.episodes is not None:
         collected, returned = sampled_missions(policy, args.episodes, args.seed, shield)
-        out["sampled"] = {"episodes": args.episodes, "mean": float(collected.mean()),
-                          "std": float(collected.std()),
-                          "returned_fraction": float(returned.mean())}
+        out["sampled"] = sampled_summary(args.episodes, collected, returned)
     if args.plot:
         from uav_ls_rl.plots import plot_mission
         plot_mission(policy.model, result, args.plot,
@@ -99,9 +98,7 @@ def run(args: argparse.Namespace) -> int:
     print(f"{failed}{share_of_optimum(ratio, optimal.collected_data)} "
           f"(weights {policy.path}, shield {'on' if shield else 'off'})")
     if args.episodes is not None:
-        s = out["sampled"]
-        print(f"sampled fading, {args.episodes} missions: {s['mean']:.1f} +- {s['std']:.1f} "
-              f"bit/Hz, {100 * s['returned_fraction']:.0f}% returned")
+        print(sampled_line(out["sampled"], "returned"))
     if args.plot:
         print(f"plot written to {args.plot}")
     return 0

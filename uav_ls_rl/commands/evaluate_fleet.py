@@ -54,6 +54,7 @@ def sampled_fleet_missions(policy, episodes: int, seed: int):
 def run_fleet(args: argparse.Namespace, fleet) -> int:
     """Load fleet weights, fly, print."""
     from uav_ls_rl.commands.optimal import describe
+    from uav_ls_rl.commands.run_outputs import sampled_line, sampled_summary
     from uav_ls_rl.fleet_learn import FleetPolicy, reference_mission
     from uav_ls_rl.limits import check_episodes
     from uav_ls_rl.policy import resolve_weights
@@ -77,9 +78,7 @@ def run_fleet(args: argparse.Namespace, fleet) -> int:
            "ratio": ratio if reference.collected_data > 0 else None}
     if args.episodes is not None:
         collected, returned = sampled_fleet_missions(policy, args.episodes, args.seed)
-        out["sampled"] = {"episodes": args.episodes, "mean": float(collected.mean()),
-                          "std": float(collected.std()),
-                          "returned_fraction": float(returned.mean())}
+        out["sampled"] = sampled_summary(args.episodes, collected, returned)
     if args.plot:
         from uav_ls_rl.plots import plot_fleet_mission
         plot_fleet_mission(policy.model.models, result, args.plot,
@@ -97,9 +96,7 @@ def run_fleet(args: argparse.Namespace, fleet) -> int:
     print(f"{100 * ratio:.2f}% of {label} {reference.collected_data:.3f} bit/Hz "
           f"(weights {policy.path})")
     if args.episodes is not None:
-        s = out["sampled"]
-        print(f"sampled fading, {args.episodes} missions: {s['mean']:.1f} +- {s['std']:.1f} "
-              f"bit/Hz, {100 * s['returned_fraction']:.0f}% with every UAV returned")
+        print(sampled_line(out["sampled"], "with every UAV returned"))
     if args.plot:
         print(f"plot written to {args.plot}")
     return 0

@@ -194,10 +194,11 @@ def _train(args: argparse.Namespace, out: Path, stops, model, cfg) -> int:
 
     from uav_ls_rl import curriculum, dqn
     from uav_ls_rl.budgets import checkpointing
+    from uav_ls_rl.commands.run_outputs import interrupted_exit, write_training_tables
     from uav_ls_rl.commands.optimal import share_of_optimum
     from uav_ls_rl.errors import RunFailed
     from uav_ls_rl.planner import optimal_mission
-    from uav_ls_rl.plots import plot_learning_curve, plot_mission
+    from uav_ls_rl.plots import plot_mission
     from uav_ls_rl.policy import QNetwork, save_policy
 
     scenario = model.scenario
@@ -223,7 +224,7 @@ def _train(args: argparse.Namespace, out: Path, stops, model, cfg) -> int:
     bar = tqdm(total=args.episodes, initial=state.episodes, unit="ep", dynamic_ncols=True,
                disable=args.no_progress, desc=f"train {cfg.preset}")
 
-    from uav_ls_rl.training_log import TensorBoardLog, write_csv
+    from uav_ls_rl.training_log import TensorBoardLog
     board = TensorBoardLog(out, dqn.METRIC_COLUMNS, dqn.GREEDY_COLUMNS, state)
 
     def progress(st, epsilon, ratio, stage=None):
@@ -273,15 +274,9 @@ def _train(args: argparse.Namespace, out: Path, stops, model, cfg) -> int:
     metadata = dqn.policy_metadata(model, cfg, state, seed, reason, result,
                                    optimal.collected_data)
     save_policy(out / "policy.pt", network, metadata)
-    write_csv(out / "metrics.csv", dqn.METRIC_COLUMNS, state.metrics)
-    write_csv(out / "greedy.csv", dqn.GREEDY_COLUMNS, state.greedy)
-    from_start = [row for row in state.metrics if row[3] == "start"]
-    plot_learning_curve([r[0] for r in from_start], [r[4] for r in from_start],
-                        optimal.collected_data, out / "learning_curve.png",
-                        title=f"{scenario.name}: {cfg.preset} preset (missions from the start, "
-                              f"sampled fading)",
-                        greedy_episodes=[g[0] for g in state.greedy],
-                        greedy_collected=[g[3] for g in state.greedy])
+    write_training_tables(out, state, optimal.collected_data,
+                          f"{scenario.name}: {cfg.preset} preset (missions from the start, "
+                          f"sampled fading)")
     plot_mission(model, result, out / "trajectory.png",
                  title=f"{scenario.name}: greedy policy, "
                        f"{share_of_optimum(ratio, optimal.collected_data, 1)}")
@@ -297,8 +292,4 @@ def _train(args: argparse.Namespace, out: Path, stops, model, cfg) -> int:
         print(f"greedy first reached 99% of the optimum after {first:.1f} s, "
               f"{state.first_ratio_99_episode} episodes")
     print(f"wrote {out}/{', '.join(OUTPUTS)}, TensorBoard events")
-    if reason == "interrupted" or stops.exit_code is not None:
-        print(f"interrupted: continue with 'uav-ls-rl train --scenario {args.scenario} "
-              f"--resume {out}'")
-        return stops.exit_code or 130
-    return 0
+    return interrupted_exit(args, out, reason, stops)

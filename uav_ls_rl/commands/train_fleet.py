@@ -49,11 +49,7 @@ def run_fleet(args: argparse.Namespace, fleet, default_time_limit_s: float,
     ``load_checkpoint(folder, scenario)`` reads and checks a run's checkpoint: ``train``'s
     own, so that a fleet's options are read as a single UAV's.
     """
-    from uav_ls_rl.files import check_writable, folder_lock
-    from uav_ls_rl.fleet import FleetModel
     from uav_ls_rl.fleet_config import build_fleet_config
-    from uav_ls_rl.fleet_learn import check_learnable
-    from uav_ls_rl.interrupts import StopRequests
     from uav_ls_rl.train_config import config_yaml
 
     refuse_single_uav_options(args, fleet)
@@ -62,6 +58,11 @@ def run_fleet(args: argparse.Namespace, fleet, default_time_limit_s: float,
     if args.print_config:
         print(config_yaml(cfg), end="")
         return 0
+    from uav_ls_rl.files import check_writable, folder_lock
+    from uav_ls_rl.fleet import FleetModel
+    from uav_ls_rl.fleet_learn import check_learnable   # torch from here on
+    from uav_ls_rl.interrupts import StopRequests
+
     model = FleetModel(fleet)
     check_learnable(model)
     out = Path(args.out if args.out is not None else args.resume)
@@ -95,12 +96,12 @@ def _train(args: argparse.Namespace, out: Path, stops, model, cfg, default_time_
     from tqdm import tqdm
 
     from uav_ls_rl.budgets import checkpointing
+    from uav_ls_rl.commands.run_outputs import interrupted_exit, write_training_tables
     from uav_ls_rl.errors import RunFailed
-    from uav_ls_rl.fleet_learn import (GREEDY_COLUMNS, METRIC_COLUMNS, FleetPolicy,
-                                       TrainingDiverged, new_fleet_state, reference_mission,
-                                       save_fleet_checkpoint, save_fleet_policy, train_fleet)
-    from uav_ls_rl.plots import plot_fleet_mission, plot_learning_curve
-    from uav_ls_rl.training_log import write_csv
+    from uav_ls_rl.fleet_learn import (FleetPolicy, TrainingDiverged, new_fleet_state,
+                                       reference_mission, save_fleet_checkpoint,
+                                       save_fleet_policy, train_fleet)
+    from uav_ls_rl.plots import plot_fleet_mission
 
     fleet = model.fleet
     checkpoint_path = out / "checkpoint.pt"
@@ -156,15 +157,9 @@ def _train(args: argparse.Namespace, out: Path, stops, model, cfg, default_time_
         "gradient_steps": state.gradient_steps, "wall_s": state.wall_s, "stopped": reason,
         "greedy_collected_data": result.collected_data, "greedy_returned": result.returned,
         "reference": kind, "reference_data": reference.collected_data, "ratio": ratio})
-    write_csv(out / "metrics.csv", METRIC_COLUMNS, state.metrics)
-    write_csv(out / "greedy.csv", GREEDY_COLUMNS, state.greedy)
-    from_start = [row for row in state.metrics if row[3] == "start"]
-    plot_learning_curve([r[0] for r in from_start], [r[4] for r in from_start],
-                        reference.collected_data, out / "learning_curve.png",
-                        title=f"{fleet.name}: fleet learner (missions from the starts, "
-                              f"{cfg.rates} fading; dashed: {label})",
-                        greedy_episodes=[g[0] for g in state.greedy],
-                        greedy_collected=[g[3] for g in state.greedy])
+    write_training_tables(out, state, reference.collected_data,
+                          f"{fleet.name}: fleet learner (missions from the starts, "
+                          f"{cfg.rates} fading; dashed: {label})")
     plot_fleet_mission(model.models, result, out / "trajectory.png",
                        title=f"{fleet.name}: greedy fleet policy, {100 * ratio:.1f}% of {label}")
     status = "every UAV returned" if result.returned else "NOT EVERY UAV RETURNED"
@@ -173,8 +168,4 @@ def _train(args: argparse.Namespace, out: Path, stops, model, cfg, default_time_
           f"fleet mission collects {result.collected_data:.1f} bit/Hz, {100 * ratio:.2f}% of "
           f"{label} {reference.collected_data:.3f} bit/Hz, {status}")
     print(f"wrote {out}/{', '.join(FLEET_OUTPUTS)}")
-    if reason == "interrupted" or stops.exit_code is not None:
-        print(f"interrupted: continue with 'uav-ls-rl train --scenario {args.scenario} "
-              f"--resume {out}'")
-        return stops.exit_code or 130
-    return 0
+    return interrupted_exit(args, out, reason, stops)
