@@ -99,3 +99,18 @@ def test_with_every_uav_active_the_fleet_shield_is_each_uavs_own():
         active = active_of(model, spent)
         assert np.array_equal(model.shield.masks(points, spent, active),
                               single_shields(model)(points, spent, active))
+
+
+def test_a_refused_move_falls_back_to_the_moves_the_fleet_shield_allows_first():
+    """UAV 1 at (0, 0), four flying steps left, UAV 2 done on the diagonal."""
+    from uav_ls_rl.fleet_deciders import fallback_actions
+    model = FleetModel(fleet_from_dict(BLOCKED))
+    first, second = model.models
+    points = np.array([first.start, second.start])
+    spent = np.array([first.energy.last_spent - 3 * first.energy.flight_units,
+                      second.energy.last_spent + 1])
+    order = fallback_actions(model, points, spent, 0, STAY)
+    assert order[0] == STAY and sorted(order) == list(range(9))
+    reached = [first.points_m[first.next_point[first.start, a]].tolist() for a in order]
+    assert sorted(reached[1:4]) == [[0.0, 100.0], [100.0, 0.0], [100.0, 100.0]]
+    assert all(first.next_point[first.start, a] == first.start for a in order[4:])

@@ -127,3 +127,18 @@ def decider_for(model: FleetModel, planner: str, weights=None) -> FleetDecider:
         from uav_ls_rl.policy import resolve_weights
         return LearnedDecider(FleetPolicy.load(resolve_weights(weights), model.fleet))
     return PlanFollower(model, plan(model, planner))
+
+
+def fallback_actions(model: FleetModel, points: np.ndarray, spent: np.ndarray, u: int,
+                     first: int) -> list[int]:
+    """UAV ``u``'s actions in the order its node asks the reservation for them.
+
+    The decider's ``first``, then the others its battery shield allows in the fleet's state
+    (:class:`uav_ls_rl.fleet_shield.FleetShield`: around the done UAVs), then the rest: a
+    refused move falls back to a safe one wherever one is left.
+    """
+    from uav_ls_rl.fleet_env import active_of
+    points, spent = np.asarray(points)[None], np.asarray(spent)[None]
+    safe = model.shield.masks(points, spent, active_of(model, spent))[0, u]
+    rest = [a for a in range(len(safe)) if a != first]
+    return [first] + [a for a in rest if safe[a]] + [a for a in rest if not safe[a]]

@@ -8,7 +8,8 @@ it asks the fleet's decider (:func:`uav_ls_rl.fleet_deciders.decider_for`: the
 ``planner``'s plan, or the learned fleet policy of ``weights``) for the joint action,
 reserves its own move on ``/fleet/reserve`` and sends it on ``uav/cmd`` (and the point it
 leads to on ``uav/waypoint``) only once granted. A refused move is logged as an
-error and the other actions are asked for in turn, so that the UAV never goes where
+error and the other actions are asked for in turn, those its battery shield allows first
+(:func:`uav_ls_rl.fleet_deciders.fallback_actions`), so that the UAV never goes where
 another is or will be. It tallies its UAV's collected data from ``step_sum_rate``
 (:class:`DataTally`) and logs it when its UAV is done.
 """
@@ -24,11 +25,10 @@ from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray, UInt8
 
 from uav_ls_rl.fleet import FleetModel
-from uav_ls_rl.fleet_deciders import decider_for, PLANNERS
+from uav_ls_rl.fleet_deciders import decider_for, fallback_actions, PLANNERS
 from uav_ls_rl.fleet_reservation import Request
 from uav_ls_rl.fleet_steps import FleetSteps
 from uav_ls_rl.limits import MAX_FLEET_UAVS
-from uav_ls_rl.mission import NUM_ACTIONS
 from uav_ls_rl.nodes.common import declare, RELIABLE, RELIABLE_QUEUE, RepeatedWarning, run
 from uav_ls_rl.nodes.fleet_wire import (declare_fleet, follow_states, request_to_srv,
                                         RESERVE_SERVICE)
@@ -118,7 +118,7 @@ class FleetPolicyNode(Node):
             return
         first = int(joint[self.u])
         self.decided = t
-        self.trying = [first] + [a for a in range(NUM_ACTIONS) if a != first]
+        self.trying = fallback_actions(self.fleet, fleet.points, fleet.spent, self.u, first)
         self.ask(fleet)
 
     def ask(self, fleet) -> None:
