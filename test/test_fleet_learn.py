@@ -314,3 +314,26 @@ def test_printing_a_fleet_configuration_loads_no_torch(crossing_file):
                          timeout=120)
     assert run.returncode == 0, run.stderr
     assert "rates: expected" in run.stdout and run.stdout.splitlines()[-1] == "False 0"
+
+
+def test_a_fleet_checkpoint_is_only_written_of_finite_weights(tmp_path):
+    from uav_ls_rl.fleet_config import FLEET_DEFAULT as cfg
+    from uav_ls_rl.fleet_learn import (fleet_state_from_checkpoint, save_fleet_checkpoint,
+                                       TrainingDiverged)
+    fleet = fleet_from_dict(CROSSING)
+    model = FleetModel(fleet)
+    state = new_fleet_state(model, cfg, seed=0)
+    path = tmp_path / "checkpoint.pt"
+    save_fleet_checkpoint(path, state, cfg, fleet, seed=4)
+    saved = torch.load(path, weights_only=True)
+    assert saved["kind"] == "fleet" and saved["seed"] == 4
+    restored_cfg, restored = fleet_state_from_checkpoint(model, saved)
+    assert restored_cfg == cfg
+    pairs = zip(restored.q_network.state_dict().values(), state.q_network.state_dict().values())
+    assert all(torch.equal(a, b) for a, b in pairs)
+    with torch.no_grad():
+        next(state.q_network.parameters())[0, 0] = float("nan")
+    with pytest.raises(TrainingDiverged, match="not finite"):
+        save_fleet_checkpoint(path, state, cfg, fleet, seed=4)
+    kept = torch.load(path, weights_only=True)["state"]["q_network"]   # the good one stays
+    assert all(torch.isfinite(t).all() for t in kept.values())

@@ -336,13 +336,18 @@ def demonstrations(model: FleetModel, reference: FleetMissionResult, codec: Flee
     return buffer
 
 
-def fleet_greedy_check(model: FleetModel, state: TrainState, reference_data: float,
-                       wall_s: float) -> float:
-    """Fly the current greedy fleet policy; record it, keep the best weights; its ratio."""
+def check_finite_weights(state: TrainState) -> None:
+    """:class:`TrainingDiverged` unless every weight of the shared network is finite."""
     for name, tensor in state.q_network.state_dict().items():
         if not torch.isfinite(tensor).all():
             raise TrainingDiverged(f"fleet training diverged after {state.episodes} missions "
                                    f"({name} is not finite)")
+
+
+def fleet_greedy_check(model: FleetModel, state: TrainState, reference_data: float,
+                       wall_s: float) -> float:
+    """Fly the current greedy fleet policy; record it, keep the best weights; its ratio."""
+    check_finite_weights(state)
     result = FleetPolicy(state.q_network, model, {}).mission()
     ratio = result.ratio_to(reference_data)
     state.greedy.append((state.episodes, state.env_steps, round(wall_s, 3),
@@ -518,7 +523,12 @@ def save_fleet_policy(path: str | os.PathLike, network: QNetwork, fleet: FleetSc
 
 def save_fleet_checkpoint(path: str | os.PathLike, state: TrainState, cfg: FleetDqnConfig,
                           fleet: FleetScenario, seed: int) -> None:
-    """The run's checkpoint (:func:`uav_ls_rl.checkpoint.checkpoint_dict`, ``kind: fleet``)."""
+    """The run's checkpoint (:func:`uav_ls_rl.checkpoint.checkpoint_dict`, ``kind: fleet``).
+
+    Only of finite weights (else :class:`TrainingDiverged`): a diverged run keeps the last
+    good checkpoint.
+    """
+    check_finite_weights(state)
     checkpoint = checkpoint_dict(state, cfg, fleet.content_hash)
     checkpoint.update(kind="fleet", seed=int(seed))
     with atomic_path(path) as tmp:
