@@ -55,12 +55,13 @@ def test_policy_node_learns_across_missions_and_saves_its_weights(tmp_path):
     first = fly_mission(world, QPolicy.load(weights, scenario_from_dict(NOMINAL)).act)
     assert first.ratio < 0.5 and missions[0]["ratio"] > first.ratio + 0.3
     # Learning from the measured rates carried into the next missions and the saved weights.
-    # (the node's run on this small buildings world settles at 89.5% on its fading draw,
-    # where the learner in process reaches 99.5% on every seed: docs/adapt.md, Limits)
-    assert max(m["ratio"] for m in missions[1:]) >= 0.85
+    # The node decides in a state once its rate has come, as adapt does: deciding before it,
+    # mission 1 flies through the shadow beside the spot the truth rests on and every later
+    # mission settles at 89.5% of the optimum.
+    assert max(m["ratio"] for m in missions[1:]) >= 0.95
     adapted = QPolicy.load(saved, scenario_from_dict(NOMINAL))
     assert adapted.metadata["adapted"]["missions"] == MISSIONS
-    assert result["final"]["ratio"] == fly_mission(world, adapted.act).ratio >= 0.85
+    assert result["final"]["ratio"] == fly_mission(world, adapted.act).ratio >= 0.95
 
 
 def test_start_mission_is_refused_while_a_mission_is_flown(tmp_path):

@@ -152,6 +152,8 @@ class PolicyNode(Node):
         """Publish the action and waypoint for the pending state (none while another commands)."""
         if self.pending is None or self.gate.other_commanders():
             return
+        if self.learner is not None and not self.learner.rate_in():
+            return   # the rate measured in this state first: on_answer or on_timer decides
         point, spent, received = self.pending
         self.pending = None
         action = (self.learner.act(point, spent) if self.learner is not None
@@ -167,8 +169,10 @@ class PolicyNode(Node):
     def on_answer(self, msg: Float64MultiArray) -> None:
         """Tally the channel's answer for one step; the tally drops what is not ours."""
         answer = self.tally.on_answer(msg)
-        if answer is not None and self.learner is not None and not self.tally.conflict:
-            self.learner.measured(answer.step, answer.sum_rate)   # learning within the mission
+        if answer is not None and self.learner is not None:   # learning within the mission
+            self.learner.measured(answer.step, answer.sum_rate, learn=not self.tally.conflict)
+            if self.gate.open:
+                self.decide()
         if answer is not None and self.done_at is not None and self.tally.complete:
             self.finish()
 
@@ -184,6 +188,8 @@ class PolicyNode(Node):
             return
         if self.gate.blocked and self.gate.open:
             self.decide(gated=True)   # the other commander may be gone
+        elif self.learner is not None and self.gate.open:
+            self.decide()   # a rate that has not come within its wait
         if not self.finished and not self.stale and now - self.last_state > self.timeout_s:
             self.stale = True
             self.get_logger().warn(f"no /uav/state for {self.timeout_s:g} s: stopped "
