@@ -233,8 +233,25 @@ class RateBelief:
 
     def rate_map(self, optimism: float = 0.0) -> np.ndarray:
         """The believed sum rate map; ``optimism`` posterior deviations above the mean."""
+        return self.map_and_deviation(optimism)[0]
+
+    def cautious_map(self, caution: float) -> tuple[np.ndarray, np.ndarray]:
+        """The map a re-plan within a mission trusts, and the deviation of its log.
+
+        What the belief takes for better than the nominal map counts ``caution`` posterior
+        deviations lower, but not below the nominal map: a detour to a place believed
+        better, not yet measured, must be worth it even if the place disappoints. What it
+        takes for worse counts as believed (so that the places not measured are not
+        worth less than the one where the UAV is, only for not being measured).
+        """
+        rates, log_sd = self.map_and_deviation()
+        low = np.maximum(rates * np.exp(-caution * log_sd), self.nominal_rate)
+        return np.minimum(rates, low), log_sd
+
+    def map_and_deviation(self, optimism: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`rate_map` and the posterior deviation of its log at every point."""
         log_mean, log_sd = self.log_posterior()
-        return (self.prior + self.tiny) * np.exp(log_mean + optimism * log_sd)
+        return (self.prior + self.tiny) * np.exp(log_mean + optimism * log_sd), log_sd
 
 
 class InMissionSurprise:

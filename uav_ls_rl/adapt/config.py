@@ -58,6 +58,11 @@ class AdaptConfig:
     replan_z: float = 3.0            # ... beyond this many fading deviations (log rate)
     replan_gap_steps: int = 5        # ... at most once per this many steps
     replan_caution: float = 0.5      # ... on the map this many posterior deviations below
+    probe_in_mission: bool = True    # a re-plan may first fly to measure a place (value of info)
+    probe_caution: float = 0.5       # ... judged on the map this many deviations below the mean
+    probe_margin: float = 0.01       # ... if it is expected to add this share of the plan's data
+    probe_risk: float = 0.05         # ... and losing at most this share if the place disappoints
+    probe_candidates: int = 8        # ... the landing spots and this many most promising points
     plan_first_mission: bool = True  # fly the prior's plan in mission 1, not the weights
     dqn_episodes: int = 2000         # "dqn": most imagined episodes per fit
     live_epsilon: float = 0.1        # "live": exploration on real missions

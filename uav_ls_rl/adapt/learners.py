@@ -22,6 +22,7 @@ import torch
 from uav_ls_rl.adapt.belief import InMissionSurprise, RateBelief, model_with_rates
 from uav_ls_rl.adapt.config import METHODS, AdaptConfig
 from uav_ls_rl.adapt.fit import FitSettings, KeptCheck, fit_to_plan, greedy_share
+from uav_ls_rl.adapt.probe import ProbePlan, best_probe
 from uav_ls_rl.dqn import (DEFAULT, new_state, q_state, reward_scale, td_update,
                            torch_observation, train)
 from uav_ls_rl.errors import UserError
@@ -192,6 +193,9 @@ class ModelLearner(_Recorder):
         self._surprise = InMissionSurprise(self.belief, self.nominal.rates.expected_sum_rate,
                                            cfg)
         self._replans = 0
+        self._probe_target: int | None = None    # the place a detour flies to measure
+        self._probed: set[int] = set()           # places probed in this mission
+        self.probes = 0                          # detours flown in this mission
         if cfg.plan_first_mission:
             self._learn_model(explore=False)    # the nominal map: the nominal plan
 
@@ -201,9 +205,12 @@ class ModelLearner(_Recorder):
         A contradiction is a point whose rates in this mission differ from what the plan
         being flown assumed by more than fading explains (:class:`InMissionSurprise`).
         """
-        if (self.cfg.replan_in_mission
-                and self._surprise.add(step[3], step[5], len(self._mission))):
+        surprised = self._surprise.add(step[3], step[5], len(self._mission))
+        if self.cfg.replan_in_mission and (surprised or step[3] == self._probe_target):
+            self._probe_target = None
             self._learn_model(explore=False, caution=self.cfg.replan_caution)
+            if self.cfg.probe_in_mission:
+                self._probe(step[3], step[4])
             self._surprise.planned(self._mean_model.rates.expected_sum_rate,
                                    len(self._mission))
             self._replans += 1
@@ -222,9 +229,32 @@ class ModelLearner(_Recorder):
             return _shielded(model, point, spent, self._plan.best_action(point, spent))
         return act_plan
 
+    def _probe(self, point: int, spent: int) -> None:
+        """Fly to measure a place first if that is worth it (:mod:`uav_ls_rl.adapt.probe`).
+
+        Judged on the map ``probe_caution`` deviations below the mean, among the landing
+        spots and the ``probe_candidates`` points that map's optimistic side rates highest,
+        each place at most once a mission; taken if it is expected to add ``probe_margin``
+        of the data the plan expects from here.
+        """
+        cfg = self.cfg
+        rates, log_sd = self.belief.cautious_map(cfg.probe_caution)
+        plan = (self._plan if cfg.probe_caution == cfg.replan_caution
+                else solve(model_with_rates(self.nominal, rates)))
+        hopeful = np.argsort(-(rates * np.exp(2.0 * log_sd)))[:cfg.probe_candidates]
+        candidates = [c for c in dict.fromkeys([*np.flatnonzero(self.nominal.is_landing_spot),
+                                                *hopeful]) if int(c) not in self._probed]
+        probe = best_probe(self.nominal, rates, log_sd, plan, point, spent,
+                           np.array(candidates, dtype=int), cfg.probe_margin, cfg.probe_risk)
+        if probe is not None:
+            self._plan = ProbePlan(self.nominal, point, probe, self._plan)
+            self._probe_target = probe.target
+            self._probed.add(probe.target)
+            self.probes += 1
+
     def _learn(self, steps: list[tuple]) -> dict[str, Any]:
-        entry = {"replans": self._replans, **self._learn_model()}
-        self._replans = 0
+        entry = {"replans": self._replans, "probes": self.probes, **self._learn_model()}
+        self._replans, self.probes, self._probed, self._probe_target = 0, 0, set(), None
         self._surprise.planned(self._mean_model.rates.expected_sum_rate, 0)
         return entry
 
@@ -242,7 +272,8 @@ class ModelLearner(_Recorder):
             mean_plan.optimal_data
         self._plan = bold_plan if explore else mean_plan
         if caution > 0:
-            self._plan = solve(model_with_rates(self.nominal, self.belief.rate_map(-caution)))
+            self._plan = solve(model_with_rates(self.nominal,
+                                                self.belief.cautious_map(caution)[0]))
         return {"explore": bool(explore), "planned_mean": mean_plan.optimal_data,
                 "planned_optimistic": bold_plan.optimal_data,
                 "offset_db": self.belief.fit_offset()}

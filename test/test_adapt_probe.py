@@ -1,0 +1,76 @@
+# Copyright 2026 The uav_ls_rl authors
+# SPDX-License-Identifier: Apache-2.0
+"""A detour within a mission to measure a place: worth it, bounded, inside the shield."""
+
+from __future__ import annotations
+
+import numpy as np
+from test_adapt import NOMINAL
+
+from uav_ls_rl.adapt.belief import model_with_rates
+from uav_ls_rl.adapt.probe import ProbePlan, best_probe, path_to
+from uav_ls_rl.mission import MissionModel
+from uav_ls_rl.planner import solve
+from uav_ls_rl.scenario import scenario_from_dict
+
+MODEL = MissionModel(scenario_from_dict(NOMINAL))   # 5 x 5, spots (100, 300) and (300, 100)
+KNOWN, DOUBTED = MODEL.index_of((300, 100)), MODEL.index_of((100, 300))
+
+
+def test_path_flies_the_fewest_steps_and_stops_where_the_shield_does():
+    rates = np.ones(MODEL.num_points)
+    path = path_to(MODEL, MODEL.start, 0, MODEL.index_of((300, 300)), rates)
+    assert [MODEL.points_m[p].tolist() for p in path] == [[100, 100], [200, 200], [300, 300]]
+    # With the battery for three more flying steps, the final point (400, 400) is just
+    # reachable from (0, 400)... but not after flying to (0, 0) first.
+    last = MODEL.energy.last_spent
+    assert path_to(MODEL, MODEL.index_of((0, 400)), last - 3 * MODEL.energy.flight_units,
+                   MODEL.start, rates) is None
+
+
+def _belief_map(doubted_rate: float) -> np.ndarray:
+    rates = np.full(MODEL.num_points, 1.0)
+    rates[KNOWN], rates[DOUBTED] = 10.0, doubted_rate
+    return rates
+
+
+def test_a_detour_is_worth_it_only_for_what_is_not_known():
+    rates = _belief_map(10.0)
+    plan = solve(model_with_rates(MODEL, rates))
+    spent = 2 * MODEL.energy.flight_units     # landed on the known spot after two steps
+    log_sd = np.zeros(MODEL.num_points)
+    # Nothing unknown: the plan is the optimum, no detour can add anything.
+    assert best_probe(MODEL, rates, log_sd, plan, KNOWN, spent, np.arange(MODEL.num_points),
+                      margin=0.0, risk=1e9) is None
+    # Hardly unknown: a detour adds nothing (the plan is the optimum of the map).
+    log_sd[DOUBTED] = 1e-6
+    assert best_probe(MODEL, rates, log_sd, plan, KNOWN, spent, np.array([DOUBTED]),
+                      margin=-1e9, risk=1e9).gain <= 1e-6
+    # The other spot is believed as good, but it may be much better: go and see.
+    log_sd[DOUBTED] = 1.5
+    probe = best_probe(MODEL, rates, log_sd, plan, KNOWN, spent, np.array([DOUBTED]),
+                       margin=0.01, risk=1.0)
+    without = plan.value[np.searchsorted(plan.levels, spent), KNOWN]
+    assert probe is not None and probe.target == DOUBTED and probe.gain > 0.01 * without
+    assert MODEL.points_m[probe.path[-1]].tolist() == [100, 300]
+    # ... unless what it would cost if the place disappoints is more than the risk allowed.
+    assert -probe.worst > 0
+    assert best_probe(MODEL, rates, log_sd, plan, KNOWN, spent, np.array([DOUBTED]),
+                      margin=0.01, risk=0.5 * -probe.worst / without) is None
+
+
+def test_the_probe_plan_flies_its_path_then_the_plan():
+    rates = _belief_map(10.0)
+    plan = solve(model_with_rates(MODEL, rates))
+    log_sd = np.zeros(MODEL.num_points)
+    log_sd[DOUBTED] = 1.5
+    spent = 2 * MODEL.energy.flight_units
+    probe = best_probe(MODEL, rates, log_sd, plan, KNOWN, spent, np.array([DOUBTED]),
+                       margin=0.0, risk=1.0)
+    flying = ProbePlan(MODEL, KNOWN, probe, plan)
+    point, seen = KNOWN, []
+    while point != DOUBTED:
+        point, spent, _, _ = MODEL.step(point, spent, flying.best_action(point, spent))
+        seen.append(int(point))
+    assert seen == probe.path
+    assert flying.best_action(DOUBTED, spent) == plan.best_action(DOUBTED, spent)
