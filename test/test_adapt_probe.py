@@ -74,3 +74,22 @@ def test_the_probe_plan_flies_its_path_then_the_plan():
         seen.append(int(point))
     assert seen == probe.path
     assert flying.best_action(DOUBTED, spent) == plan.best_action(DOUBTED, spent)
+
+
+def test_the_cautious_map_discounts_only_what_is_believed_better_than_nominal():
+    from uav_ls_rl.adapt import AdaptConfig, RateBelief
+
+    belief = RateBelief(MODEL, AdaptConfig())
+    nominal = MODEL.rates.expected_sum_rate
+    high, low = MODEL.index_of((200, 200)), MODEL.index_of((300, 100))
+    belief.add(np.array([high] * 3 + [low] * 3),
+               np.array([2.0 * nominal[high]] * 3 + [0.3 * nominal[low]] * 3))
+    mean, log_sd = belief.map_and_deviation()
+    cautious, sd = belief.cautious_map(0.5)
+    assert np.array_equal(sd, log_sd)
+    better = mean > nominal
+    assert better[high] and not better[low]
+    # Believed worse: as believed. Believed better: lower, but never below the nominal map.
+    assert np.array_equal(cautious[~better], mean[~better])
+    assert np.all(cautious[better] < mean[better]) and np.all(cautious[better] >= nominal[better])
+    assert cautious[high] == max(mean[high] * np.exp(-0.5 * log_sd[high]), nominal[high])
