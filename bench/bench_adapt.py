@@ -205,7 +205,7 @@ def first_mission_at(ratios, level: float):
 
 def run_one(pair: str, method: str, seed: int, missions: int, weights: Path,
             beta: float | None = None, replan: bool = True,
-            dicts: tuple[dict, dict] | None = None) -> dict:
+            dicts: tuple[dict, dict] | None = None, probe: bool = True) -> dict:
     """One adaptation run, scored like ``uav-ls-rl adapt --json``.
 
     ``dicts``: the (nominal, true) scenario dictionaries (default: ``PAIRS[pair]``).
@@ -215,7 +215,8 @@ def run_one(pair: str, method: str, seed: int, missions: int, weights: Path,
     check_compatible(nominal, true)
     policy = QPolicy.load(weights, nominal)
     world = World(true, seed=seed)
-    cfg = AdaptConfig(method=method, seed=seed + 1, replan_in_mission=replan)
+    cfg = AdaptConfig(method=method, seed=seed + 1, replan_in_mission=replan,
+                      probe_in_mission=probe)
     if beta is not None:
         cfg = dataclasses.replace(cfg, beta=beta)
     alone = make_learner(nominal, policy.network, policy.metadata,
@@ -282,6 +283,8 @@ def main() -> int:
     parser.add_argument("--missions", type=int, default=10)
     parser.add_argument("--no-replan", action="store_true",
                         help="no in-mission re-planning (between missions only)")
+    parser.add_argument("--probe", action="store_true",
+                        help="detours to measure a place within a mission (off by default)")
     parser.add_argument("--beta", type=float, help="optimism of the model-based methods")
     parser.add_argument("--first-mission-only", action="store_true",
                         help="only mission 1 with and without in-mission re-planning against "
@@ -308,7 +311,7 @@ def main() -> int:
             (args.write_pairs / f"{name}_true.yaml").write_text(yaml.safe_dump(true))
         return 0
     if args.first_mission_only:
-        return first_missions(pairs, args.seeds)
+        return first_missions(pairs, args.seeds, probe=args.probe)
     runs = []
     print("| pair | seed | nominal plan | nominal weights | mission 1 without re-planning | "
           "mission 1 | first mission >= 95% | missions | final kept network | kept - last "
@@ -320,7 +323,8 @@ def main() -> int:
         for method in args.methods:
             for seed in args.seeds:
                 run = run_one(pair, method, seed, args.missions, weights, args.beta,
-                              replan=not args.no_replan, dicts=(nominal, true))
+                              replan=not args.no_replan, dicts=(nominal, true),
+                              probe=args.probe)
                 runs.append(run)
                 print(_row(run), flush=True)
                 if args.json:
@@ -332,8 +336,11 @@ def main() -> int:
     return 0
 
 
-def first_missions(pairs: dict, seeds: list[int]) -> int:
-    """Mission 1 only, per pair and seed: the plan of the prior, re-planned or not."""
+def first_missions(pairs: dict, seeds: list[int], probe: bool = True) -> int:
+    """Mission 1 only, per pair and seed: the plan of the prior, re-planned or not.
+
+    ``probe``: whether a re-plan may first fly to measure a place.
+    """
     print("| pair | nominal plan | mission 1 without re-planning | mission 1 with re-planning "
           "(per seed) | re-plans (per seed) |")
     print("|---|---|---|---|---|")
@@ -348,7 +355,8 @@ def first_missions(pairs: dict, seeds: list[int]) -> int:
         for replan in (False, True):
             for seed in seeds:
                 learner = make_learner(nominal, network, {"encoding": "onehot"},
-                                       AdaptConfig(seed=seed + 1, replan_in_mission=replan))
+                                       AdaptConfig(seed=seed + 1, replan_in_mission=replan,
+                                                   probe_in_mission=probe))
                 mission = fly_mission(World(true, seed=seed), learner.policy(), learner.observe)
                 flown[replan, seed] = (mission.ratio, learner.end_mission()["replans"])
         runs += [{"pair": pair, "ratios": [flown[True, s][0]], "nominal_plan_ratio": plan_ratio}

@@ -58,7 +58,7 @@ class AdaptConfig:
     replan_z: float = 3.0            # ... beyond this many fading deviations (log rate)
     replan_gap_steps: int = 5        # ... at most once per this many steps
     replan_caution: float = 0.5      # ... on the map this many posterior deviations below
-    probe_in_mission: bool = True    # a re-plan may first fly to measure a place (value of info)
+    probe_in_mission: bool = False   # a re-plan may first fly to measure a place (value of info)
     probe_caution: float = 0.5       # ... judged on the map this many deviations below the mean
     probe_margin: float = 0.01       # ... if it is expected to add this share of the plan's data
     probe_risk: float = 0.05         # ... and losing at most this share if the place disappoints
