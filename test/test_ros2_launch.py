@@ -209,6 +209,7 @@ def _fly_fleet_launch(install, tmp_path, model, reference, *arguments):
     observer), so the observer sees the first command and answer on a loaded machine too.
     """
     from uav_ls_rl.nodes.fleet_observer import FleetObserving
+    from uav_ls_rl.nodes.mission_report import report_values
     domain = free_domain()
     with FleetObserving(domain, model) as observer, \
             Launched(install, domain, tmp_path, "fleet.launch.py", "uavs:=2",
@@ -219,7 +220,10 @@ def _fly_fleet_launch(install, tmp_path, model, reference, *arguments):
         tallies = launched.wait_for(lambda: len(re.findall(
             r"fleet_policy_node-\d\].*mission done: collected ([\d.]+) bit/Hz",
             launched.output())) == 2 and launched.output(), 30, "both policies' tallies")
+        launched.wait_for(lambda: all(observer.reports), 30, "both policies' reports")
         code = launched.interrupt()
+    reported = [float(report_values(r)["collected_bit_per_hz"]) for r in observer.reports]
+    assert reported == [pytest.approx(uav.collected_data, abs=1e-9) for uav in reference.uavs]
     found = {}
     for line in tallies.splitlines():
         hit = re.search(r"\[uav(\d)\.fleet_policy_node.*mission done: collected ([\d.]+)", line)

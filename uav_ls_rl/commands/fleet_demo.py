@@ -163,7 +163,7 @@ def _fly(args, model, scenario_path, domain, log_dir):
                 group.start("fleet_policy_node", {"scenario": scenario, "uav": u + 1,
                                                   "min_subscribers": 2, **decided})
             first = None
-            while not (observer.done and observer.complete and all(_lines(groups))):
+            while not (observer.done and observer.complete and all(observer.reports)):
                 for group in groups:
                     group.check_alive()
                 if first is None and observer.checked:
@@ -173,7 +173,7 @@ def _fly(args, model, scenario_path, domain, log_dir):
                                      f"{args.timeout:g} s ({observer.checked} joint steps seen)")
                 time.sleep(0.05)
             elapsed = time.monotonic() - first if first else 0.0
-            lines = _lines(groups)
+            lines = [report.message for report in observer.reports]
         finally:
             for group in reversed(groups):
                 group.stop()
@@ -184,17 +184,3 @@ def _subdir(log_dir: Path, name: str) -> Path:
     path = log_dir / name
     path.mkdir(parents=True, exist_ok=True)
     return path
-
-
-def _lines(groups) -> list[str]:
-    """Each UAV's ``mission done`` line of its fleet_policy_node, '' while there is none."""
-    found = []
-    for group in groups[1:]:
-        line = ""
-        for node in group.nodes:
-            if node.name == "fleet_policy_node":
-                for text in node.output().splitlines():
-                    if "mission done:" in text:
-                        line = text.split("mission done:", 1)[1].strip()
-        found.append(line)
-    return found

@@ -6,11 +6,13 @@ It follows every UAV's ``uav/state``, ``uav/cmd`` and ``step_sum_rate`` and the 
 ``/fleet/step_sum_rate``, tallies each (:class:`DataTally`, as the policies do), rebuilds
 the joint steps (:class:`FleetSteps`) and checks each of them with
 :func:`uav_ls_rl.fleet.separated`: :attr:`FleetObserver.broken` lists the steps where
-two UAVs met or swapped.
+two UAVs met or swapped. :attr:`FleetObserver.reports` holds each policy's latched
+``~/mission_report`` once it came.
 """
 
 from __future__ import annotations
 
+from diagnostic_msgs.msg import DiagnosticStatus
 from rcl_interfaces.srv import SetParametersAtomically
 from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray, UInt8
@@ -18,9 +20,9 @@ from std_msgs.msg import Float64MultiArray, UInt8
 from uav_ls_rl.fleet import FleetMissionResult, FleetModel, separated
 from uav_ls_rl.fleet_steps import FleetSteps
 from uav_ls_rl.mission import MissionResult
-from uav_ls_rl.nodes.common import RELIABLE_QUEUE
-from uav_ls_rl.nodes.fleet_wire import (FLEET_ANSWERS, follow_states, RESERVE_SERVICE,
-                                        uav_namespace)
+from uav_ls_rl.nodes.common import LATCHED_QUEUE, RELIABLE_QUEUE
+from uav_ls_rl.nodes.fleet_wire import (FLEET_ANSWERS, follow_states, POLICY_REPORT,
+                                        RESERVE_SERVICE, uav_namespace)
 from uav_ls_rl.nodes.harness import Observing
 from uav_ls_rl.nodes.messages import answer_from_msg
 from uav_ls_rl.nodes.tally import DataTally
@@ -53,6 +55,11 @@ class FleetObserver(Node):
         self.subs[FLEET_ANSWERS] = self.create_subscription(
             Float64MultiArray, FLEET_ANSWERS, lambda m: self.on_answer(self.fleet_tally, m),
             RELIABLE_QUEUE)
+        self.reports: list[DiagnosticStatus | None] = [None] * size   # each policy's report
+        for u in range(size):
+            self.create_subscription(
+                DiagnosticStatus, f"{uav_namespace(u)}/{POLICY_REPORT}",
+                lambda m, u=u: self.reports.__setitem__(u, m), LATCHED_QUEUE)
         self.reserve = self.create_client(SetParametersAtomically, RESERVE_SERVICE)
 
     def matched(self, topic: str) -> int:

@@ -11,7 +11,10 @@ leads to on ``uav/waypoint``) only once granted. A refused move is logged as an
 error and the other actions are asked for in turn, those its battery shield allows first
 (:func:`uav_ls_rl.fleet_deciders.fallback_actions`), so that the UAV never goes where
 another is or will be. It tallies its UAV's collected data from ``step_sum_rate``
-(:class:`DataTally`) and logs it when its UAV is done.
+(:class:`DataTally`); when its UAV is done it logs it and publishes the mission's report
+on the latched ``~/mission_report`` (``/uav<k>/fleet_policy_node/mission_report``), as
+``policy_node`` does (:func:`uav_ls_rl.nodes.mission_report.mission_report`; the latency is
+from the fleet's complete step to the granted command, the reservation included).
 """
 
 from __future__ import annotations
@@ -19,6 +22,7 @@ from __future__ import annotations
 import sys
 import time
 
+from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
 from rcl_interfaces.srv import SetParametersAtomically
 from rclpy.node import Node
@@ -29,11 +33,13 @@ from uav_ls_rl.fleet_deciders import decider_for, fallback_actions, PLANNERS
 from uav_ls_rl.fleet_reservation import Request
 from uav_ls_rl.fleet_steps import FleetSteps
 from uav_ls_rl.limits import MAX_FLEET_UAVS
-from uav_ls_rl.nodes.common import declare, RELIABLE, RELIABLE_QUEUE, RepeatedWarning, run
+from uav_ls_rl.nodes.common import (declare, LATCHED, RELIABLE, RELIABLE_QUEUE,
+                                    RepeatedWarning, run)
 from uav_ls_rl.nodes.fleet_wire import (declare_fleet, follow_states, request_to_srv,
                                         RESERVE_SERVICE)
 from uav_ls_rl.nodes.messages import answer_from_msg
-from uav_ls_rl.nodes.tally import DataTally, tally_report
+from uav_ls_rl.nodes.mission_report import mission_report
+from uav_ls_rl.nodes.tally import DataTally
 
 
 class FleetPolicyNode(Node):
@@ -70,9 +76,11 @@ class FleetPolicyNode(Node):
         self.open = self.stopped = self.finished = False
         self.done_at: float | None = None
         self.last_rate = 0.0
+        self.asked_at, self.latency_s = 0.0, []   # when the newest step was complete; latencies
         self.bad_state, self.bad_answer = RepeatedWarning(self), RepeatedWarning(self)
         self.cmd_pub = self.create_publisher(UInt8, "uav/cmd", RELIABLE)
         self.waypoint_pub = self.create_publisher(PoseStamped, "uav/waypoint", RELIABLE)
+        self.report_pub = self.create_publisher(DiagnosticStatus, "~/mission_report", LATCHED)
         follow_states(self, self.fleet, self.steps, self.on_state, self.bad_state)
         self.answer_sub = self.create_subscription(Float64MultiArray, "step_sum_rate",
                                                    self.on_answer, RELIABLE_QUEUE)
@@ -118,7 +126,7 @@ class FleetPolicyNode(Node):
             self.stop(f"the decider has no move in step {t + 1}: {exc}")
             return
         first = int(joint[self.u])
-        self.decided = t
+        self.decided, self.asked_at = t, time.monotonic()
         self.trying = fallback_actions(self.fleet, fleet.points, fleet.spent, self.u, first)
         self.ask(fleet)
 
@@ -135,6 +143,7 @@ class FleetPolicyNode(Node):
         action = self.trying[0]
         if result is not None and result.result.successful:
             self.trying = []
+            self.latency_s.append(time.monotonic() - self.asked_at)
             self.send(int(fleet.points[self.u]), action)
             self.decide()
             return
@@ -176,13 +185,14 @@ class FleetPolicyNode(Node):
             self.last_rate = time.monotonic()
 
     def finish(self) -> None:
-        """Log this UAV's collected data."""
+        """Log this UAV's collected data and publish the mission's report."""
         self.finished = True
-        warnings, gap = tally_report(self.tally)
+        report, warnings = mission_report(self.get_name(), 1, self.tally, self.latency_s, 0,
+                                          "off")
         for warning in warnings:
             self.get_logger().warn(warning)
-        self.get_logger().info(f"mission done: collected {self.tally.collected:.6f} bit/Hz "
-                               f"over {self.tally.paired_steps} steps{gap}")
+        self.get_logger().info(f"mission done: {report.message}")
+        self.report_pub.publish(report)
 
 
 def main(args: list[str] | None = None) -> int:

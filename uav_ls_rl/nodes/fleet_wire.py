@@ -35,6 +35,8 @@ from uav_ls_rl.scenario import FleetScenario, load_fleet, load_scenario, Scenari
 
 RESERVE_SERVICE = "/fleet/reserve"
 FLEET_ANSWERS = "/fleet/step_sum_rate"
+#: Each policy's latched mission report, relative to its UAV's namespace.
+POLICY_REPORT = "fleet_policy_node/mission_report"
 FLEET_SUM_RATE = "/fleet/sum_rate"
 REQUEST_FIELDS = Request._fields
 
