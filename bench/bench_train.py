@@ -13,11 +13,16 @@ on the paper's 10 dB scenario; then the raw speed of the batched environment.
     python bench/bench_train.py --json bench/results_train.json
     python bench/bench_train.py --scale                   # the fine-grid scale table only
     python bench/bench_train.py --scale --grids 41 --layouts city spread --seeds 0
+    python bench/bench_train.py --scale --grids 41 --layouts bench/scale41/twin.yaml
 
-The scale table trains the layouts of ``bench/scale_scenarios.py`` on 11, 21, 41 and 81
-points per axis with the preset the trainer picks by size (``fine`` from 21 up), each run in
-a task of the sweep machinery (``uav_ls_rl.sweep``, the ``sweep`` extra) on a local Ray,
-its peak resident memory its own; 300 s per run, 1800 s on 81 x 81.
+The scale table trains the scenario files of ``bench/scale41/`` (five seeds each) and
+``bench/scale81/`` (three seeds each), layouts the trainer was never tuned on, with the
+preset the trainer picks by size (``fine`` from 21 up); ``--layouts`` names others (the
+layouts of ``bench/scale_scenarios.py``, placed on any of ``--grids``, or files). Each run
+is a task of the sweep machinery (``uav_ls_rl.sweep``, the ``sweep`` extra) on a local
+Ray, its peak resident memory its own; 300 s per run, 1800 s on 81 x 81. Below the rows,
+each grid's worst case: the slowest run, the most episodes, the lowest final ratio and
+every run that missed 99 %.
 
 Wall-clock figures depend on the machine and on what else runs on it; docs/benchmarks.md states
 the machine they were measured on.
@@ -131,13 +136,48 @@ def run_training(name: str, preset: str | None, seed: int, time_limit_s: float,
             "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}
 
 
-def scale_table(grids: list[int], layouts: list[str], seeds: list[int],
+#: The scale table's scenario files: ``bench/scale<grid>/*.yaml`` (layouts the trainer was
+#: not tuned on), run at that grid with SCALE_SEEDS seeds each.
+SCALE_FOLDER = Path(__file__).resolve().parent / "scale{grid}"
+#: Seeds per layout of the scale table, by grid (others: three).
+SCALE_SEEDS = {41: 5, 81: 3}
+
+
+def scale_layouts(grid: int, names: list[str] | None) -> list[str]:
+    """The layouts of the scale table at ``grid``: ``names``, or the grid's scenario files.
+
+    A name is a layout of ``bench/scale_scenarios.py`` (placed on any grid) or a scenario
+    file (its own grid); without names, the files of ``bench/scale<grid>/`` or, where there
+    is no such folder, every layout of ``bench/scale_scenarios.py``.
+    """
+    if names:
+        return names
+    folder = Path(str(SCALE_FOLDER).format(grid=grid))
+    if folder.is_dir():
+        return [str(p) for p in sorted(folder.glob("*.yaml"))]
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from scale_scenarios import LAYOUTS
+    return list(LAYOUTS)
+
+
+def scale_model(layout: str, grid: int) -> MissionModel:
+    """A scale layout on ``grid``: a scenario file (it must have that grid) or a named layout."""
+    if layout.endswith((".yaml", ".yml")):
+        model = MissionModel(load_scenario(layout))
+        if model.n != grid:
+            raise SystemExit(f"{layout}: a {model.n} x {model.n} grid, not {grid} x {grid}")
+        return model
+    return MissionModel(scenario(f"scale_{layout}_{grid}"))
+
+
+def scale_table(grids: list[int], layouts: list[str] | None, seeds: list[int] | None,
                 stop_ratio: float, num_cpus: int = 1, out: str | None = None) -> list[dict]:
     """The scale table, run through the sweep machinery (``uav_ls_rl.sweep``) on a local Ray.
 
     Each run is a Ray task on a worker of its own CPU; its peak memory is its own (the
     worker's peak is reset per run). ``out`` keeps the sweep table there, so that a rerun
-    skips the runs already made.
+    skips the runs already made. After the rows, each grid's worst case: the slowest run,
+    the most episodes and the lowest final ratio, and every run that missed the target.
     """
     import tempfile
 
@@ -147,17 +187,19 @@ def scale_table(grids: list[int], layouts: list[str], seeds: list[int],
 
     folder = Path(out or tempfile.mkdtemp(prefix="bench-scale-"))
     done = {row["run_id"]: row for row in read_rows(folder)}
-    tasks, steps, keys = [], {}, []
+    tasks, info, keys = [], {}, []
     for grid in grids:
         limit = 1800.0 if grid > 41 else 300.0
         method = Method("train", "train", {"time_limit_s": limit, "stop_ratio": stop_ratio},
                         cpus=1, memory_mb=2000 if grid > 41 else 1000)
-        for layout in layouts:
-            model = MissionModel(scenario(f"scale_{layout}_{grid}"))
-            steps[(layout, grid)] = optimal_mission(model)[0].steps
-            for seed in seeds:
-                task = engine.make_task(f"scale_{layout}", grid, model.scenario, method, seed)
-                keys.append((layout, grid, seed, task["run_id"]))
+        for layout in scale_layouts(grid, layouts):
+            model = scale_model(layout, grid)
+            name = Path(layout).stem
+            info[(name, grid)] = (model.scenario.cell_m, optimal_mission(model)[0].steps,
+                                  dqn.auto_preset(model))
+            for seed in seeds or range(SCALE_SEEDS.get(grid, 3)):
+                task = engine.make_task(f"scale_{name}", grid, model.scenario, method, seed)
+                keys.append((name, grid, seed, task["run_id"]))
                 if task["run_id"] not in done:
                     tasks.append(task)
     rows = list(done.values())
@@ -174,19 +216,52 @@ def scale_table(grids: list[int], layouts: list[str], seeds: list[int],
           "env steps/s | peak RSS [MB] |")
     print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     results = []
-    for layout, grid, seed, key in keys:
-        r = by_id[key]
+    for name, grid, seed, key in keys:
+        r = dict(by_id[key], layout=name, grid=grid, seed=seed)
         results.append(r)
         if r["status"] != "ok":
-            print(f"| {grid} | {layout} | - | - | - | {seed} | failed: {r['error']} |")
+            print(f"| {grid} | {name} | - | - | - | {seed} | failed: {r['error']} |")
             continue
-        cell = scenario(f"scale_{layout}_{grid}").cell_m
-        preset = dqn.auto_preset(MissionModel(scenario(f"scale_{layout}_{grid}")))
-        print(f"| {grid} | {layout} | {cell:g} | {steps[(layout, grid)]} | {preset} | {seed} | "
+        cell, steps, preset = info[(name, grid)]
+        print(f"| {grid} | {name} | {cell:g} | {steps} | {preset} | {seed} | "
               f"{_fmt(r['time_to_99_s'], '.1f')} | {_fmt(r['episodes_to_99'], 'd')} | "
               f"{100 * r['ratio']:.2f} | {_stages(json.loads(r['stages']))} | "
               f"{r['env_steps_per_s']:.0f} | {r['peak_rss_mb']:.0f} |", flush=True)
+    print()
+    for line in worst_cases(results):
+        print(line)
     return results
+
+
+def worst_cases(results: list[dict]) -> list[str]:
+    """Per grid: runs at the target, median and worst time and episodes, the lowest ratio.
+
+    A run that missed the target counts as the worst, whatever its time: it is named.
+    """
+    lines = []
+    for grid in sorted({r["grid"] for r in results}):
+        runs = [r for r in results if r["grid"] == grid]
+        ok = [r for r in runs if r["status"] == "ok" and r["time_to_99_s"] is not None]
+        missed = [f"{r['layout']} seed {r['seed']} ({100 * r['ratio']:.2f} %)"
+                  if r["status"] == "ok" else f"{r['layout']} seed {r['seed']} (failed)"
+                  for r in runs if r not in ok]
+        line = f"{grid} x {grid}: {len(ok)}/{len(runs)} runs reached 99 %"
+        if ok:
+            slow = max(ok, key=lambda r: r["time_to_99_s"])
+            most = max(ok, key=lambda r: r["episodes_to_99"])
+            times = [r["time_to_99_s"] for r in ok]
+            line += (f"; time to 99 %: median {statistics.median(times):.1f} s, worst "
+                     f"{slow['time_to_99_s']:.1f} s ({slow['layout']} seed {slow['seed']}); "
+                     f"episodes: median "
+                     f"{statistics.median(r['episodes_to_99'] for r in ok):.0f}, worst "
+                     f"{most['episodes_to_99']} ({most['layout']} seed {most['seed']})")
+        ratios = [r["ratio"] for r in runs if r["status"] == "ok"]
+        if ratios:
+            line += f"; lowest final ratio {100 * min(ratios):.2f} %"
+        if missed:
+            line += "; WORST: missed 99 %: " + ", ".join(missed)
+        lines.append(line)
+    return lines
 
 
 def env_speed(name: str, num_envs: int, seconds: float = 3.0) -> float:
@@ -217,16 +292,18 @@ def main(argv: list[str] | None = None) -> int:
     """Run the benchmark and print a Markdown table."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--only", nargs="*", help="scenario names (default: all)")
-    parser.add_argument("--seeds", nargs="*", type=int, default=[0, 1, 2])
+    parser.add_argument("--seeds", nargs="*", type=int, default=None,
+                        help="seeds (default 0 1 2; scale table: 5 at 41 x 41, 3 at 81 x 81)")
     parser.add_argument("--time-limit", type=float, default=300.0)
     parser.add_argument("--stop-ratio", type=float, default=0.99)
     parser.add_argument("--paper-time-limit", type=float, default=300.0,
                         help="budget of the paper preset run (0: skip)")
     parser.add_argument("--json", help="also write all results here")
     parser.add_argument("--scale", action="store_true", help="only the scale table")
-    parser.add_argument("--grids", nargs="*", type=int, default=[11, 21, 41, 81])
+    parser.add_argument("--grids", nargs="*", type=int, default=[41, 81])
     parser.add_argument("--layouts", nargs="*", default=None,
-                        help="scale layouts (default: all of bench/scale_scenarios.py)")
+                        help="scale layouts: names of bench/scale_scenarios.py or scenario "
+                             "files (default: bench/scale<grid>/*.yaml, else every named one)")
     parser.add_argument("--num-cpus", type=int, default=1,
                         help="scale table: runs at once on the local Ray (default 1: timings "
                              "without contention)")
@@ -234,15 +311,14 @@ def main(argv: list[str] | None = None) -> int:
                         help="scale table: keep the sweep table here (a rerun resumes)")
     args = parser.parse_args(argv)
     if args.scale:
-        sys.path.insert(0, str(Path(__file__).resolve().parent))
-        from scale_scenarios import LAYOUTS
-        results = scale_table(args.grids, args.layouts or list(LAYOUTS), args.seeds,
-                              args.stop_ratio, args.num_cpus, args.sweep_out)
+        results = scale_table(args.grids, args.layouts, args.seeds, args.stop_ratio,
+                              args.num_cpus, args.sweep_out)
         if args.json:
             with open(args.json, "w") as f:
                 json.dump({"scale": results}, f, indent=1)
         return 0
     names = args.only or list(PAPER) + list(UNSEEN)
+    args.seeds = [0, 1, 2] if args.seeds is None else args.seeds
 
     results = []
     print("| scenario | seed | time to 99% [s] | episodes to 99% | best % of optimum | "

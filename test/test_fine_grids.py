@@ -220,3 +220,59 @@ def test_one_grid_loop_refuses_a_curriculum_config(small_fine):
     cfg = dqn.preset("fine")
     with pytest.raises(ValueError, match="curriculum.train"):
         dqn.train(model, cfg, dqn.new_state(model, cfg, 0), optimal_data=1.0, episodes=1)
+
+
+def test_stall_watch_counts_missions_since_the_last_real_gain(small_fine):
+    model, _ = small_fine
+    state = dqn.new_state(model, dqn.FINE, 0)
+    state.best_score, state.episodes = 0.9, 100
+    watch = curriculum._stall_watch(state, 50, None)
+    gain = curriculum.STALL_GAIN
+
+    def check(episodes, ratio=None, returned=True):
+        state.episodes = episodes
+        if ratio is not None:
+            state.greedy.append((episodes, 0, 0.0, 0.0, ratio, returned))
+        return watch(state)
+
+    assert check(125, 0.9 + gain / 2) is None       # too small a gain: still counting
+    assert check(150) == "stalled"                  # 50 missions since the stage began
+    assert check(150, 0.9 + 2 * gain) is None       # a real gain starts the count again
+    assert check(175, 0.99, returned=False) is None   # a failed mission is no gain
+    assert check(200) == "stalled"
+    assert curriculum._stall_watch(state, 0, None)(state) is None    # 0: never
+    stop = curriculum._stall_watch(state, 50, lambda st: "signal")
+    assert stop(state) == "signal"                  # the run's own reasons come first
+
+
+def test_a_stalled_last_stage_escapes_with_more_exploration_and_the_unseeded_rate(
+        monkeypatch):
+    data = dict(SMALL_FINE, grid={"size_m": 220, "cell_m": 10}, users_m=[[220, 0], [150, 50]],
+                landing_spots_m=[[50, 150]])
+    data["uav"] = dict(SMALL_FINE["uav"], final_m=[220, 220], battery_wh=2.5)
+    model = MissionModel(scenario_from_dict(data))               # 23 x 23, one coarse stage
+    optimal, _ = optimal_mission(model)
+    monkeypatch.setattr(curriculum, "ATTEMPT_EPISODES", 60)
+    monkeypatch.setattr(curriculum, "ATTEMPTS", 1)
+    monkeypatch.setattr(curriculum, "STALL_GAIN", 2.0)       # no mission counts as a gain
+    monkeypatch.setattr(curriculum, "ESCAPES", 2)
+    cfg = dataclasses.replace(dqn.FINE, num_envs=8, buffer_size=5_000, learning_starts=256,
+                              batch_size=32, gradient_steps=1, stall_episodes=30)
+    state = dqn.new_state(model, cfg, 0)
+    reason = curriculum.train(model, cfg, state, optimal_data=optimal.collected_data,
+                              episodes=200, stop_ratio=1.5)
+    assert reason == "episodes" and state.episodes >= 200
+    coarse = [row for row in state.stages if row[0] == 12]
+    escapes = [row for row in state.stages if row[0] == model.n]
+    assert len(coarse) == 1 and len(escapes) == curriculum.ESCAPES   # then it trains on
+    assert all(30 <= row[1] < 30 + cfg.num_envs for row in escapes)
+    escaped = curriculum.escape_config(cfg, model.n)
+    assert escaped.learning_rate == dqn.FINE.learning_rate > curriculum.SEEDED["learning_rate"]
+    assert {group["lr"] for group in state.optimizer.param_groups} == {escaped.learning_rate}
+    # The seeded part explores at the seeded epsilon; each escape starts again from ESCAPE's.
+    seeded_end = coarse[0][1] + escapes[0][1]
+    assert max(row[6] for row in state.metrics if row[0] <= seeded_end) \
+        <= curriculum.SEEDED["eps_start"] + 1e-9
+    first_after = next(row for row in state.metrics if row[0] > seeded_end)
+    assert first_after[6] == pytest.approx(curriculum.ESCAPE["eps_start"], rel=0.05)
+    assert state.best_state is not None

@@ -56,6 +56,15 @@ SEEDED = {"eps_start": 0.1, "exploring_starts": 0.25, "eval_every_episodes": 25,
           "learning_rate": 1e-4}
 #: The finest grid whose seeded stages learn at SEEDED's learning rate (see seeded_config).
 FINE_TUNE_GRID = 41
+#: A stalled last stage (``DqnConfig.stall_episodes`` missions without a better greedy
+#: mission by STALL_GAIN) escapes its seed's plan with this configuration: exploration as
+#: on an unseeded grid and the unseeded learning rate, so that the seed's Q-values can be
+#: unlearned where they are wrong; the best weights so far stay kept.
+ESCAPE = {"eps_start": 0.5, "exploring_starts": 0.75, "eval_every_episodes": 25}
+#: A greedy mission must beat the best so far by this fraction of the optimum to count.
+STALL_GAIN = 0.002
+#: At most this many escapes in one last stage.
+ESCAPES = 4
 
 
 def train(model: MissionModel, cfg, state, *, optimal_data: float, episodes=None,
@@ -79,9 +88,75 @@ def train(model: MissionModel, cfg, state, *, optimal_data: float, episodes=None
             ratio = dqn.greedy_check(model, cfg, state, optimal_data, state.wall_s)  # the seed
             if stop_ratio is not None and ratio >= stop_ratio:
                 return "ratio"
+        return last_stage(model, cfg, state, optimal_data=optimal_data, episodes=episodes,
+                          time_limit_s=time_limit_s, stop_ratio=stop_ratio,
+                          progress=progress, between_steps=between_steps)
     return dqn.train(model, cfg, state, optimal_data=optimal_data, episodes=episodes,
                      time_limit_s=time_limit_s, stop_ratio=stop_ratio, progress=progress,
                      between_steps=between_steps)
+
+
+def last_stage(model: MissionModel, cfg, state, *, optimal_data: float, episodes=None,
+               time_limit_s=None, stop_ratio=None, progress=None, between_steps=None) -> str:
+    """Fine-tune the seeded grid; escape the seed's plan each time the stage stalls.
+
+    The seeded configuration ``cfg`` learns slowly so as not to undo a good seed, and
+    therefore cannot leave a seed whose plan is in the wrong basin (another spot, a short
+    rest, a detour that the coarse grid could not see). When ``cfg.stall_episodes``
+    missions pass without a greedy mission better by :data:`STALL_GAIN` of the optimum,
+    the stage goes on with :func:`escape_config` (at most :data:`ESCAPES` times): each
+    escape is a row ``(grid, missions, env steps, seconds, best ratio)`` of the stalled
+    part in ``state.stages``.
+    """
+    stage_cfg = cfg
+    for escape in range(ESCAPES + 1):
+        start = (state.episodes, state.env_steps, state.wall_s)
+        watch = _stall_watch(state, cfg.stall_episodes if escape < ESCAPES else 0,
+                             between_steps)
+        reason = dqn.train(model, stage_cfg, state, optimal_data=optimal_data,
+                           episodes=episodes, time_limit_s=time_limit_s,
+                           stop_ratio=stop_ratio, progress=progress, between_steps=watch)
+        if time_limit_s is not None:
+            time_limit_s = max(time_limit_s - (state.wall_s - start[2]), 0.0)
+        if reason != "stalled":
+            return reason
+        state.stages.append((model.n, state.episodes - start[0], state.env_steps - start[1],
+                             round(state.wall_s - start[2], 3), state.best_ratio))
+        stage_cfg = escape_config(cfg, model.n)
+        state.stage_start_episode = state.episodes
+        for group in state.optimizer.param_groups:
+            group["lr"] = stage_cfg.learning_rate
+    return reason
+
+
+def escape_config(cfg, grid: int):
+    """The configuration of a stalled last stage: :data:`ESCAPE` on the seeded one.
+
+    Its learning rate is the unseeded one, shrunk with the cell beyond
+    :data:`FINE_TUNE_GRID` points as :func:`seeded_config` shrinks the seeded one.
+    """
+    rate = dqn.preset(cfg.preset).learning_rate * min(1.0, (FINE_TUNE_GRID - 1) / (grid - 1))
+    return dataclasses.replace(seeded_config(cfg, grid), learning_rate=rate, **ESCAPE)
+
+
+def _stall_watch(state, stall_episodes: int, between_steps):
+    """``between_steps`` that also stops the loop with ``"stalled"`` (0: never stalls)."""
+    seen = {"rows": len(state.greedy), "best": state.best_score, "since": state.episodes}
+
+    def watch(st):
+        if between_steps is not None:
+            stop = between_steps(st)
+            if stop is not None:
+                return stop
+        for row in st.greedy[seen["rows"]:]:
+            score = row[4] if row[5] else -1.0
+            if score >= seen["best"] + STALL_GAIN:
+                seen["best"], seen["since"] = score, row[0]
+        seen["rows"] = len(st.greedy)
+        if stall_episodes and st.episodes - seen["since"] >= stall_episodes:
+            return "stalled"
+        return None
+    return watch
 
 
 def coarse_grids(grid: int, coarsest: int = COARSEST_GRID) -> list[int]:

@@ -73,6 +73,8 @@ class DqnConfig:
     failed_return_penalty: float = 0.0
     landing_bonus: float = 0.0
     eval_every_episodes: int = 100    # greedy check with expected rates
+    stall_episodes: int = 0           # curriculum's last stage: escape after this many
+    #                                   missions without a better greedy mission (0: never)
     torch_threads: int = 1
 
     def to_dict(self) -> dict[str, Any]:
@@ -98,7 +100,7 @@ PAPER = DqnConfig(
 
 #: Fine grids: grid-independent input, Q-values in the units of the 11 x 11 grid, curriculum.
 FINE = dataclasses.replace(DEFAULT, preset="fine", encoding="fourier", grid_reward_scale=True,
-                           curriculum=True)
+                           curriculum=True, stall_episodes=400)
 
 
 def preset(name: str) -> DqnConfig:

@@ -1,0 +1,177 @@
+# Copyright 2026 The uav_ls_rl authors
+# SPDX-License-Identifier: Apache-2.0
+"""Ablation runs of the fine-grid trainer on the scenario files of bench/scale41 and scale81.
+
+One process runs a list of (variant, scenario file, seed) runs one after the other, each
+with an episode budget (not a time limit, so that the figures do not depend on the
+machine's load), and appends one JSON line per run to ``--out``: whether the greedy
+mission reached ``--stop-ratio`` of the optimum, the episodes, env steps and process CPU
+seconds it took, the coarse stages, and the plan of the seed the last stage started from
+against the optimal plan (landing spot, rest length, steps before the rest).
+
+    python bench/scale_ablation.py --files bench/scale41/*.yaml --seeds 0 1 2 --out a41.jsonl
+    python bench/scale_ablation.py --summary a41.jsonl   # the Markdown table
+
+``--variants`` name the entries of :data:`VARIANTS`: configuration changes of the ``fine``
+preset. A run already in ``--out`` is skipped, so an interrupted list resumes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import dataclasses
+import json
+import statistics
+import sys
+import time
+from pathlib import Path
+
+from uav_ls_rl import curriculum, dqn
+from uav_ls_rl.mission import MissionModel, MissionResult
+from uav_ls_rl.planner import optimal_mission
+from uav_ls_rl.scenario import load_scenario
+
+#: Variants: changes to the ``fine`` preset (DqnConfig fields).
+VARIANTS: dict[str, dict] = {
+    "escape": {},                          # the fine preset: escapes after 400 flat missions
+    "no_escape": {"stall_episodes": 0},    # the seed fine-tuned to the end
+}
+
+
+def plan_summary(result: MissionResult) -> dict:
+    """Where a mission rests and for how long: first landed point, landed steps, steps before."""
+    landed = [i for i, flag in enumerate(result.landed) if flag]
+    return {"spot": result.trajectory[landed[0] + 1] if landed else None,
+            "landed_steps": result.landed_steps,
+            "steps_before_rest": landed[0] if landed else None, "steps": result.steps,
+            "returned": result.returned, "collected_data": round(result.collected_data, 1)}
+
+
+def one_seed(path: str, variants: list[str], seed: int, episodes: int,
+             stop_ratio: float) -> list[dict]:
+    """Train the coarse stages of ``path`` once with ``seed``, then each variant's last stage.
+
+    The variants change only the last stage, so they all start from the same seed weights
+    (a copy of the state after the coarse stages): a paired comparison. Each row's CPU
+    seconds count the coarse stages too.
+    """
+    model = MissionModel(load_scenario(path))
+    optimal, _ = optimal_mission(model)
+    base = dqn.preset("fine")
+    state = dqn.new_state(model, base, seed)
+    cpu0 = time.process_time()
+    seeded, _, _ = curriculum.coarse_stages(model, base, state, episodes=episodes)
+    seed_plan = dqn.greedy_mission(model, state.q_network, base.encoding, base.shield)
+    coarse_cpu = time.process_time() - cpu0
+    rows = []
+    for variant in variants:
+        run = copy.deepcopy(state)
+        cfg = dataclasses.replace(seeded, **VARIANTS[variant])
+        cpu1 = time.process_time()
+        seen: dict = {}
+
+        def progress(st, epsilon, ratio, stage=None):
+            if ratio >= stop_ratio and "cpu99" not in seen:
+                seen["cpu99"] = time.process_time() - cpu1
+            if st.episodes % 200 < cfg.eval_every_episodes:
+                print(f"    {variant} ep {st.episodes} eps {epsilon:.3f} greedy "
+                      f"{100 * ratio:.2f}% best {100 * st.best_ratio:.2f}%", flush=True)
+
+        ratio = dqn.greedy_check(model, cfg, run, optimal.collected_data, run.wall_s)
+        reason = "ratio" if ratio >= stop_ratio else curriculum.last_stage(
+            model, cfg, run, optimal_data=optimal.collected_data, episodes=episodes,
+            stop_ratio=stop_ratio, progress=progress)
+        reached = reason == "ratio"
+        cpu = time.process_time() - cpu1
+        env99 = next((row[1] for row in run.greedy if row[4] >= stop_ratio), None)
+        best = run.best_result or {}
+        rows.append({
+            "file": Path(path).stem, "grid": model.n, "variant": variant, "seed": seed,
+            "stopped": reason, "reached": reached, "best_ratio": round(run.best_ratio, 5),
+            "episodes_to_target": run.episodes if reached else None,
+            "env_steps_to_target": env99 if reached else None,
+            "cpu_s_to_target": (round(coarse_cpu + seen.get("cpu99", cpu), 1)
+                                if reached else None),
+            "episodes": run.episodes, "env_steps": run.env_steps,
+            "cpu_s": round(coarse_cpu + cpu, 1), "coarse_cpu_s": round(coarse_cpu, 1),
+            "stages": [list(row) for row in run.stages],
+            "seed_plan": dict(plan_summary(seed_plan),
+                              ratio=round(seed_plan.ratio_to(optimal.collected_data), 5)),
+            "best_plan": {k: best.get(k) for k in ("landed_steps", "steps", "returned")},
+            "best_trajectory_head": (best.get("trajectory") or [])[:60:4],
+            "seed_trajectory_head": seed_plan.trajectory[:60:4],
+            "optimal_trajectory_head": optimal.trajectory[:60:4],
+            "optimal_plan": plan_summary(optimal)})
+    return rows
+
+
+def summary(path: str) -> str:
+    """The ablation table of a results file: variant x layout, over seeds."""
+    rows = [json.loads(line) for line in open(path) if line.strip()]
+    groups: dict = {}
+    for r in rows:
+        groups.setdefault((r["variant"], r["grid"], r["file"]), []).append(r)
+    lines = ["| variant | grid | layout | seeds | reached | episodes to target (median / max) "
+             "| CPU s to target (median / max) | worst best % | stalled seeds (seed %) |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for (variant, grid, name), runs in sorted(groups.items()):
+        ok = [r for r in runs if r["reached"]]
+        eps = [r["episodes_to_target"] for r in ok]
+        cpu = [r["cpu_s_to_target"] for r in ok]
+        stalled = ", ".join(f"{r['seed']} ({100 * (r['seed_plan'] or {}).get('ratio', 0):.1f})"
+                            for r in runs if not r["reached"]) or "-"
+        lines.append(f"| {variant} | {grid} | {name} | {len(runs)} | {len(ok)}/{len(runs)} | "
+                     + (f"{statistics.median(eps):.0f} / {max(eps)} | "
+                        f"{statistics.median(cpu):.0f} / {max(cpu):.0f}" if ok else "- | -")
+                     + f" | {100 * min(r['best_ratio'] for r in runs):.2f} | {stalled} |")
+    by_variant: dict = {}
+    for r in rows:
+        by_variant.setdefault((r["variant"], r["grid"]), []).append(r)
+    for (variant, grid), runs in sorted(by_variant.items()):
+        ok = [r for r in runs if r["reached"]]
+        worst = max((r["cpu_s_to_target"] for r in ok), default=None)
+        lines.append(f"\n{variant} on {grid} x {grid}: {len(ok)}/{len(runs)} reached; worst "
+                     f"CPU s to target {worst}; worst best ratio "
+                     f"{100 * min(r['best_ratio'] for r in runs):.2f} %")
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the listed runs (skipping those already in ``--out``) or print a summary."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--variants", nargs="*", default=list(VARIANTS), choices=list(VARIANTS))
+    parser.add_argument("--files", nargs="*", default=[])
+    parser.add_argument("--seeds", nargs="*", type=int, default=[0, 1, 2, 3, 4])
+    parser.add_argument("--episodes", type=int, default=5000,
+                        help="episode budget of each run, coarse stages included")
+    parser.add_argument("--stop-ratio", type=float, default=0.99)
+    parser.add_argument("--out", default="bench/ablation.jsonl")
+    parser.add_argument("--summary", metavar="FILE", help="print the table of FILE and exit")
+    args = parser.parse_args(argv)
+    if args.summary:
+        print(summary(args.summary))
+        return 0
+    done = set()
+    if Path(args.out).exists():
+        done = {(r["variant"], r["file"], r["grid"], r["seed"])
+                for r in map(json.loads, open(args.out)) if r}
+    for path in args.files:
+        grid = MissionModel(load_scenario(path)).n
+        for seed in args.seeds:
+            todo = [v for v in args.variants if (v, Path(path).stem, grid, seed) not in done]
+            if not todo:
+                continue
+            print(f"{Path(path).stem} {grid} seed {seed}: {', '.join(todo)}", flush=True)
+            for row in one_seed(path, todo, seed, args.episodes, args.stop_ratio):
+                with open(args.out, "a") as f:
+                    f.write(json.dumps(row) + "\n")
+                print(f"  {row['variant']}: reached {row['reached']} best "
+                      f"{100 * row['best_ratio']:.2f}% episodes {row['episodes']} cpu "
+                      f"{row['cpu_s']} s (coarse {row['coarse_cpu_s']} s) seed plan "
+                      f"{row['seed_plan']} optimal {row['optimal_plan']}", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
