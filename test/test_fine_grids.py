@@ -245,7 +245,7 @@ def test_stall_watch_counts_missions_since_the_last_real_gain(small_fine):
     assert stop(state) == "signal"                  # the run's own reasons come first
 
 
-def test_a_stalled_last_stage_escapes_with_more_exploration_and_the_unseeded_rate(
+def test_a_stalled_last_stage_escapes_with_more_exploration_and_a_faster_rate(
         monkeypatch):
     data = dict(SMALL_FINE, grid={"size_m": 220, "cell_m": 10}, users_m=[[220, 0], [150, 50]],
                 landing_spots_m=[[50, 150]])
@@ -267,7 +267,10 @@ def test_a_stalled_last_stage_escapes_with_more_exploration_and_the_unseeded_rat
     assert len(coarse) == 1 and len(escapes) == curriculum.ESCAPES   # then it trains on
     assert all(30 <= row[1] < 30 + cfg.num_envs for row in escapes)
     escaped = curriculum.escape_config(cfg, model.n)
-    assert escaped.learning_rate == dqn.FINE.learning_rate > curriculum.SEEDED["learning_rate"]
+    assert escaped.learning_rate == curriculum.ESCAPE["learning_rate"] \
+        > curriculum.SEEDED["learning_rate"]
+    assert curriculum.escape_config(cfg, 81).learning_rate == pytest.approx(
+        curriculum.ESCAPE["learning_rate"] / 2)
     assert {group["lr"] for group in state.optimizer.param_groups} == {escaped.learning_rate}
     # The seeded part explores at the seeded epsilon; each escape starts again from ESCAPE's.
     seeded_end = coarse[0][1] + escapes[0][1]

@@ -57,10 +57,12 @@ SEEDED = {"eps_start": 0.1, "exploring_starts": 0.25, "eval_every_episodes": 25,
 #: The finest grid whose seeded stages learn at SEEDED's learning rate (see seeded_config).
 FINE_TUNE_GRID = 41
 #: A stalled last stage (``DqnConfig.stall_episodes`` missions without a better greedy
-#: mission by STALL_GAIN) escapes its seed's plan with this configuration: exploration as
-#: on an unseeded grid and the unseeded learning rate, so that the seed's Q-values can be
-#: unlearned where they are wrong; the best weights so far stay kept.
-ESCAPE = {"eps_start": 0.5, "exploring_starts": 0.75, "eval_every_episodes": 25}
+#: mission by STALL_GAIN) escapes its seed's plan with this configuration: epsilon back up
+#: and decaying within the next stall window, three quarters of the missions from random
+#: feasible states, and three times the fine-tuning rate, so that the seed's Q-values can
+#: be unlearned where they are wrong; the best weights so far stay kept.
+ESCAPE = {"eps_start": 0.3, "eps_decay_episodes": 150.0, "exploring_starts": 0.75,
+          "eval_every_episodes": 25, "learning_rate": 3e-4}
 #: A greedy mission must beat the best so far by this fraction of the optimum to count.
 STALL_GAIN = 0.002
 #: At most this many escapes in one last stage.
@@ -104,7 +106,8 @@ def last_stage(model: MissionModel, cfg, state, *, optimal_data: float, episodes
     therefore cannot leave a seed whose plan is in the wrong basin (another spot, a short
     rest, a detour that the coarse grid could not see). When ``cfg.stall_episodes``
     missions pass without a greedy mission better by :data:`STALL_GAIN` of the optimum,
-    the stage goes on with :func:`escape_config` (at most :data:`ESCAPES` times): each
+    the stage goes on with :func:`escape_config` (at most :data:`ESCAPES` times; each
+    escape starts epsilon again and has its own ``stall_episodes`` window): each
     escape is a row ``(grid, missions, env steps, seconds, best ratio)`` of the stalled
     part in ``state.stages``.
     """
@@ -132,11 +135,12 @@ def last_stage(model: MissionModel, cfg, state, *, optimal_data: float, episodes
 def escape_config(cfg, grid: int):
     """The configuration of a stalled last stage: :data:`ESCAPE` on the seeded one.
 
-    Its learning rate is the unseeded one, shrunk with the cell beyond
-    :data:`FINE_TUNE_GRID` points as :func:`seeded_config` shrinks the seeded one.
+    Its learning rate shrinks with the cell beyond :data:`FINE_TUNE_GRID` points as
+    :func:`seeded_config` shrinks the seeded one.
     """
-    rate = dqn.preset(cfg.preset).learning_rate * min(1.0, (FINE_TUNE_GRID - 1) / (grid - 1))
-    return dataclasses.replace(seeded_config(cfg, grid), learning_rate=rate, **ESCAPE)
+    changes = dict(ESCAPE)
+    changes["learning_rate"] *= min(1.0, (FINE_TUNE_GRID - 1) / (grid - 1))
+    return dataclasses.replace(seeded_config(cfg, grid), **changes)
 
 
 def _stall_watch(state, stall_episodes: int, between_steps):
