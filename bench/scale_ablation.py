@@ -49,7 +49,7 @@ def plan_summary(result: MissionResult) -> dict:
 
 
 def one_seed(path: str, variants: list[str], seed: int, episodes: int,
-             stop_ratio: float) -> list[dict]:
+             stop_ratio: float, done=None) -> list[dict]:
     """Train the coarse stages of ``path`` once with ``seed``, then each variant's last stage.
 
     The variants change only the last stage, so they all start from the same seed weights
@@ -103,6 +103,8 @@ def one_seed(path: str, variants: list[str], seed: int, episodes: int,
             "seed_trajectory_head": seed_plan.trajectory[:60:4],
             "optimal_trajectory_head": optimal.trajectory[:60:4],
             "optimal_plan": plan_summary(optimal)})
+        if done is not None:
+            done(rows[-1])
     return rows
 
 
@@ -137,6 +139,15 @@ def summary(path: str) -> str:
     return "\n".join(lines)
 
 
+def _keep(row: dict, out: str) -> None:
+    """Append a finished run to ``out`` and print its line."""
+    with open(out, "a") as f:
+        f.write(json.dumps(row) + "\n")
+    print(f"  {row['variant']}: reached {row['reached']} best {100 * row['best_ratio']:.2f}% "
+          f"episodes {row['episodes']} cpu {row['cpu_s']} s (coarse {row['coarse_cpu_s']} s) "
+          f"seed plan {row['seed_plan']} optimal {row['optimal_plan']}", flush=True)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the listed runs (skipping those already in ``--out``) or print a summary."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -163,13 +174,8 @@ def main(argv: list[str] | None = None) -> int:
             if not todo:
                 continue
             print(f"{Path(path).stem} {grid} seed {seed}: {', '.join(todo)}", flush=True)
-            for row in one_seed(path, todo, seed, args.episodes, args.stop_ratio):
-                with open(args.out, "a") as f:
-                    f.write(json.dumps(row) + "\n")
-                print(f"  {row['variant']}: reached {row['reached']} best "
-                      f"{100 * row['best_ratio']:.2f}% episodes {row['episodes']} cpu "
-                      f"{row['cpu_s']} s (coarse {row['coarse_cpu_s']} s) seed plan "
-                      f"{row['seed_plan']} optimal {row['optimal_plan']}", flush=True)
+            one_seed(path, todo, seed, args.episodes, args.stop_ratio,
+                     done=lambda row: _keep(row, args.out))
     return 0
 
 

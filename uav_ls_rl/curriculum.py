@@ -21,6 +21,12 @@ to :data:`ATTEMPTS`, each from the same starting weights (fresh ones on the coar
 with a new seed, and the best attempt seeds the next stage. A run that has not found the
 optimum's route by then has usually settled on one with a wasted step or a short rest and
 rarely leaves it, while a new attempt usually gets there first (``docs/experiments.md``).
+
+The last stage (:func:`last_stage`) fine-tunes its seed; when it stalls (``stall_episodes``
+missions without a better greedy mission) it escapes the seed's plan with more exploration
+and a faster rate (:data:`ESCAPE`): a coarse grid cannot see where a landing spot between
+its points is, and the plateau its seed reaches on the fine grid is one that fine-tuning
+does not leave (``docs/training.md``). A resumed run starts the stall count afresh.
 """
 
 from __future__ import annotations
