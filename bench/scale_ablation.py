@@ -34,8 +34,8 @@ from uav_ls_rl.scenario import load_scenario
 
 #: Variants: changes to the ``fine`` preset (DqnConfig fields).
 VARIANTS: dict[str, dict] = {
-    "escape": {},                          # the fine preset: escapes after 400 flat missions
-    "no_escape": {"stall_episodes": 0},    # the seed fine-tuned to the end
+    "escape": {"stall_episodes": 400},     # escapes after 400 flat missions
+    "no_escape": {"stall_episodes": 0},    # the fine preset: the seed fine-tuned to the end
 }
 
 

@@ -100,7 +100,7 @@ PAPER = DqnConfig(
 
 #: Fine grids: grid-independent input, Q-values in the units of the 11 x 11 grid, curriculum.
 FINE = dataclasses.replace(DEFAULT, preset="fine", encoding="fourier", grid_reward_scale=True,
-                           curriculum=True, stall_episodes=400)
+                           curriculum=True)
 
 
 def preset(name: str) -> DqnConfig:
