@@ -36,10 +36,19 @@ def console_scripts() -> dict[str, str]:
 
 
 def declared_parameters(executable: str) -> set[str]:
-    """Parameter names the node's module declares."""
+    """Parameter names the node's module declares, with those of ``declare_fleet`` it calls."""
     module = console_scripts()[executable].split(":")[0]
     source = (REPO / (module.replace(".", "/") + ".py")).read_text()
-    return set(re.findall(r'declare\(\s*self,\s*"(\w+)"', source))
+    names = set(re.findall(r'declare\(\s*self,\s*"(\w+)"', source))
+    call = re.search(r"declare_fleet\(self(.*?)\)", source)
+    if call:
+        wire = (REPO / "uav_ls_rl" / "nodes" / "fleet_wire.py").read_text()
+        body = wire[wire.index("def declare_fleet"):wire.index("def follow_states")]
+        common, sized = body.split("if size:")
+        names |= set(re.findall(r'declare\(\s*node,\s*"(\w+)"', common))
+        if "size=True" in call.group(1):
+            names |= set(re.findall(r'declare\(\s*node,\s*"(\w+)"', sized))
+    return names
 
 
 def test_launch_file_names_console_scripts_and_declared_parameters():
