@@ -163,8 +163,10 @@ def test_a_second_policy_on_the_mission_makes_both_refuse_until_it_is_gone(missi
     wait_for(lambda: "another commander" in second.output(), TIMEOUT_S, "the second's refusal")
     assert "ERROR" in first.output() and "ERROR" in second.output()
     assert not observer.done
-    # Commands never outnumber the states they answer: no state was answered twice.
-    assert len(observer.commands) <= len(observer.states)
+    # Commands never outnumber the states they answer: no state was answered twice. The
+    # observer's executor may take a command before the state it led to, so wait for it.
+    wait_for(lambda: len(observer.commands) <= len(observer.states), TIMEOUT_S,
+             "a state for every command (none answered twice)")
     second_group.stop()
     wait_for(lambda: "commanding again" in first.output(), TIMEOUT_S, "the first's return")
     wait_for(lambda: observer.done and _tally_line(first), 2 * TIMEOUT_S,
