@@ -42,10 +42,14 @@ class FleetObserver(Node):
         self.landed: list[dict[int, bool]] = [{} for _ in range(size)]
         self.checked = 0        # joint steps checked for separation
         self.broken: list[int] = []
+        self.reports: list[DiagnosticStatus | None] = [None] * size   # each policy's report
         self.subs = {f"{uav_namespace(u)}/uav/state": sub for u, sub in enumerate(
             follow_states(self, model, self.steps, self.on_state))}
         for u in range(size):
             ns = uav_namespace(u)
+            self.subs[f"{ns}/{POLICY_REPORT}"] = self.create_subscription(
+                DiagnosticStatus, f"{ns}/{POLICY_REPORT}",
+                lambda m, u=u: self.reports.__setitem__(u, m), LATCHED_QUEUE)
             self.subs[f"{ns}/uav/cmd"] = self.create_subscription(
                 UInt8, f"{ns}/uav/cmd", lambda m, u=u: self.commands[u].append(int(m.data)),
                 RELIABLE_QUEUE)
@@ -55,11 +59,6 @@ class FleetObserver(Node):
         self.subs[FLEET_ANSWERS] = self.create_subscription(
             Float64MultiArray, FLEET_ANSWERS, lambda m: self.on_answer(self.fleet_tally, m),
             RELIABLE_QUEUE)
-        self.reports: list[DiagnosticStatus | None] = [None] * size   # each policy's report
-        for u in range(size):
-            self.create_subscription(
-                DiagnosticStatus, f"{uav_namespace(u)}/{POLICY_REPORT}",
-                lambda m, u=u: self.reports.__setitem__(u, m), LATCHED_QUEUE)
         self.reserve = self.create_client(SetParametersAtomically, RESERVE_SERVICE)
 
     def matched(self, topic: str) -> int:
