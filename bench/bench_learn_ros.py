@@ -6,7 +6,8 @@
    processes over DDS) and the in-process adaptation, same seed and missions; the
    per-mission shares of the true optimum side by side, and the decision latency that
    ``policy_node`` reports for each mission (learning on; its ``~/mission_report``).
-2. The same ``demo`` without ``--learn`` (one mission, learning off) for its latency.
+2. The same ``demo`` without ``--learn`` (one mission, learning off) for its latency, read
+   from its ``--report`` file.
 3. In process: decisions timed while :class:`OnlineLearner` learns in its background
    thread (the worst case: a next mission started before learning is over).
 
@@ -17,7 +18,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import re
 import subprocess
 import sys
 import time
@@ -33,8 +33,6 @@ from uav_ls_rl.online import OnlineLearner  # noqa: E402
 from uav_ls_rl.policy import QPolicy  # noqa: E402
 from uav_ls_rl.scenario import scenario_from_dict  # noqa: E402
 from uav_ls_rl.adapt.world import World, fly_mission  # noqa: E402
-
-_P99 = re.compile(r"p50 ([0-9.]+) ms p99 ([0-9.]+) ms")
 
 
 def _cli(*args: str) -> subprocess.CompletedProcess:
@@ -62,12 +60,19 @@ def ros_vs_adapt(pair: str, seed: int, missions: int, cache: Path, pairs: Path) 
 
 
 def latency_off(pair: str, cache: Path, pairs: Path) -> str:
-    """p50 / p99 of one mission with learning off."""
+    """p50 / p99 of one mission with learning off, from the demo's ``--report``."""
     weights = bench_adapt.nominal_weights(pair, bench_adapt.PAIRS[pair][0], cache)
+    report_path = cache / "off.json"
+    report_path.unlink(missing_ok=True)
     done = _cli("demo", "--scenario", str(pairs / f"{pair}_nominal.yaml"), "--weights",
-                str(weights), "--sampled", "--out", str(cache / "off.png"))
-    found = _P99.search(done.stdout)
-    return f"p50 {found.group(1)} ms, p99 {found.group(2)} ms" if found else done.stdout[-500:]
+                str(weights), "--sampled", "--out", str(cache / "off.png"),
+                "--report", str(report_path))
+    if not report_path.is_file():
+        return f"demo failed (exit {done.returncode}): {done.stderr[-500:]}"
+    report = json.loads(report_path.read_text())["mission_report"]
+    if report is None:
+        return "no mission report from policy_node"
+    return f"p50 {report['latency_p50_ms']} ms, p99 {report['latency_p99_ms']} ms"
 
 
 def concurrent_decisions(pair: str, cache: Path) -> None:

@@ -38,7 +38,8 @@ INPUTS = {("optimal", "--scenario"): None, ("plot", "--scenario"): None,
           ("adapt", "--weights"): "policy.pt", ("adapt", "--resume"): "adapt_checkpoint.pt"}
 OUTPUT_FILES = {("optimal", "--plot"), ("plan", "--plot"), ("evaluate", "--plot"),
                 ("plot", "--out"),
-                ("demo", "--out"), ("demo", "--record"), ("demo", "--save-weights")}
+                ("demo", "--out"), ("demo", "--record"), ("demo", "--save-weights"),
+                ("demo", "--report")}
 OUTPUT_FOLDERS = {("train", "--out"), ("adapt", "--out"), ("sweep", "--out")}
 #: Outputs whose command checks them itself, after its missions (none left).
 CHECKED_BY_THEIR_COMMAND: set = set()

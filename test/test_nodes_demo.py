@@ -63,7 +63,7 @@ def test_demo_flies_a_mission_and_prints_the_figures(weights, tmp_path):
 
     The MCAP file read back re-tallies to the printed collected data, has every topic of
     the contract in the namespace with its ROS 2 message definition, and nothing is left
-    beside it.
+    beside it. The ``--report`` file holds the printed figures.
     """
     from mcap.reader import make_reader
 
@@ -72,8 +72,9 @@ def test_demo_flies_a_mission_and_prints_the_figures(weights, tmp_path):
 
     png = tmp_path / "out" / "mission.png"
     record = tmp_path / "rec" / "mission.mcap"
+    report = tmp_path / "report" / "demo.json"
     process = demo("--weights", str(weights), "--out", str(png), "--record", str(record),
-                   "--namespace", "uav7/")
+                   "--namespace", "uav7/", "--report", str(report))
     out, err = finish(process)
     assert process.returncode == 0, out + err
     for text in ("collected data", "% of the optimum", "landed steps", "returned        yes",
@@ -103,6 +104,44 @@ def test_demo_flies_a_mission_and_prints_the_figures(weights, tmp_path):
     assert b"MSG: std_msgs/msg/Header" in summary.schemas[
         channels["/uav7/uav/pose"].schema_id].data
     assert sorted(p.name for p in record.parent.iterdir()) == ["mission.mcap"]
+    assert_report_holds_the_printed_figures(out, report)
+
+
+def assert_report_holds_the_printed_figures(out: str, report: Path) -> None:
+    """Each figure the demo printed is the ``--report`` file's, to the digits printed."""
+    import json
+    figures = json.loads(report.read_text())
+    assert sorted(p.name for p in report.parent.iterdir()) == ["demo.json"]
+
+    def printed(pattern):
+        return re.search("^  " + pattern, out, flags=re.M).groups()
+
+    assert printed(r"collected data +([0-9.]+) bit/Hz")[0] == f"{figures['collected_data']:.3f}"
+    expected, share, optimum = printed(
+        r"expected data +([0-9.]+) bit/Hz of this trajectory = ([0-9.]+)% of the optimum "
+        r"([0-9.]+) bit/Hz")
+    assert expected == f"{figures['expected_data']:.3f}"
+    assert share == f"{100 * figures['ratio']:.1f}"
+    assert optimum == f"{figures['optimal_data']:.3f}"
+    evaluated, rel = printed(r"evaluate +([0-9.]+) bit/Hz in process \(relative difference "
+                             r"([0-9.e+-]+)\)")
+    assert evaluated == f"{figures['evaluate_data']:.3f}"
+    assert rel == f"{figures['relative_difference']:.1e}"
+    landed, steps = printed(r"landed steps +(\d+) of (\d+)")
+    assert (int(landed), int(steps)) == (figures["landed_steps"], figures["steps"])
+    assert len(figures["trajectory"]) == figures["steps"] + 1
+    assert printed(r"returned +(\S+)")[0] == "yes" and figures["returned"] is True
+    assert printed(r"policy_node +(.+)")[0] == figures["policy_node"] != ""
+    values = figures["mission_report"]
+    assert int(values["steps"]) == figures["steps"]
+    assert float(values["collected_bit_per_hz"]) == pytest.approx(figures["collected_data"],
+                                                                  abs=1e-3)
+    assert printed(r"closed loop +(\d+) steps/s")[0] == f"{figures['steps_per_s']:.0f}"
+    messages, file = printed(r"recorded +(\d+) messages to (\S+)")
+    assert {"messages": int(messages), "file": file} == figures["record"]
+    assert printed(r"trajectory +(\S+)")[0] == figures["trajectory_png"]
+    assert (figures["rates"], figures["namespace"], figures["shield"]) == (
+        "expected", "/uav7", True)
 
 
 @pytest.mark.parametrize("how", ["node crash", "ctrl-c"])

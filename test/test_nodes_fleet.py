@@ -4,6 +4,7 @@
 
 from __future__ import annotations
 
+import json
 import re
 import subprocess
 import sys
@@ -202,14 +203,18 @@ def _figures(out: str) -> dict[str, float]:
 
 @pytest.mark.parametrize("planner", [None, "joint"])
 def test_fleet_demo_flies_the_plan_over_dds_with_separation_held(tmp_path, planner):
-    """``demo --scenario FLEET.yaml [--planner]``: tallies equal ``fly_fleet`` of the plan."""
+    """``demo --scenario FLEET.yaml [--planner]``: tallies equal ``fly_fleet`` of the plan.
+
+    Its ``--report`` file holds the printed tallies.
+    """
     model = FleetModel(load_fleet(FLEET_TWO))
     reference = fly_fleet(model, decider_for(model, planner or "priority").act)
     out_png = tmp_path / "fleet.png"
+    report = tmp_path / "fleet.json"
     proc = subprocess.run(
         [sys.executable, "-m", "uav_ls_rl.cli", "demo", "--scenario", str(FLEET_TWO),
          "--domain-id", str(free_domain()), "--out", str(out_png), "--timeout", "240",
-         *(["--planner", planner] if planner else [])],
+         "--report", str(report), *(["--planner", planner] if planner else [])],
         capture_output=True, text=True, timeout=300)
     assert f"of the same {planner or 'priority'} plan" in proc.stdout
     assert proc.returncode == 0, proc.stdout + proc.stderr
@@ -220,6 +225,14 @@ def test_fleet_demo_flies_the_plan_over_dds_with_separation_held(tmp_path, plann
     assert f"held at all {reference.steps} joint steps" in proc.stdout
     assert proc.stdout.count("returned yes") == model.size
     assert out_png.stat().st_size > 0
+    written = json.loads(report.read_text())
+    assert {"fleet": f"{written['collected_data']:.3f}",
+            **{f"uav{u + 1}": f"{uav['collected_data']:.3f}"
+               for u, uav in enumerate(written["uavs"])}} == {
+        k: f"{v:.3f}" for k, v in figures.items()}
+    assert written["separation_checked_steps"] == reference.steps
+    assert written["separation_broken_steps"] == [] and written["tally_matches"] is True
+    assert written["in_process"]["collected_data"] == pytest.approx(reference.collected_data)
 
 
 @pytest.fixture(scope="module")
@@ -236,7 +249,6 @@ def learned_fleet(tmp_path_factory):
 
 def test_fleet_demo_flies_learned_weights_with_the_tally_of_evaluate(learned_fleet, tmp_path):
     """``demo --scenario FLEET --weights W``: each UAV's tally over DDS is ``evaluate``'s."""
-    import json
     scenario, weights = learned_fleet
     cli = [sys.executable, "-m", "uav_ls_rl.cli"]
     evaluate = subprocess.run(cli + ["evaluate", "--scenario", str(scenario), "--weights",

@@ -6,7 +6,9 @@ It starts ``uav_sim_node``, ``channel_node`` and ``policy_node`` on a private
 ``ROS_DOMAIN_ID`` (in ``--namespace``, if given), follows the mission from an observer
 node of its own, and prints the collected data, the share of the optimum, landed steps
 and whether the UAV returned; then it draws the trajectory. ``--record FILE.mcap`` also
-writes every topic to an MCAP file (``mission_recorder``, in process). The processes
+writes every topic to an MCAP file (``mission_recorder``, in process); ``--report
+FILE.json`` writes the printed figures as one JSON object (:func:`mission_figures`), for
+programs (every form of the demo takes it: one mission, ``--learn``, a fleet). The processes
 and the observer come from :mod:`uav_ls_rl.nodes.harness`, imported only in
 :func:`run`: the command line and the core import no ROS.
 """
@@ -68,6 +70,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="with --learn: where policy_node saves the adapted weights")
     parser.add_argument("--json", action="store_true",
                         help="with --learn: print the per-mission figures as JSON")
+    parser.add_argument("--report", metavar="FILE.json",
+                        help="also write the figures the demo prints to this file as JSON "
+                        "(any demo: one mission, --learn, a fleet)")
 
 
 #: Largest ``--seed``: channel_node's ``seed`` and policy_node's ``learn_seed`` (the seed
@@ -116,6 +121,8 @@ def _check(args: argparse.Namespace) -> None:
         check_writable(args.record, "--record file")
     if args.save_weights is not None:
         check_writable(args.save_weights, "--save-weights file")
+    if args.report is not None:
+        check_writable(args.report, "--report file")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -160,8 +167,8 @@ def run(args: argparse.Namespace) -> int:
     log_dir = Path(tempfile.mkdtemp(prefix="uav_ls_rl_demo_"))
     ok = False
     try:
-        result, expected, elapsed, policy_line, recorded = _fly(args, model, domain,
-                                                                node_params, log_dir)
+        result, expected, elapsed, policy_report, recorded = _fly(args, model, domain,
+                                                                  node_params, log_dir)
         ok = True
     finally:
         signal.signal(signal.SIGTERM, previous_term)
@@ -171,32 +178,66 @@ def run(args: argparse.Namespace) -> int:
             print(f"demo: node logs kept in {log_dir}", file=sys.stderr)
 
     from uav_ls_rl.commands.optimal import describe, share_of_optimum
+    from uav_ls_rl.commands.run_outputs import write_json_report
     from uav_ls_rl.plots import plot_mission
-    rel = abs(result.collected_data - reference.collected_data) / max(
-        abs(reference.collected_data), 1e-12)
+    figures = mission_figures(args, scenario.name, result, expected, optimum,
+                              reference.collected_data, elapsed, policy_report, recorded)
     print(describe(scenario.name, result))
     print(f"  collected data  {result.collected_data:.3f} bit/Hz, tallied from step_sum_rate "
           f"({'sampled fading' if args.sampled else 'expected rates'})")
-    share = share_of_optimum(replace(result, collected_data=expected).ratio_to(optimum),
-                             optimum, 1)
+    share = share_of_optimum(figures["ratio"] or 0.0, optimum, 1)
     print(f"  expected data   {expected:.3f} bit/Hz of this trajectory = {share}"
           f"{'' if result.returned else ' (a failed mission)'}")
     if not args.sampled:
         print(f"  evaluate        {reference.collected_data:.3f} bit/Hz in process "
-              f"(relative difference {rel:.1e})")
+              f"(relative difference {figures['relative_difference']:.1e})")
     print(f"  landed steps    {result.landed_steps} of {result.steps}")
     print(f"  returned        {'yes' if result.returned else 'NO'}")
-    if policy_line:
-        print(f"  policy_node     {policy_line}")
+    if figures["policy_node"]:
+        print(f"  policy_node     {figures['policy_node']}")
     if elapsed > 0:
-        print(f"  closed loop     {(result.steps - 1) / elapsed:.0f} steps/s over DDS "
+        print(f"  closed loop     {figures['steps_per_s']:.0f} steps/s over DDS "
               f"({result.steps} steps in {elapsed:.2f} s)")
     if recorded is not None:
         print(f"  recorded        {recorded[1]} messages to {recorded[0]}")
     plot_mission(model, result, args.out,
                  title=f"{scenario.name}: mission flown by the ROS 2 nodes")
     print(f"  trajectory      {args.out}")
+    if args.report is not None:
+        write_json_report(args.report, figures)
+        print(f"  report          {args.report}")
     return 0 if result.returned else 1
+
+
+def mission_figures(args: argparse.Namespace, name: str, result, expected: float,
+                    optimum: float, evaluated: float, elapsed: float, policy_report,
+                    recorded) -> dict:
+    """The one-mission demo's figures, as ``--report`` writes them and the demo prints them.
+
+    ``collected_data`` (and the trajectory, actions and steps) is the tally over DDS;
+    ``expected_data`` the expected rates on the trajectory flown, ``ratio`` its share of
+    ``optimal_data`` (0 for a mission that did not return, None when the optimum is 0);
+    ``evaluate_data`` the same weights flown in process (``relative_difference`` to the
+    tally: expected rates only, else None); ``mission_report`` the values of
+    ``policy_node``'s ``~/mission_report`` (strings, as on the wire; None if none came).
+    """
+    from uav_ls_rl.nodes.mission_report import report_values
+    rel = abs(result.collected_data - evaluated) / max(abs(evaluated), 1e-12)
+    return {
+        "scenario": name, "rates": "sampled" if args.sampled else "expected",
+        "seed": args.seed, "shield": not args.no_shield, "namespace": args.namespace,
+        **result.to_json(), "expected_data": expected, "optimal_data": optimum,
+        "ratio": replace(result, collected_data=expected).ratio_to(optimum)
+        if optimum > 0 else None,
+        "evaluate_data": evaluated, "relative_difference": None if args.sampled else rel,
+        "policy_node": policy_report.message if policy_report is not None else "",
+        "mission_report": report_values(policy_report) if policy_report is not None else None,
+        "elapsed_s": elapsed,
+        "steps_per_s": (result.steps - 1) / elapsed if elapsed > 0 else None,
+        "record": None if recorded is None else {
+            "file": str(recorded[0]), "messages": recorded[1]},
+        "trajectory_png": str(args.out),
+    }
 
 
 def _raise_interrupt(signum, frame):
@@ -240,7 +281,7 @@ def _fly(args, model, domain, node_params, log_dir):
                         raise NodeFailed(f"the mission did not end within {args.timeout:g} s "
                                          f"({len(observer.states)} states seen)")
                 progress.close()
-                policy_line = _policy_line(observer)
+                policy_report = observer.reports.get(1)
                 codes = group.stop()
         except BaseException:
             for recorder in recorders:   # no file of a mission that did not end
@@ -253,13 +294,7 @@ def _fly(args, model, domain, node_params, log_dir):
             print(f"demo: nodes exited with {bad} on shutdown", file=sys.stderr)
         result, expected, elapsed = observer.result()
         recorded = (args.record, recorders[0].recording.count) if recorders else None
-        return result, expected, elapsed, policy_line, recorded
-
-
-def _policy_line(observer) -> str:
-    """The message of ``policy_node``'s report of the mission (``~/mission_report``)."""
-    report = observer.reports.get(1)
-    return report.message if report is not None else ""
+        return result, expected, elapsed, policy_report, recorded
 
 
 class _Progress:

@@ -74,6 +74,9 @@ def run_learning(args, nominal_path: Path) -> int:
                         for k, (f, r) in enumerate(zip(flown, reports))],
            "final": final.to_json() if final is not None else None,
            "final_adapted": saved_missions == args.missions, "weights": str(save)}
+    if args.report is not None:
+        from uav_ls_rl.commands.run_outputs import write_json_report
+        write_json_report(args.report, out)
     if args.json:
         print(json.dumps(out))
     else:

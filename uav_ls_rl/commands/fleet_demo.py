@@ -120,6 +120,18 @@ def _report(args, model, observed, reference, broken, checked, lines, elapsed) -
                        title=f"{model.fleet.name}: fleet flown by the ROS 2 nodes")
     print(f"  trajectories          {args.out}")
     matches = args.sampled or worst <= TALLY_TOLERANCE
+    if args.report is not None:
+        from uav_ls_rl.commands.run_outputs import write_json_report
+        write_json_report(args.report, {
+            "scenario": model.fleet.name, "size": model.size,
+            "rates": "sampled" if args.sampled else "expected", "seed": args.seed,
+            **observed.to_json(), "in_process": reference.to_json(), "in_process_flown": flown,
+            "largest_relative_difference": None if args.sampled else worst,
+            "tally_matches": matches, "separation_checked_steps": checked,
+            "separation_broken_steps": list(broken), "fleet_policy_node": list(lines),
+            "joint_steps_per_s": observed.steps / elapsed if elapsed > 0 else None,
+            "trajectory_png": str(args.out)})
+        print(f"  report                {args.report}")
     if not matches:
         print("demo: the tally over DDS differs from the mission in process", file=sys.stderr)
     return 0 if observed.returned and not broken and matches else 1

@@ -4,12 +4,14 @@
 
 ``train``: the run's tables and learning curve (:func:`write_training_tables`) and the
 end of an interrupted run (:func:`interrupted_exit`); ``evaluate``: the summary of its
-sampled missions (:func:`sampled_summary`, :func:`sampled_line`).
+sampled missions (:func:`sampled_summary`, :func:`sampled_line`); ``demo --report``: its
+figures as a JSON file (:func:`write_json_report`).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 from pathlib import Path
 from typing import Any
 
@@ -53,3 +55,9 @@ def sampled_line(summary: dict[str, Any], returned: str) -> str:
     return (f"sampled fading, {summary['episodes']} missions: {summary['mean']:.1f} +- "
             f"{summary['std']:.1f} bit/Hz, {100 * summary['returned_fraction']:.0f}% "
             f"{returned}")
+
+
+def write_json_report(path, figures: dict[str, Any]) -> None:
+    """Write a command's figures to ``path`` as one JSON object, atomically (whole or none)."""
+    from uav_ls_rl.files import atomic_write_text
+    atomic_write_text(path, json.dumps(figures, indent=1) + "\n")
