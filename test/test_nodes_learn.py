@@ -32,7 +32,8 @@ def test_policy_node_learns_across_missions_and_saves_its_weights(tmp_path):
         [sys.executable, "-m", "uav_ls_rl.cli", "demo", "--learn", "--scenario", str(nominal),
          "--world", str(true), "--weights", str(weights), "--missions", str(MISSIONS),
          "--seed", "1", "--save-weights", str(saved), "--json",
-         "--report", str(tmp_path / "learn.json"), "--domain-id", str(free_domain()), "--timeout", "300"],
+         "--report", str(tmp_path / "learn.json"), "--domain-id", str(free_domain()),
+         "--timeout", "300"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, stdin=subprocess.DEVNULL,
         start_new_session=True)
     try:
@@ -43,7 +44,7 @@ def test_policy_node_learns_across_missions_and_saves_its_weights(tmp_path):
             process.wait()
     assert process.returncode == 0, err
     result = json.loads(out)
-    assert json.loads((tmp_path / "learn.json").read_text()) == result   # --report: the same
+    assert json.loads((tmp_path / "learn.json").read_text()) == result   # --report
     missions = result["missions"]
     assert [m["mission"] for m in missions] == list(range(1, MISSIONS + 1))
     assert all(m["returned"] for m in missions)          # the shield holds on every mission

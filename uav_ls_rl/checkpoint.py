@@ -6,11 +6,14 @@ A checkpoint is written by walking the fields of :class:`TrainState`: each value
 by the codec of its type (:data:`CODECS`: networks and the optimizer as state dicts, the
 replay buffer as arrays, the numpy generator with its big integers as strings, rows as
 lists), so a field added to the dataclass is saved and restored with no further change.
-Everything is of the types ``torch.load(weights_only=True)`` reads.
+Everything is of the types ``torch.load(weights_only=True)`` reads. A live part of the run
+(:class:`Snapshotting`: the fleet trainer's missions in flight, ``in_flight``) is stored
+as its snapshot and comes back as that snapshot, for the trainer to put back.
 
 Format 2 (this one) keeps the fields under ``"state"``; format 1, written by earlier
 versions, kept the counters in a mapping of their own and still loads
-(:func:`upgrade_format_1`). A newer format is refused in one line.
+(:func:`upgrade_format_1`); format-2 checkpoints written before a field of
+:data:`LATER_FIELDS` existed load with its default. A newer format is refused in one line.
 """
 
 from __future__ import annotations
@@ -18,7 +21,7 @@ from __future__ import annotations
 import copy
 import math
 from dataclasses import dataclass, field, fields
-from typing import Any, Callable
+from typing import Any, Callable, Protocol, runtime_checkable
 
 import numpy as np
 import torch
@@ -62,6 +65,19 @@ class TrainState:
     greedy: list[tuple] = field(default_factory=list)       # per greedy check, GREEDY_COLUMNS
     stage_start_episode: int = 0                # epsilon counts episodes from here
     stages: list[tuple] = field(default_factory=list)       # coarse stages (curriculum)
+    in_flight: Any = None   # the missions under way (a Snapshotting while training, else saved)
+
+
+#: Fields that format-2 checkpoints written before them lack: absent, they keep the default.
+LATER_FIELDS = ("in_flight",)
+
+
+@runtime_checkable
+class Snapshotting(Protocol):
+    """A live part of the run that a checkpoint stores as its :meth:`snapshot`."""
+
+    def snapshot(self) -> dict[str, Any]:
+        """Its state in weights_only-loadable types."""
 
 
 def new_state(model: MissionModel, cfg: DqnConfig, seed: int) -> TrainState:
@@ -85,7 +101,7 @@ def q_state(network: nn.Module) -> dict[str, torch.Tensor]:
     return {k: v.detach().clone() for k, v in network.state_dict().items()}
 
 
-def _rng_state(rng: np.random.Generator) -> dict[str, Any]:
+def rng_state(rng: np.random.Generator) -> dict[str, Any]:
     """A numpy generator's state with its big integers as strings (weights_only-safe)."""
     raw = rng.bit_generator.state
     return {"bit_generator": raw["bit_generator"],
@@ -93,7 +109,7 @@ def _rng_state(rng: np.random.Generator) -> dict[str, Any]:
             "has_uint32": int(raw["has_uint32"]), "uinteger": int(raw["uinteger"])}
 
 
-def _rng_from_state(_, saved: dict[str, Any]) -> np.random.Generator:
+def rng_from_state(_, saved: dict[str, Any]) -> np.random.Generator:
     rng = np.random.default_rng()
     rng.bit_generator.state = {"bit_generator": saved["bit_generator"],
                                "state": {k: int(v) for k, v in saved["state"].items()},
@@ -114,7 +130,8 @@ CODECS: tuple[tuple[type, Callable[[Any], Any], Callable[[Any, Any], Any]], ...]
     (torch.optim.Optimizer, lambda optimizer: optimizer.state_dict(), _load_into),
     (ReplayBuffer, lambda buffer: buffer.state_dict(),
      lambda _, saved: ReplayBuffer.from_state_dict(saved)),
-    (np.random.Generator, _rng_state, _rng_from_state),
+    (np.random.Generator, rng_state, rng_from_state),
+    (Snapshotting, lambda live: live.snapshot(), lambda _, saved: saved),
     (list, lambda rows: [list(row) for row in rows], lambda _, rows: [tuple(r) for r in rows]),
     (float, float, lambda _, saved: float(saved)),
     (int, int, lambda _, saved: int(saved)),
@@ -187,6 +204,8 @@ def restore_state(state: TrainState, saved: dict[str, Any]) -> TrainState:
     values = saved["state"]
     for f in fields(TrainState):
         fresh = getattr(state, f.name)
+        if f.name in LATER_FIELDS and f.name not in values:
+            continue
         setattr(state, f.name, _codec(fresh)[1](fresh, values[f.name]))
     torch.set_rng_state(saved["torch_rng"])
     return state

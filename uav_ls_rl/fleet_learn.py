@@ -49,6 +49,7 @@ from uav_ls_rl.fleet_config import (FLEET_DEFAULT,  # noqa: F401 (re-exported)
                                     FleetDqnConfig, build_fleet_config)
 from uav_ls_rl.files import atomic_path, load_torch_file, shown_path
 from uav_ls_rl.fleet import FleetMissionResult, FleetModel, fly_fleet
+from uav_ls_rl.in_flight import MissionsInFlight
 from uav_ls_rl.fleet_env import (MAX_LEARNED_FLEET, BatchedFleetEnv, FleetObservation,
                                  active_of, joint_actions, joint_index, joint_mask,
                                  mission_steps)
@@ -204,9 +205,10 @@ def train_fleet(model: FleetModel, cfg: FleetDqnConfig, state: TrainState, *,
     codec = FleetStateCodec(model)
     q_joint = _joint(state.q_network, encode)
     target_joint = _joint(state.target_network, encode)
+    saved_flight = state.in_flight if isinstance(state.in_flight, dict) else None
     env = BatchedFleetEnv(model, cfg.num_envs, rates=cfg.rates, scale=reward_scale(model, cfg),
                           failed_return_penalty=cfg.failed_return_penalty,
-                          seed=int(rng.integers(2 ** 63)))
+                          seed=None if saved_flight else int(rng.integers(2 ** 63)))
     nstep = NStepAccumulator(cfg.num_envs, cfg.n_step, cfg.gamma)
     table = joint_actions(model.size)
     demos = None
@@ -233,16 +235,22 @@ def train_fleet(model: FleetModel, cfg: FleetDqnConfig, state: TrainState, *,
         return np.where(explore, "explore", np.where(demo & (reference_states is not None),
                                                      "plan", "start"))
 
-    kind = reset(np.ones(cfg.num_envs, dtype=bool))
+    if saved_flight:   # a resumed run goes on with the missions its checkpoint kept
+        flight = MissionsInFlight.restore(saved_flight, env, nstep)
+    else:
+        flight = MissionsInFlight(env, nstep, reset(np.ones(cfg.num_envs, dtype=bool)),
+                                  float("nan"))
+    state.in_flight = flight
+    kind, last_loss = flight.kind, flight.last_loss
     start_time = time.perf_counter()
     base_wall = state.wall_s
-    last_loss = float("nan")
     next_eval = (state.episodes // cfg.eval_every_episodes + 1) * cfg.eval_every_episodes
     reason = "episodes"
     try:
         while True:
             elapsed = time.perf_counter() - start_time
             state.wall_s = base_wall + elapsed
+            flight.kind, flight.last_loss = kind, last_loss   # what a checkpoint keeps
             stop = stop_reason(state, elapsed, episodes, time_limit_s, between_steps)
             if stop is not None:
                 reason = stop
@@ -310,6 +318,7 @@ def train_fleet(model: FleetModel, cfg: FleetDqnConfig, state: TrainState, *,
                     break
     except KeyboardInterrupt:
         reason = "interrupted"
+    flight.kind, flight.last_loss = kind, last_loss
     state.wall_s = base_wall + time.perf_counter() - start_time
     if not state.greedy or state.greedy[-1][0] != state.episodes:
         fleet_greedy_check(model, state, reference_data, state.wall_s)
@@ -539,13 +548,18 @@ def fleet_state_from_checkpoint(model: FleetModel, saved: dict[str, Any]
                                 ) -> tuple[FleetDqnConfig, TrainState]:
     """Configuration and state of a fleet checkpoint (its configuration checked as ``--set``).
 
-    A field missing from the checkpoint is a KeyError (a corrupt checkpoint).
+    A field missing from the checkpoint is a KeyError, missions in flight that do not fit
+    the run a ValueError (a corrupt checkpoint).
     """
     values = saved["config"]
     if not isinstance(values, dict):
         raise KeyError("config")
     cfg = build_fleet_config([("checkpoint", values)])
-    return cfg, restore_state(new_fleet_state(model, cfg, 0), saved)
+    state = restore_state(new_fleet_state(model, cfg, 0), saved)
+    if state.in_flight is not None:   # its missions must fit this run: refused here if not
+        MissionsInFlight.restore(state.in_flight, BatchedFleetEnv(model, cfg.num_envs),
+                                 NStepAccumulator(cfg.num_envs, cfg.n_step, cfg.gamma))
+    return cfg, state
 
 
 def reference_mission(model: FleetModel) -> tuple[str, FleetMissionResult]:
