@@ -16,6 +16,7 @@ check against the plan it was fitted to.
     python bench/bench_adapt.py --family 0 --pairs buildings --methods model live --seeds 0
     python bench/bench_adapt.py --family 12 --family-pick 1 2 3 --json runs.jsonl
     python bench/bench_adapt.py --family 24 --family-pick 13 14 15 --first-mission-only
+    python bench/bench_adapt.py --family 24 --family-pick 16 23 --seeds 0 --diagnose 40
 """
 
 from __future__ import annotations
@@ -32,11 +33,12 @@ import numpy as np
 import torch
 import yaml
 
-from uav_ls_rl.adapt import AdaptConfig, check_compatible, make_learner
+from uav_ls_rl.adapt import (AdaptConfig, InMissionSurprise, RateBelief, check_compatible,
+                             make_learner, model_with_rates)
 from uav_ls_rl.cli import main as cli_main
 from uav_ls_rl.dqn import DEFAULT, new_state
 from uav_ls_rl.mission import MissionModel
-from uav_ls_rl.planner import optimal_mission
+from uav_ls_rl.planner import optimal_mission, solve
 from uav_ls_rl.policy import QPolicy
 from uav_ls_rl.scenario import scenario_from_dict
 from uav_ls_rl.adapt.world import World, adapt_in_world, fly_mission
@@ -289,6 +291,19 @@ def main() -> int:
     parser.add_argument("--first-mission-only", action="store_true",
                         help="only mission 1 with and without in-mission re-planning against "
                              "the nominal plan (no weights trained: mission 1 flies the plan)")
+    parser.add_argument("--replan-gap", type=int, metavar="STEPS",
+                        help="in-mission re-planning at most once per STEPS steps "
+                             "(AdaptConfig.replan_gap_steps; with --first-mission-only)")
+    parser.add_argument("--gap-on-change", action="store_true",
+                        help="count that gap only from a re-plan that changed the route "
+                             "(AdaptConfig.replan_gap_on_change; with --first-mission-only)")
+    parser.add_argument("--floor-prior", action="store_true",
+                        help="the cautious map not below the offset and shares' map "
+                             "(AdaptConfig.cautious_floor_prior; with --first-mission-only)")
+    parser.add_argument("--diagnose", type=int, metavar="STEPS",
+                        help="only the nominal route's first contradiction and the upper "
+                             "bound of an immediate re-plan after each of its first STEPS "
+                             "steps (first seed)")
     parser.add_argument("--train-time", type=float, default=60.0,
                         help="seconds of training for each nominal weights")
     parser.add_argument("--cache", type=Path, default=Path("runs/bench_adapt"))
@@ -310,8 +325,14 @@ def main() -> int:
             (args.write_pairs / f"{name}_nominal.yaml").write_text(yaml.safe_dump(nominal))
             (args.write_pairs / f"{name}_true.yaml").write_text(yaml.safe_dump(true))
         return 0
+    if args.diagnose:
+        return diagnose(pairs, args.seeds[0], args.diagnose)
     if args.first_mission_only:
-        return first_missions(pairs, args.seeds, probe=args.probe)
+        rule = {"replan_gap_on_change": args.gap_on_change,
+                "cautious_floor_prior": args.floor_prior}
+        if args.replan_gap is not None:
+            rule["replan_gap_steps"] = args.replan_gap
+        return first_missions(pairs, args.seeds, probe=args.probe, rule=rule)
     runs = []
     print("| pair | seed | nominal plan | nominal weights | mission 1 without re-planning | "
           "mission 1 | first mission >= 95% | missions | final kept network | kept - last "
@@ -336,10 +357,12 @@ def main() -> int:
     return 0
 
 
-def first_missions(pairs: dict, seeds: list[int], probe: bool = True) -> int:
+def first_missions(pairs: dict, seeds: list[int], probe: bool = True,
+                   rule: dict | None = None) -> int:
     """Mission 1 only, per pair and seed: the plan of the prior, re-planned or not.
 
-    ``probe``: whether a re-plan may first fly to measure a place.
+    ``probe``: whether a re-plan may first fly to measure a place; ``rule``: other
+    :class:`AdaptConfig` fields of the in-mission rule.
     """
     print("| pair | nominal plan | mission 1 without re-planning | mission 1 with re-planning "
           "(per seed) | re-plans (per seed) |")
@@ -356,7 +379,7 @@ def first_missions(pairs: dict, seeds: list[int], probe: bool = True) -> int:
             for seed in seeds:
                 learner = make_learner(nominal, network, {"encoding": "onehot"},
                                        AdaptConfig(seed=seed + 1, replan_in_mission=replan,
-                                                   probe_in_mission=probe))
+                                                   probe_in_mission=probe, **(rule or {})))
                 mission = fly_mission(World(true, seed=seed), learner.policy(), learner.observe)
                 flown[replan, seed] = (mission.ratio, learner.end_mission()["replans"])
         runs += [{"pair": pair, "ratios": [flown[True, s][0]], "nominal_plan_ratio": plan_ratio}
@@ -366,6 +389,79 @@ def first_missions(pairs: dict, seeds: list[int], probe: bool = True) -> int:
               f"{' / '.join(f'{100 * flown[True, s][0]:.1f}' for s in seeds)}% | "
               f"{' / '.join(str(flown[True, s][1]) for s in seeds)} |", flush=True)
     print(summary(runs))
+    return 0
+
+
+def _fly_rest(model: MissionModel, plan, point: int, spent: int) -> float:
+    """Expected data (``model``'s rates) of flying ``plan`` from ``(point, spent)`` to the end."""
+    total = 0.0
+    while not model.energy.exhausted(spent):
+        mask = model.shield_mask(point, spent)
+        action = plan.best_action(point, spent)
+        action = action if mask[action] else int(np.argmax(mask))
+        nxt, nxt_spent, _, _ = model.step(point, spent, action)
+        point, spent = int(nxt), int(nxt_spent)
+        total += float(model.collected(point))
+    return total
+
+
+def diagnose(pairs: dict, seed: int, steps: int) -> int:
+    """Where mission 1 could re-plan: the nominal route's first contradiction and upper bounds.
+
+    Flies the nominal plan in the true world (fading seed ``seed``) and, after each of its
+    first ``steps`` steps, feeds the measurements so far to a fresh belief and scores an
+    immediate re-plan there (then flown to the end without further re-plans) on the mean
+    map and on the cautious map of the in-mission rule, against the true world's best from
+    the same state (the oracle: what any re-plan there could reach at most).
+    """
+    print("| pair | nominal plan | first contradiction (step, point, z) | re-plan there "
+          "(mean / cautious) | best immediate re-plan, mean map (step) | best, cautious map "
+          "(step) | oracle from the first contradiction | last step the oracle beats the "
+          "nominal plan by 0.5 points |")
+    print("|---|---|---|---|---|---|---|---|")
+    cfg = AdaptConfig(seed=seed + 1)
+    for pair, (nominal_dict, true_dict) in pairs.items():
+        model = MissionModel(scenario_from_dict(nominal_dict))
+        world = World(scenario_from_dict(true_dict), seed=seed)
+        truth, optimum = world.model, world.optimal_data
+        nominal_plan, true_plan = solve(model), solve(world.model)
+        flown: list[tuple] = []
+        base = fly_mission(world, nominal_plan.best_action,
+                           lambda *step: flown.append(step)).ratio
+        belief = RateBelief(model, cfg)
+        surprise = InMissionSurprise(belief, model.rates.expected_sum_rate,
+                                     dataclasses.replace(cfg, replan_gap_steps=0))
+        collected, first, at_first, oracle_first, last_open = 0.0, None, None, None, None
+        best = {"mean": (0.0, 0), "cautious": (0.0, 0)}
+        for t, (_, _, _, point, spent, rate) in enumerate(flown[:steps], 1):
+            belief.add(np.array([point]), np.array([rate]))
+            collected += float(truth.collected(point))
+            contradicted = surprise.add(point, rate, t)
+            maps = {"mean": belief.rate_map(),
+                    "cautious": belief.cautious_map(cfg.replan_caution)[0]}
+            shares = {name: (collected + _fly_rest(truth, solve(model_with_rates(model, m)),
+                                                   point, spent)) / optimum
+                      for name, m in maps.items()}
+            oracle = (collected + _fly_rest(truth, true_plan, point, spent)) / optimum
+            if oracle > base + 0.005:
+                last_open = t
+            for name, share in shares.items():
+                if share > best[name][0] + 1e-9:
+                    best[name] = (share, t)
+            if contradicted and first is None:
+                n = surprise.count[point]
+                z = (np.log(surprise.total[point] / n / model.rates.expected_sum_rate[point])
+                     / np.sqrt((belief.log_var_prior[point] if n == 1 else
+                                belief.cv2_prior[point] / n) + belief.nugget))
+                first = f"{t}, ({model.grid_ix[point]}, {model.grid_iy[point]}), {z:+.1f}"
+                at_first, oracle_first = shares, oracle
+        print(f"| {pair} | {100 * base:.1f}% | {first or 'none'} | "
+              + (f"{100 * at_first['mean']:.1f} / {100 * at_first['cautious']:.1f}%"
+                 if at_first else "-")
+              + f" | {100 * best['mean'][0]:.1f}% ({best['mean'][1]}) | "
+              f"{100 * best['cautious'][0]:.1f}% ({best['cautious'][1]}) | "
+              + (f"{100 * oracle_first:.1f}%" if oracle_first is not None else "-")
+              + f" | {last_open or 'none'} |", flush=True)
     return 0
 
 

@@ -5,6 +5,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from test_adapt import NOMINAL
 
 from uav_ls_rl.adapt.belief import model_with_rates
@@ -93,3 +94,44 @@ def test_the_cautious_map_discounts_only_what_is_believed_better_than_nominal():
     assert np.array_equal(cautious[~better], mean[~better])
     assert np.all(cautious[better] < mean[better]) and np.all(cautious[better] >= nominal[better])
     assert cautious[high] == max(mean[high] * np.exp(-0.5 * log_sd[high]), nominal[high])
+
+
+def test_the_cautious_map_may_trust_a_fitted_snr_offset_where_nothing_was_measured():
+    import copy
+
+    from test_adapt import NOMINAL as nominal_dict
+
+    from uav_ls_rl.adapt import AdaptConfig, RateBelief
+
+    higher = copy.deepcopy(nominal_dict)
+    higher["channel"]["cell_edge_snr_db"] += 12
+    truth = MissionModel(scenario_from_dict(higher)).rates.expected_sum_rate
+    nominal = MODEL.rates.expected_sum_rate
+    path = [MODEL.index_of([x, x]) for x in range(0, 300, 100)]
+    far = MODEL.index_of([400, 0])                       # never measured
+    cautious = {}
+    for floor in (False, True):
+        belief = RateBelief(MODEL, AdaptConfig(cautious_floor_prior=floor))
+        belief.add(np.repeat(path, 3), np.repeat(truth[path], 3))
+        cautious[floor], _ = belief.cautious_map(0.5)
+        assert belief.fit_offset() == 12.0
+    # By default a place not measured is discounted back to about the nominal map; with the
+    # floor it keeps what the map-wide offset, fitted on every measured point, predicts.
+    assert cautious[False][far] < 1.1 * nominal[far] < 0.7 * truth[far]
+    assert cautious[True][far] == pytest.approx(truth[far], rel=1e-6)
+    assert np.all(cautious[True] >= np.maximum(nominal, belief.prior) * (1 - 1e-9))
+    assert np.all(cautious[True] <= belief.rate_map() * (1 + 1e-9))
+
+
+def test_a_replan_that_kept_the_route_does_not_make_the_next_contradiction_wait():
+    from uav_ls_rl.adapt import AdaptConfig, InMissionSurprise, RateBelief
+
+    cfg = AdaptConfig()
+    nominal = MODEL.rates.expected_sum_rate
+    point = MODEL.index_of((200, 200))
+    waits = {}
+    for hold in (True, False):
+        surprise = InMissionSurprise(RateBelief(MODEL, cfg), nominal, cfg)
+        surprise.planned(None, 3, hold=hold)
+        waits[hold] = surprise.add(point, 0.2 * nominal[point], 4)
+    assert waits == {True: False, False: True}

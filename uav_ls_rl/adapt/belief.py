@@ -85,6 +85,7 @@ class RateBelief:
         self.offset_sd_db = cfg.offset_sd_db
         self.user_misfit_var = cfg.user_misfit_sd ** 2
         self.user_evidence_margin = cfg.user_evidence_margin
+        self.cautious_floor_prior = cfg.cautious_floor_prior
         users_m = np.asarray(nominal.scenario.users_m, dtype=float).reshape(-1, 2)
         self.user_precision = None
         if cfg.user_weight_sd > 0 and len(users_m):
@@ -245,7 +246,9 @@ class RateBelief:
         worth less than the one where the UAV is, only for not being measured).
         """
         rates, log_sd = self.map_and_deviation()
-        low = np.maximum(rates * np.exp(-caution * log_sd), self.nominal_rate)
+        floor = self.nominal_rate if not self.cautious_floor_prior else np.maximum(
+            self.nominal_rate, self.prior)
+        low = np.maximum(rates * np.exp(-caution * log_sd), floor)
         return np.minimum(rates, low), log_sd
 
     def map_and_deviation(self, optimism: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
@@ -275,13 +278,17 @@ class InMissionSurprise:
         self.gap = cfg.replan_gap_steps
         self.planned(assumed, 0)
 
-    def planned(self, assumed: np.ndarray | None, step: int) -> None:
-        """A new plan from ``assumed`` (None: keep the last map) at mission step ``step``."""
+    def planned(self, assumed: np.ndarray | None, step: int, hold: bool = True) -> None:
+        """A new plan from ``assumed`` (None: keep the last map) at mission step ``step``.
+
+        ``hold``: the next re-plan waits ``replan_gap_steps`` (a plan that kept the route
+        flown so far does not make the next contradiction wait).
+        """
         if assumed is not None:
             self.assumed = np.asarray(assumed, dtype=float)
         self.count = np.zeros_like(self.assumed)
         self.total = np.zeros_like(self.assumed)
-        self.last = step if step else -self.gap
+        self.last = step if step and hold else step - self.gap
 
     def add(self, point: int, rate: float, step: int) -> bool:
         """Add a measurement; True if it is time to re-plan."""

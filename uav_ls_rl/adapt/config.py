@@ -57,7 +57,9 @@ class AdaptConfig:
     replan_in_mission: bool = True   # re-plan mid-mission on measurements the belief denies
     replan_z: float = 3.0            # ... beyond this many fading deviations (log rate)
     replan_gap_steps: int = 5        # ... at most once per this many steps
+    replan_gap_on_change: bool = False  # ... counted only from a re-plan that changed the route
     replan_caution: float = 0.5      # ... on the map this many posterior deviations below
+    cautious_floor_prior: bool = False  # ... but not below the offset and shares' map
     probe_in_mission: bool = False   # a re-plan may first fly to measure a place (value of info)
     probe_caution: float = 0.5       # ... judged on the map this many deviations below the mean
     probe_margin: float = 0.01       # ... if it is expected to add this share of the plan's data

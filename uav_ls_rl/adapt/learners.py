@@ -88,6 +88,17 @@ def _shielded(model: MissionModel, point: int, spent: int, action: int) -> int:
     return int(action) if mask[action] else int(np.argmax(mask))
 
 
+def _route(model: MissionModel, plan, point: int, spent: int) -> list[int]:
+    """The actions ``plan`` flies from ``(point, spent)`` to the mission's end, in the shield."""
+    actions = []
+    while not model.energy.exhausted(spent):
+        action = _shielded(model, point, spent, plan.best_action(point, spent))
+        actions.append(action)
+        point, spent = (int(model.next_point[point, action]),
+                        spent + int(model.step_cost[point, action]))
+    return actions
+
+
 class _Recorder:
     """What both learners share: the mission record, the belief, replay and the kept policy.
 
@@ -208,11 +219,15 @@ class ModelLearner(_Recorder):
         surprised = self._surprise.add(step[3], step[5], len(self._mission))
         if self.cfg.replan_in_mission and (surprised or step[3] == self._probe_target):
             self._probe_target = None
+            before = self._plan
             self._learn_model(explore=False, caution=self.cfg.replan_caution)
             if self.cfg.probe_in_mission:
                 self._probe(step[3], step[4])
+            kept_route = (self.cfg.replan_gap_on_change and before is not None
+                          and _route(self.nominal, before, step[3], step[4])
+                          == _route(self.nominal, self._plan, step[3], step[4]))
             self._surprise.planned(self._mean_model.rates.expected_sum_rate,
-                                   len(self._mission))
+                                   len(self._mission), hold=not kept_route)
             self._replans += 1
 
     def policy(self) -> Act:
