@@ -135,3 +135,24 @@ def test_a_replan_that_kept_the_route_does_not_make_the_next_contradiction_wait(
         surprise.planned(None, 3, hold=hold)
         waits[hold] = surprise.add(point, 0.2 * nominal[point], 4)
     assert waits == {True: False, False: True}
+
+
+def test_with_the_gap_on_change_a_replan_that_kept_the_route_acts_on_the_next_step():
+    from uav_ls_rl.adapt import AdaptConfig, make_learner
+    from uav_ls_rl.dqn import DEFAULT, new_state
+
+    network = new_state(MODEL, DEFAULT, 0).q_network      # unused: mission 1 flies the plan
+    nominal = MODEL.rates.expected_sum_rate
+    replans = {}
+    for on_change in (False, True):
+        learner = make_learner(MODEL.scenario, network, {"encoding": "onehot"},
+                               AdaptConfig(seed=1, replan_gap_on_change=on_change))
+        act, point, spent = learner.policy(), MODEL.start, 0
+        for factor in (1.5, 0.3, 1.0):     # 50% more (the route stays), then 70% less
+            action = act(point, spent)
+            nxt, nxt_spent, _, _ = MODEL.step(point, spent, action)
+            learner.observe(point, spent, action, int(nxt), int(nxt_spent),
+                            factor * nominal[int(nxt)])
+            point, spent = int(nxt), int(nxt_spent)
+        replans[on_change] = learner.end_mission()["replans"]
+    assert replans == {False: 1, True: 2}

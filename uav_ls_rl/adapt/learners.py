@@ -214,7 +214,9 @@ class ModelLearner(_Recorder):
         """Re-plan at once, with the remaining battery, on rates the flown plan denies.
 
         A contradiction is a point whose rates in this mission differ from what the plan
-        being flown assumed by more than fading explains (:class:`InMissionSurprise`).
+        being flown assumed by more than fading explains (:class:`InMissionSurprise`). With
+        ``replan_gap_on_change`` a re-plan that kept the route to be flown does not make the
+        next contradiction wait ``replan_gap_steps``.
         """
         surprised = self._surprise.add(step[3], step[5], len(self._mission))
         if self.cfg.replan_in_mission and (surprised or step[3] == self._probe_target):
