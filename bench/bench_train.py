@@ -14,6 +14,7 @@ on the paper's 10 dB scenario; then the raw speed of the batched environment.
     python bench/bench_train.py --scale                   # the fine-grid scale table only
     python bench/bench_train.py --scale --grids 41 --layouts city spread --seeds 0
     python bench/bench_train.py --scale --grids 41 --layouts bench/scale41/twin.yaml
+    python bench/bench_train.py --scale --grids 41 --set coarse_true_spots=false  # as before
 
 The scale table trains the scenario files of ``bench/scale41/`` (five seeds each) and
 ``bench/scale81/`` (three seeds each), layouts the trainer was never tuned on, with the
@@ -171,13 +172,16 @@ def scale_model(layout: str, grid: int) -> MissionModel:
 
 
 def scale_table(grids: list[int], layouts: list[str] | None, seeds: list[int] | None,
-                stop_ratio: float, num_cpus: int = 1, out: str | None = None) -> list[dict]:
+                stop_ratio: float, num_cpus: int = 1, out: str | None = None,
+                assignments: dict | None = None) -> list[dict]:
     """The scale table, run through the sweep machinery (``uav_ls_rl.sweep``) on a local Ray.
 
     Each run is a Ray task on a worker of its own CPU; its peak memory is its own (the
     worker's peak is reset per run). ``out`` keeps the sweep table there, so that a rerun
     skips the runs already made. After the rows, each grid's worst case: the slowest run,
     the most episodes and the lowest final ratio, and every run that missed the target.
+    ``assignments``: ``--set`` changes of every run's preset (``coarse_true_spots: false``
+    trains the coarse stages on snapped landing spots, as the ``fine`` preset did before).
     """
     import tempfile
 
@@ -190,8 +194,10 @@ def scale_table(grids: list[int], layouts: list[str] | None, seeds: list[int] | 
     tasks, info, keys = [], {}, []
     for grid in grids:
         limit = 1800.0 if grid > 41 else 300.0
-        method = Method("train", "train", {"time_limit_s": limit, "stop_ratio": stop_ratio},
-                        cpus=1, memory_mb=2000 if grid > 41 else 1000)
+        options = {"time_limit_s": limit, "stop_ratio": stop_ratio}
+        if assignments:
+            options["set"] = dict(assignments)
+        method = Method("train", "train", options, cpus=1, memory_mb=2000 if grid > 41 else 1000)
         for layout in scale_layouts(grid, layouts):
             model = scale_model(layout, grid)
             name = Path(layout).stem
@@ -307,12 +313,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--num-cpus", type=int, default=1,
                         help="scale table: runs at once on the local Ray (default 1: timings "
                              "without contention)")
+    parser.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
+                        help="scale table: change every run's preset (e.g. --set "
+                             "coarse_true_spots=false --set stall_episodes=400)")
     parser.add_argument("--sweep-out", metavar="DIR",
                         help="scale table: keep the sweep table here (a rerun resumes)")
     args = parser.parse_args(argv)
     if args.scale:
+        from uav_ls_rl.train_config import parse_assignments
         results = scale_table(args.grids, args.layouts, args.seeds, args.stop_ratio,
-                              args.num_cpus, args.sweep_out)
+                              args.num_cpus, args.sweep_out, parse_assignments(args.set))
         if args.json:
             with open(args.json, "w") as f:
                 json.dump({"scale": results}, f, indent=1)

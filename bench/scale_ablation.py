@@ -32,10 +32,16 @@ from uav_ls_rl.mission import MissionModel, MissionResult
 from uav_ls_rl.planner import optimal_mission
 from uav_ls_rl.scenario import load_scenario
 
-#: Variants: changes to the ``fine`` preset (DqnConfig fields).
+#: Variants: changes to the ``fine`` preset (DqnConfig fields). ``coarse_true_spots``
+#: changes the coarse stages (variants that share it share their coarse stages); the other
+#: fields only the last stage.
 VARIANTS: dict[str, dict] = {
-    "escape": {"stall_episodes": 400},     # escapes after 400 flat missions
-    "no_escape": {"stall_episodes": 0},    # the fine preset: the seed fine-tuned to the end
+    # the coarse stages snap the landing spots to their points (the fine preset before)
+    "no_escape": {"coarse_true_spots": False, "stall_episodes": 0},
+    "escape": {"coarse_true_spots": False, "stall_episodes": 400},   # + escapes after 400
+    # the coarse stages keep each landing spot's true position (the fine preset now)
+    "true_spots": {"coarse_true_spots": True, "stall_episodes": 0},
+    "true_spots_escape": {"coarse_true_spots": True, "stall_episodes": 400},
 }
 
 
@@ -50,20 +56,36 @@ def plan_summary(result: MissionResult) -> dict:
 
 def one_seed(path: str, variants: list[str], seed: int, episodes: int,
              stop_ratio: float, done=None) -> list[dict]:
-    """Train the coarse stages of ``path`` once with ``seed``, then each variant's last stage.
+    """Train the coarse stages of ``path`` with ``seed``, then each variant's last stage.
 
-    The variants change only the last stage, so they all start from the same seed weights
-    (a copy of the state after the coarse stages): a paired comparison. Each row's CPU
+    Variants that differ only in the last stage start from the same seed weights (a copy
+    of the state after their shared coarse stages): a paired comparison. Each row's CPU
     seconds count the coarse stages too.
     """
+    rows = []
+    coarse_keys = sorted({VARIANTS[v].get("coarse_true_spots", True) for v in variants},
+                         reverse=True)
+    for true_spots in coarse_keys:
+        group = [v for v in variants if VARIANTS[v].get("coarse_true_spots", True) == true_spots]
+        rows += _one_coarse(path, group, seed, episodes, stop_ratio, true_spots, done)
+    return rows
+
+
+def _one_coarse(path: str, variants: list[str], seed: int, episodes: int,
+                stop_ratio: float, true_spots: bool, done=None) -> list[dict]:
+    """The runs of ``variants``, which share the coarse stages of ``true_spots``."""
     model = MissionModel(load_scenario(path))
     optimal, _ = optimal_mission(model)
-    base = dqn.preset("fine")
+    base = dataclasses.replace(dqn.preset("fine"), coarse_true_spots=true_spots)
     state = dqn.new_state(model, base, seed)
     cpu0 = time.process_time()
     seeded, _, _ = curriculum.coarse_stages(model, base, state, episodes=episodes)
     seed_plan = dqn.greedy_mission(model, state.q_network, base.encoding, base.shield)
     coarse_cpu = time.process_time() - cpu0
+    coarse = {"episodes": state.episodes, "env_steps": state.env_steps}
+    print(f"    coarse stages ({'true' if true_spots else 'snapped'} spots): {state.stages}, "
+          f"{coarse_cpu:.1f} CPU s; seed {plan_summary(seed_plan)} "
+          f"{100 * seed_plan.ratio_to(optimal.collected_data):.2f}%", flush=True)
     rows = []
     for variant in variants:
         run = copy.deepcopy(state)
@@ -95,6 +117,7 @@ def one_seed(path: str, variants: list[str], seed: int, episodes: int,
                                 if reached else None),
             "episodes": run.episodes, "env_steps": run.env_steps,
             "cpu_s": round(coarse_cpu + cpu, 1), "coarse_cpu_s": round(coarse_cpu, 1),
+            "coarse_episodes": coarse["episodes"], "coarse_env_steps": coarse["env_steps"],
             "stages": [list(row) for row in run.stages],
             "seed_plan": dict(plan_summary(seed_plan),
                               ratio=round(seed_plan.ratio_to(optimal.collected_data), 5)),

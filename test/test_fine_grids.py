@@ -40,6 +40,15 @@ def paper_on(cell_m: float) -> MissionModel:
     return MissionModel(scenario_from_dict(data))
 
 
+def train_file(data: dict, tmp_path, episodes: int) -> dict:
+    """Train the scenario ``data`` as a file with ``uav-ls-rl train``; the weights' metadata."""
+    scenario_file = tmp_path / "fine.yaml"
+    scenario_file.write_text(yaml.safe_dump(data))
+    assert main(["train", "--scenario", str(scenario_file), "--out", str(tmp_path / "out"),
+                 "--episodes", str(episodes), "--no-progress"]) == 0
+    return read_metadata(tmp_path / "out" / "policy.pt")
+
+
 @pytest.fixture(scope="module")
 def small_fine():
     model = MissionModel(scenario_from_dict(SMALL_FINE))
@@ -189,7 +198,7 @@ def test_a_stalled_coarse_stage_starts_again_and_its_best_attempt_seeds_the_next
     ratios = [row[4] for row in state.stages if row[0] == 21]
     assert len(set(ratios)) > 1                                    # a new seed each time
     # The run now holds the best 21 x 21 attempt's weights: its greedy mission is the best.
-    coarse = MissionModel(curriculum.coarse_scenario(model.scenario, 21))
+    coarse = curriculum.coarse_model(model.scenario, 21)
     optimal, _ = optimal_mission(coarse)
     flown = dqn.greedy_mission(coarse, state.q_network, cfg.encoding, cfg.shield)
     assert flown.ratio_to(optimal.collected_data) == pytest.approx(max(ratios))
@@ -199,12 +208,8 @@ def test_train_command_picks_the_fine_preset_for_a_fine_grid(tmp_path):
     data = dict(SMALL_FINE, grid={"size_m": 220, "cell_m": 10}, users_m=[[220, 0], [150, 50]],
                 landing_spots_m=[[50, 150]])
     data["uav"] = dict(SMALL_FINE["uav"], final_m=[220, 220], battery_wh=3)
-    scenario_file = tmp_path / "fine.yaml"
-    scenario_file.write_text(yaml.safe_dump(data))
     out = tmp_path / "out"
-    assert main(["train", "--scenario", str(scenario_file), "--out", str(out),
-                 "--episodes", "300", "--no-progress"]) == 0
-    meta = read_metadata(out / "policy.pt")
+    meta = train_file(data, tmp_path, 300)
     assert (meta["preset"], meta["encoding"]) == ("fine", "fourier")
     assert meta["obs_size"] == features.SIZE and meta["config"]["curriculum"] is True
     scenario = scenario_from_dict(data)

@@ -34,10 +34,13 @@ from __future__ import annotations
 import dataclasses
 
 from uav_ls_rl import dqn
+from uav_ls_rl.coarse import CoarseMissionModel, coarse_scenario
 from uav_ls_rl.errors import UserError
 from uav_ls_rl.mission import MissionModel
 from uav_ls_rl.planner import optimal_mission
-from uav_ls_rl.scenario import Scenario, scenario_from_dict
+
+__all__ = ["coarse_grids", "coarse_model", "coarse_scenario", "coarse_stages", "escape_config",
+           "last_stage", "seeded_config", "train"]
 
 #: The coarsest grid of a curriculum (points per axis): the paper's grid.
 COARSEST_GRID = 11
@@ -185,22 +188,17 @@ def coarse_grids(grid: int, coarsest: int = COARSEST_GRID) -> list[int]:
         grids.insert(0, cells + 1)
 
 
-def coarse_scenario(scenario: Scenario, grid: int) -> Scenario:
-    """``scenario`` on a ``grid``-point grid: positions snapped to its points, all else same."""
-    cell_m = scenario.size_m / (grid - 1)
-    factor = round(cell_m / scenario.cell_m)
-    cell_m = scenario.cell_m * factor
+def coarse_model(scenario, grid: int, true_spots: bool = True) -> MissionModel:
+    """The ``grid``-point stage of ``scenario``: its spots at their true positions or snapped.
 
-    def snap(point):
-        return [round(point[0] / cell_m) * cell_m, round(point[1] / cell_m) * cell_m]
-
-    data = scenario.to_dict()
-    data["name"] = f"{scenario.name} on {grid} x {grid}"
-    data["grid"]["cell_m"] = cell_m
-    data["uav"]["start_m"] = snap(scenario.start_m)
-    data["uav"]["final_m"] = snap(scenario.final_m)
-    data["landing_spots_m"] = [snap(p) for p in scenario.landing_spots_m]
-    return scenario_from_dict(data)
+    ``true_spots`` (the ``coarse_true_spots`` of the configuration): the coarse point nearest
+    each landing spot stands for the spot, with its rates and input
+    (:class:`uav_ls_rl.coarse.CoarseMissionModel`); otherwise every position is snapped to
+    the coarse grid (:func:`uav_ls_rl.coarse.coarse_scenario`).
+    """
+    if true_spots:
+        return CoarseMissionModel(scenario, grid)
+    return MissionModel(coarse_scenario(scenario, grid))
 
 
 def seeded_config(cfg, grid: int):
@@ -231,7 +229,7 @@ def coarse_stages(model: MissionModel, cfg, state, *, time_limit_s=None, episode
         stage_cfg = (dataclasses.replace(cfg, curriculum=False) if weights is None
                      else seeded_config(cfg, grid))
         try:
-            coarse = MissionModel(coarse_scenario(model.scenario, grid))
+            coarse = coarse_model(model.scenario, grid, cfg.coarse_true_spots)
             optimal, _ = optimal_mission(coarse)
         except UserError:   # snapping made the coarse mission infeasible: skip the grid
             continue

@@ -55,11 +55,11 @@ def static_table(model: MissionModel) -> np.ndarray:
 
 def _build_table(model: MissionModel) -> np.ndarray:
     cells = max(model.n - 1, 1)
-    u = np.stack([model.grid_ix, model.grid_iy], axis=1) / cells            # (P, 2) in [0, 1]
+    grid = model.grid_xy()
+    u = grid / cells                                                        # (P, 2) in [0, 1]
     k = np.arange(1, FOURIER_FREQUENCIES + 1)
     angle = np.pi * u[:, :, None] * k[None, None, :]                       # (P, 2, K)
     fourier = np.concatenate([np.sin(angle), np.cos(angle)], axis=2).reshape(len(u), -1)
-    grid = np.stack([model.grid_ix, model.grid_iy], axis=1)
     to_final = (grid[model.final] - grid) / cells
     spots = np.flatnonzero(model.is_landing_spot)
     if len(spots):
@@ -72,7 +72,7 @@ def _build_table(model: MissionModel) -> np.ndarray:
         to_spot = np.zeros_like(to_final)
         spot_distance = np.full(len(grid), 2.0)
     flag = model.is_landing_spot.astype(float)
-    return np.column_stack([u, fourier, to_final, model.steps_to_final / cells, to_spot,
+    return np.column_stack([u, fourier, to_final, np.abs(to_final).max(axis=1), to_spot,
                             spot_distance, flag]).astype(np.float32)
 
 

@@ -144,6 +144,10 @@ class MissionModel:
                       self.steps_to_final, self.is_landing_spot, self.points_m):
             table.setflags(write=False)
 
+    def grid_xy(self) -> np.ndarray:
+        """Each point's position in cells, ``(num_points, 2)``, as the encodings see it."""
+        return np.stack([self.grid_ix, self.grid_iy], axis=1).astype(float)
+
     def index_of(self, point_m) -> int:
         """Flat index of a grid point given in metres."""
         return point_index(point_m, self.scenario.cell_m, self.n)
