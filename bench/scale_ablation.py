@@ -79,7 +79,13 @@ def _one_coarse(path: str, variants: list[str], seed: int, episodes: int,
     base = dataclasses.replace(dqn.preset("fine"), coarse_true_spots=true_spots)
     state = dqn.new_state(model, base, seed)
     cpu0 = time.process_time()
-    seeded, _, _ = curriculum.coarse_stages(model, base, state, episodes=episodes)
+    def coarse_progress(sub, epsilon, ratio, stage=None):
+        if sub.episodes % 500 < base.eval_every_episodes:
+            print(f"    {stage} x {stage} ep {sub.episodes} greedy {100 * ratio:.2f}% of its "
+                  f"optimum", flush=True)
+
+    seeded, _, _ = curriculum.coarse_stages(model, base, state, episodes=episodes,
+                                            progress=coarse_progress)
     seed_plan = dqn.greedy_mission(model, state.q_network, base.encoding, base.shield)
     coarse_cpu = time.process_time() - cpu0
     coarse = {"episodes": state.episodes, "env_steps": state.env_steps}
