@@ -79,6 +79,7 @@ def _one_coarse(path: str, variants: list[str], seed: int, episodes: int,
     base = dataclasses.replace(dqn.preset("fine"), coarse_true_spots=true_spots)
     state = dqn.new_state(model, base, seed)
     cpu0 = time.process_time()
+
     def coarse_progress(sub, epsilon, ratio, stage=None):
         if sub.episodes % 500 < base.eval_every_episodes:
             print(f"    {stage} x {stage} ep {sub.episodes} greedy {100 * ratio:.2f}% of its "
@@ -156,6 +157,18 @@ def summary(path: str) -> str:
                      + (f"{statistics.median(eps):.0f} / {max(eps)} | "
                         f"{statistics.median(cpu):.0f} / {max(cpu):.0f}" if ok else "- | -")
                      + f" | {100 * min(r['best_ratio'] for r in runs):.2f} | {stalled} |")
+    lines += ["", "| layout | seed | variant | seed on the grid | reached | episodes / env steps / "
+              "CPU s to target | best % | coarse stages: grid missions -> % (episodes, CPU s) |",
+              "|---|---|---|---|---|---|---|---|"]
+    for r in sorted(rows, key=lambda r: (r["grid"], r["file"], r["seed"], r["variant"])):
+        target = (f"{r['episodes_to_target']:,} / {r['env_steps_to_target']:,} / "
+                  f"{r['cpu_s_to_target']}" if r["reached"] else "-")
+        coarse = "; ".join(f"{row[0]}: {row[1]} -> {100 * row[4]:.1f}" for row in r["stages"]
+                           if row[0] != r["grid"])
+        lines.append(f"| {r['file']} | {r['seed']} | {r['variant']} | "
+                     f"{100 * r['seed_plan']['ratio']:.1f} % | {'yes' if r['reached'] else 'no'} "
+                     f"| {target} | {100 * r['best_ratio']:.2f} | {coarse} "
+                     f"({r.get('coarse_episodes', '-')}, {r['coarse_cpu_s']}) |")
     by_variant: dict = {}
     for r in rows:
         by_variant.setdefault((r["variant"], r["grid"]), []).append(r)
