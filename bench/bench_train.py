@@ -14,7 +14,7 @@ on the paper's 10 dB scenario; then the raw speed of the batched environment.
     python bench/bench_train.py --scale                   # the fine-grid scale table only
     python bench/bench_train.py --scale --grids 41 --layouts city spread --seeds 0
     python bench/bench_train.py --scale --grids 41 --layouts bench/scale41/twin.yaml
-    python bench/bench_train.py --scale --grids 41 --set coarse_true_spots=false  # as before
+    python bench/bench_train.py --scale --grids 41 --set coarse_true_spots=true
 
 The scale table trains the scenario files of ``bench/scale41/`` (five seeds each) and
 ``bench/scale81/`` (three seeds each), layouts the trainer was never tuned on, with the
@@ -180,8 +180,8 @@ def scale_table(grids: list[int], layouts: list[str] | None, seeds: list[int] | 
     worker's peak is reset per run). ``out`` keeps the sweep table there, so that a rerun
     skips the runs already made. After the rows, each grid's worst case: the slowest run,
     the most episodes and the lowest final ratio, and every run that missed the target.
-    ``assignments``: ``--set`` changes of every run's preset (``coarse_true_spots: false``
-    trains the coarse stages on snapped landing spots, as the ``fine`` preset did before).
+    ``assignments``: ``--set`` changes of every run's preset (``coarse_true_spots: true``
+    trains the coarse stages with each landing spot at its true position).
     """
     import tempfile
 
@@ -315,7 +315,7 @@ def main(argv: list[str] | None = None) -> int:
                              "without contention)")
     parser.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
                         help="scale table: change every run's preset (e.g. --set "
-                             "coarse_true_spots=false --set stall_episodes=400)")
+                             "coarse_true_spots=true --set stall_episodes=400)")
     parser.add_argument("--sweep-out", metavar="DIR",
                         help="scale table: keep the sweep table here (a rerun resumes)")
     args = parser.parse_args(argv)

@@ -36,10 +36,10 @@ from uav_ls_rl.scenario import load_scenario
 #: changes the coarse stages (variants that share it share their coarse stages); the other
 #: fields only the last stage.
 VARIANTS: dict[str, dict] = {
-    # the coarse stages snap the landing spots to their points (the fine preset before)
+    # the coarse stages snap the landing spots to their points (the fine preset)
     "no_escape": {"coarse_true_spots": False, "stall_episodes": 0},
     "escape": {"coarse_true_spots": False, "stall_episodes": 400},   # + escapes after 400
-    # the coarse stages keep each landing spot's true position (the fine preset now)
+    # the coarse stages keep each landing spot's true position (coarse_true_spots: true)
     "true_spots": {"coarse_true_spots": True, "stall_episodes": 0},
     "true_spots_escape": {"coarse_true_spots": True, "stall_episodes": 400},
 }
@@ -63,10 +63,10 @@ def one_seed(path: str, variants: list[str], seed: int, episodes: int,
     seconds count the coarse stages too.
     """
     rows = []
-    coarse_keys = sorted({VARIANTS[v].get("coarse_true_spots", True) for v in variants},
+    coarse_keys = sorted({VARIANTS[v].get("coarse_true_spots", False) for v in variants},
                          reverse=True)
     for true_spots in coarse_keys:
-        group = [v for v in variants if VARIANTS[v].get("coarse_true_spots", True) == true_spots]
+        group = [v for v in variants if VARIANTS[v].get("coarse_true_spots", False) == true_spots]
         rows += _one_coarse(path, group, seed, episodes, stop_ratio, true_spots, done)
     return rows
 

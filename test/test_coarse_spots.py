@@ -5,6 +5,7 @@
 A landing spot between the coarse grid's points is stood for by the nearest coarse point,
 with the true spot's rates and network input, so that a seed trained on the coarse grids
 lands on the fine grid's spot; the fine scenario and its optimum stay the scenario's own.
+The ``fine`` preset trains with ``coarse_true_spots: false`` (snapped spots) unless told.
 """
 
 import copy
@@ -65,7 +66,7 @@ def test_the_coarse_stand_in_of_a_spot_has_the_spots_position_rates_and_input(fi
 def test_spots_that_snap_to_one_point_are_stood_for_by_the_nearest():
     data = copy.deepcopy(OFF_GRID_SPOT)
     data["landing_spots_m"] = [[100, 300], [80, 300]]     # both snap to (80, 320)
-    coarse = curriculum.coarse_model(scenario_from_dict(data), 11)
+    coarse = curriculum.coarse_model(scenario_from_dict(data), 11, true_spots=True)
     assert coarse.true_spots_m == {coarse.index_of(SNAPPED): (80.0, 300.0)}
     plain = curriculum.coarse_model(scenario_from_dict(data), 11, true_spots=False)
     assert not hasattr(plain, "true_spots_m")
@@ -77,7 +78,7 @@ def test_a_seed_of_the_coarse_grid_lands_on_the_fine_grids_spot(fine):
     optimal, _ = optimal_mission(fine)
     assert optimal.landed_steps > 0
     cfg = dataclasses.replace(dqn.FINE, num_envs=8, buffer_size=20_000, learning_starts=256,
-                              batch_size=64)
+                              batch_size=64, coarse_true_spots=True)
     state = dqn.new_state(fine, cfg, 0)
     _, _, stopped = curriculum.coarse_stages(fine, cfg, state, episodes=3_000)
     assert stopped is None and max(row[4] for row in state.stages) >= curriculum.STAGE_RATIO
@@ -93,7 +94,7 @@ def test_a_seed_of_the_coarse_grid_lands_on_the_fine_grids_spot(fine):
 
 
 def test_the_trained_and_reported_scenario_and_optimum_are_the_fine_ones(tmp_path, fine):
-    meta = train_file(OFF_GRID_SPOT, tmp_path, 150)
+    meta = train_file(OFF_GRID_SPOT, tmp_path, 150, "--set", "coarse_true_spots=true")
     assert meta["config"]["curriculum"] is True and meta["config"]["coarse_true_spots"]
     assert [list(p) for p in meta["scenario"]["landing_spots_m"]] == [list(SPOT)]
     assert meta["scenario"]["grid"] == OFF_GRID_SPOT["grid"]

@@ -40,12 +40,12 @@ def paper_on(cell_m: float) -> MissionModel:
     return MissionModel(scenario_from_dict(data))
 
 
-def train_file(data: dict, tmp_path, episodes: int) -> dict:
+def train_file(data: dict, tmp_path, episodes: int, *options: str) -> dict:
     """Train the scenario ``data`` as a file with ``uav-ls-rl train``; the weights' metadata."""
     scenario_file = tmp_path / "fine.yaml"
     scenario_file.write_text(yaml.safe_dump(data))
     assert main(["train", "--scenario", str(scenario_file), "--out", str(tmp_path / "out"),
-                 "--episodes", str(episodes), "--no-progress"]) == 0
+                 "--episodes", str(episodes), "--no-progress", *options]) == 0
     return read_metadata(tmp_path / "out" / "policy.pt")
 
 
@@ -212,6 +212,7 @@ def test_train_command_picks_the_fine_preset_for_a_fine_grid(tmp_path):
     meta = train_file(data, tmp_path, 300)
     assert (meta["preset"], meta["encoding"]) == ("fine", "fourier")
     assert meta["obs_size"] == features.SIZE and meta["config"]["curriculum"] is True
+    assert meta["config"]["coarse_true_spots"] is False             # snapped unless told
     scenario = scenario_from_dict(data)
     policy = QPolicy.load(out / "policy.pt", scenario)
     model = MissionModel(scenario)

@@ -9,12 +9,12 @@ the grid (``grid_reward_scale``), a Q-network of the coarse grid is a Q-network 
 one, in the same units. So the ``fine`` preset trains the scenario on the paper's 11 x 11
 grid first (seconds), then on each finer grid up to the asked one, each stage starting
 from the weights of the one before; a seeded stage explores less and learns slower
-(:data:`SEEDED`). A coarse grid keeps each landing spot at its true position
-(:class:`uav_ls_rl.coarse.CoarseMissionModel`, ``coarse_true_spots``): the coarse point
-nearest the spot stands for it, with the spot's rates and network input, so that the
-seed's "land here" is about the fine grid's spot. Each seeded stage first flies its seed: a coarse stage whose seed
-already reaches :data:`STAGE_RATIO` is not trained (a row of 0 missions), and the fine
-stage keeps the seed as its best weights until training beats it.
+(:data:`SEEDED`). A coarse grid snaps the landing spots to its points or, with
+``coarse_true_spots``, keeps each at its true position
+(:class:`uav_ls_rl.coarse.CoarseMissionModel`: the coarse point nearest the spot stands for
+it, with the spot's rates and network input). Each seeded stage first flies its seed: a
+coarse stage whose seed already reaches :data:`STAGE_RATIO` is not trained (a row of 0
+missions), and the fine stage keeps the seed as its best weights until training beats it.
 
 A coarse stage ends once its greedy mission reaches :data:`STAGE_RATIO` of that grid's
 dynamic-programming optimum (the signal ``--stop-ratio`` uses for the last stage), or when
@@ -191,7 +191,7 @@ def coarse_grids(grid: int, coarsest: int = COARSEST_GRID) -> list[int]:
         grids.insert(0, cells + 1)
 
 
-def coarse_model(scenario, grid: int, true_spots: bool = True) -> MissionModel:
+def coarse_model(scenario, grid: int, true_spots: bool = False) -> MissionModel:
     """The ``grid``-point stage of ``scenario``: its spots at their true positions or snapped.
 
     ``true_spots`` (the ``coarse_true_spots`` of the configuration): the coarse point nearest

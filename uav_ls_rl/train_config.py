@@ -69,7 +69,8 @@ class DqnConfig:
     reward_divisor: float = 10.0
     grid_reward_scale: bool = False   # divisor x cells/10 on grids finer than 11 x 11
     curriculum: bool = False          # train coarser grids of the scenario first
-    coarse_true_spots: bool = True    # curriculum's coarse grids: spots at true positions
+    coarse_true_spots: bool = False   # curriculum's coarse grids: spots at true positions
+    #                                   (False: snapped to the coarse points)
     off_grid_penalty: float = 0.0
     failed_return_penalty: float = 0.0
     landing_bonus: float = 0.0
