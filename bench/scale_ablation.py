@@ -158,7 +158,8 @@ def summary(path: str) -> str:
                         f"{statistics.median(cpu):.0f} / {max(cpu):.0f}" if ok else "- | -")
                      + f" | {100 * min(r['best_ratio'] for r in runs):.2f} | {stalled} |")
     lines += ["", "| layout | seed | variant | seed on the grid | reached | episodes / env steps"
-              " / CPU s to target | best % | coarse stages: grid missions -> % (episodes, CPU s) |",
+              " / CPU s to target | best % | coarse stages: grid missions -> % "
+              "(episodes, CPU s) |",
               "|---|---|---|---|---|---|---|---|"]
     for r in sorted(rows, key=lambda r: (r["grid"], r["file"], r["seed"], r["variant"])):
         target = (f"{r['episodes_to_target']:,} / {r['env_steps_to_target']:,} / "
