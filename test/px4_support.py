@@ -4,11 +4,12 @@
 
 ``UAV_LS_RL_PX4_SITL`` names a ``run-px4-sitl``-style launcher (``-i N``, ``-w DIR``,
 ``-s SPEED``). Each :class:`Px4Sitl` runs in its own temporary directory on an instance
-number claimed with a ``flock`` (so parallel test runs never share one) whose UDP ports
-are free: PX4 instance N sends to 14540+N (offboard, the bridge's link) and binds 14580+N,
-18570+N (GCS) and 14280+N (payload, which sends to 14030+N: the monitor's link). The
-suite's own MAVLink test vehicles bind ephemeral ports (32768 and up), ArduCopter SITL TCP
-5760+10N: none of these. Instances above 9 all send to 14549, so only 0..9 are used.
+number claimed with a ``flock`` (:mod:`autopilot_support`: parallel test runs never share
+one) whose UDP ports are free: PX4 instance N sends to 14540+N (offboard, the bridge's
+link) and binds 14580+N, 18570+N (GCS) and 14280+N (payload, which sends to 14030+N: the
+monitor's link). The suite's own MAVLink test vehicles bind ephemeral ports (32768 and
+up), ArduCopter SITL TCP 5760+10N: none of these. Instances above 9 all send to 14549, so
+only 0..9 are used.
 
 The launcher's folder may hold ``bin/px4-*`` as small files naming ``px4`` where links
 were (a copy that flattened them): PX4's startup needs the links, so such a folder is
@@ -17,31 +18,28 @@ copied into the temporary directory with the links made again.
 
 from __future__ import annotations
 
-import fcntl
 import os
 import shutil
-import signal
 import socket
 import struct
-import subprocess
-import tempfile
 import time
 from pathlib import Path
+
+import autopilot_support
+from autopilot_support import AutopilotMonitor, ChildAutopilot, port_free, REAL32
 
 PX4_ENV = "UAV_LS_RL_PX4_SITL"
 #: Lockstep speed factor: PX4's clock runs this much faster than the wall clock.
 SPEED = 5
 INSTANCES = range(10)
-LOCK_DIR = Path(tempfile.gettempdir()) / "uav_ls_rl-px4"
 MISSION_PARAMS = Path(__file__).resolve().parent.parent / "config" / "px4_mission.params"
-#: QGroundControl's parameter file types: MAV_PARAM_TYPE_INT32 and REAL32.
-INT32, REAL32 = 6, 9
+#: QGroundControl's parameter file type MAV_PARAM_TYPE_INT32 (REAL32 is 9).
+INT32 = 6
 
 
 def launcher() -> Path | None:
     """The launcher named by ``UAV_LS_RL_PX4_SITL``, or ``None`` (the PX4 tests skip)."""
-    value = os.environ.get(PX4_ENV, "")
-    return Path(value) if value and Path(value).is_file() else None
+    return autopilot_support.launcher(PX4_ENV)
 
 
 def skip_reason() -> str:
@@ -73,29 +71,10 @@ def mission_params(large_battery: bool = True) -> dict[str, tuple[float, int]]:
     return {**params_file(), **SCALED, **(LARGE_BATTERY if large_battery else {})}
 
 
-def _udp_free(port: int) -> bool:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
-        try:
-            sock.bind(("0.0.0.0", port))
-        except OSError:
-            return False
-    return True
-
-
-def _claim_instance() -> tuple[int, int]:
-    """An instance number (and its held lock) whose ports no one uses."""
-    LOCK_DIR.mkdir(parents=True, exist_ok=True)
-    for number in INSTANCES:
-        fd = os.open(LOCK_DIR / f"{number}.lock", os.O_RDWR | os.O_CREAT, 0o666)
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            os.close(fd)
-            continue
-        if all(_udp_free(p + number) for p in (14540, 14580, 18570, 14280, 14030, 13030, 19450)):
-            return number, fd
-        os.close(fd)
-    raise RuntimeError("no free PX4 SITL instance (0..9): all are claimed or their ports used")
+def _ports_free(instance: int) -> bool:
+    """PX4 instance N's UDP ports (see above) are free."""
+    return all(port_free(p + instance, socket.SOCK_DGRAM, "0.0.0.0")
+               for p in (14540, 14580, 18570, 14280, 14030, 13030, 19450))
 
 
 def _runnable(path: Path, workdir: Path) -> Path:
@@ -121,25 +100,22 @@ def _runnable(path: Path, workdir: Path) -> Path:
     return copy / path.name
 
 
-class Px4Sitl:
+class Px4Sitl(ChildAutopilot):
     """One PX4 SITL: ``url`` for the bridge (offboard link), ``monitor_url`` for a witness."""
 
     def __init__(self, params: dict[str, tuple[float, int]] | None = None, speed: int = SPEED):
         path = launcher()
         if path is None:
             raise RuntimeError(skip_reason())
-        self.instance, self._lock = _claim_instance()
+        super().__init__("px4", INSTANCES, _ports_free, "px4.log")
         self.speed = speed
         self.params = dict(params or {})
-        self.workdir = Path(tempfile.mkdtemp(prefix=f"uav_ls_rl_px4_{self.instance}_"))
-        run = _runnable(path, self.workdir)
-        (self.workdir / "rootfs").mkdir()
-        self.args = [str(run), "-i", str(self.instance), "-w", str(self.workdir / "rootfs"),
-                     "-s", str(speed)]
-        self.log_path = self.workdir / "px4.log"
-        self.log = open(self.log_path, "ab")
         self.boots = 0
         try:
+            run = _runnable(path, self.workdir)
+            (self.workdir / "rootfs").mkdir()
+            self.args = [str(run), "-i", str(self.instance), "-w",
+                         str(self.workdir / "rootfs"), "-s", str(speed)]
             self._launch()
         except BaseException:
             self.stop()
@@ -148,9 +124,7 @@ class Px4Sitl:
     def _launch(self) -> None:
         self.boots += 1
         self._log_start = self.log_path.stat().st_size
-        self.process = subprocess.Popen(self.args, cwd=self.workdir, stdin=subprocess.DEVNULL,
-                                        stdout=self.log, stderr=subprocess.STDOUT,
-                                        start_new_session=True)
+        self._spawn(self.args)
         self.wait_log("Startup script returned successfully", 60)
         if self.params:   # again after a reboot: PX4's rcS resets the timeouts
             self.set_params(self.params)
@@ -198,26 +172,6 @@ class Px4Sitl:
         """
         return f"udpin:127.0.0.1:{14030 + self.instance}"
 
-    def stop(self) -> None:
-        """Stop PX4 (its process group), remove its directory, free the instance."""
-        self._kill()
-        self.log.close()
-        shutil.rmtree(self.workdir, ignore_errors=True)
-        if self._lock is not None:
-            os.close(self._lock)
-            self._lock = None
-
-    def _kill(self) -> None:
-        try:
-            os.killpg(self.process.pid, signal.SIGTERM)
-            self.process.wait(timeout=10)
-        except (ProcessLookupError, subprocess.TimeoutExpired):
-            try:
-                os.killpg(self.process.pid, signal.SIGKILL)
-            except ProcessLookupError:
-                pass
-            self.process.wait()
-
 
 def _int32_as_float(value: int) -> float:
     """PX4 carries an INT32 parameter's bytes in PARAM_SET's float field."""
@@ -230,13 +184,15 @@ def _param_value(msg) -> float:
     return msg.param_value
 
 
-class Px4Monitor:
+class Px4Monitor(AutopilotMonitor):
     """A second MAVLink client on PX4's payload link: an independent witness of the vehicle.
 
     It answers what :class:`sitl_support.Monitor` does (``armed``, ``custom_mode``, ``ned``,
-    ``heartbeats``, :meth:`wait`, :meth:`landed_at`), from PX4's own messages, and records
-    every mode and arming change it sees (``changes``).
+    ``heartbeats``, ``changes``, :meth:`wait`, :meth:`landed_at`), from PX4's own messages,
+    and keeps PX4 hearing from it.
     """
+
+    NAME = "PX4"
 
     def __init__(self, url: str, timeout: float = 30.0):
         os.environ.setdefault("MAVLINK20", "1")
@@ -250,16 +206,8 @@ class Px4Monitor:
                 break
             if time.monotonic() > deadline:
                 raise AssertionError(f"no HEARTBEAT from PX4 on {url}")
-        self.armed = False
-        self.custom_mode = -1
-        self.ned: tuple[float, float, float] | None = None
-        self.heartbeats = 0
-        self.changes: list[tuple[bool, int]] = []
         self._beat = 0.0
-        self.conn.mav.command_long_send(self.conn.target_system, self.conn.target_component,
-                                        self.mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0,
-                                        self.mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
-                                        1e5, 0, 0, 0, 0, 0)
+        self._watch(self.conn, position_interval_us=1e5)
 
     def _heartbeat(self) -> None:
         # Not a ground station's (MAV_TYPE_GCS): PX4's GCS-link-loss failsafe stays the
@@ -267,49 +215,20 @@ class Px4Monitor:
         self.conn.mav.heartbeat_send(self.mavlink.MAV_TYPE_GENERIC,
                                      self.mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
 
-    def poll(self) -> "Px4Monitor":
-        """Read everything pending (the newest values win); keep PX4 hearing from us."""
+    def _before_poll(self) -> None:
         if time.monotonic() - self._beat > 0.5:
             self._beat = time.monotonic()
             self._heartbeat()
-        while True:
-            msg = self.conn.recv_match(blocking=False)
-            if msg is None:
-                return self
-            kind = msg.get_type()
-            if kind == "HEARTBEAT" and msg.get_srcComponent() == 1 \
-                    and msg.autopilot == self.mavlink.MAV_AUTOPILOT_PX4:
-                self.heartbeats += 1
-                armed = bool(msg.base_mode & self.mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
-                if (armed, msg.custom_mode) != (self.armed, self.custom_mode):
-                    self.changes.append((armed, msg.custom_mode))
-                self.armed, self.custom_mode = armed, msg.custom_mode
-            elif kind == "LOCAL_POSITION_NED":
-                self.ned = (msg.x, msg.y, msg.z)
 
-    def wait(self, condition, timeout: float, what: str) -> None:
-        """Poll until ``condition(self)`` holds; ``AssertionError`` after ``timeout``."""
-        deadline = time.monotonic() + timeout
-        while not condition(self.poll()):
-            if time.monotonic() > deadline:
-                raise AssertionError(f"timed out after {timeout:g} s waiting for {what} "
-                                     f"(armed {self.armed}, mode {self.custom_mode:#x}, "
-                                     f"ned {self.ned})")
-            time.sleep(0.02)
+    def _is_vehicle(self, msg) -> bool:
+        return msg.get_srcComponent() == 1 and msg.autopilot == self.mavlink.MAV_AUTOPILOT_PX4
 
-    def command(self, command: int, *params: float, timeout: float = 10.0) -> int:
-        """COMMAND_LONG until PX4 acknowledges it; the MAV_RESULT."""
-        deadline = time.monotonic() + timeout
-        args = (list(params) + [0.0] * 7)[:7]
-        while time.monotonic() < deadline:
-            self.conn.mav.command_long_send(self.conn.target_system, self.conn.target_component,
-                                            command, 0, *args)
-            end = time.monotonic() + 1.0
-            while time.monotonic() < end:
-                msg = self.conn.recv_match(type="COMMAND_ACK", blocking=True, timeout=0.2)
-                if msg is not None and msg.command == command:
-                    return msg.result
-        raise AssertionError(f"PX4 did not acknowledge command {command}")
+    def _param_wire(self, value: float, kind: int) -> float:
+        """INT32 byte-wise in the float field, as PX4 wants it."""
+        return _int32_as_float(value) if kind == INT32 else float(value)
+
+    def _param_value(self, msg) -> float:
+        return _param_value(msg)
 
     def set_mode(self, name: str) -> int:
         """MAV_CMD_DO_SET_MODE to a PX4 mode named as pymavlink's ``px4_map`` names it."""
@@ -344,18 +263,3 @@ class Px4Monitor:
                         and abs(_param_value(msg) - value) < 1e-3:
                     return
         raise AssertionError(f"PX4 did not confirm {name} = {value}")
-
-    def landed_near(self, points, radius_m: float) -> tuple[float, float] | None:
-        """The point of ``points`` (grid metres) the vehicle is landed and disarmed at."""
-        return next((p for p in points if self.landed_at(*p, radius_m=radius_m)), None)
-
-    def landed_at(self, x: float, y: float, radius_m: float = 3.0) -> bool:
-        """Disarmed on the ground within ``radius_m`` of grid ``(x, y)`` (origin at home)."""
-        if self.ned is None or self.armed:
-            return False
-        north, east, down = self.ned
-        return abs(down) < 1.0 and ((east - x) ** 2 + (north - y) ** 2) ** 0.5 <= radius_m
-
-    def close(self) -> None:
-        """Close the connection."""
-        self.conn.close()

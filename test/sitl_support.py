@@ -4,8 +4,10 @@
 
 ``UAV_LS_RL_SITL`` names a ``run-sitl``-style launcher (``-I N``, ``--speedup S``, ``-w``,
 other options passed to ``arducopter``). Each :class:`Sitl` runs in its own temporary
-directory (SITL writes ``eeprom.bin`` and logs there) on its own instance number, so
-several run side by side. Extra parameters go into a defaults file written there.
+directory (SITL writes ``eeprom.bin`` and logs there) on an instance number claimed with a
+``flock`` (:mod:`autopilot_support`) whose TCP ports 5760+10N are free, so several run side
+by side and parallel test runs never share one. Extra parameters go into a defaults file
+written there.
 """
 
 from __future__ import annotations
@@ -13,13 +15,13 @@ from __future__ import annotations
 import os
 import re
 import shutil
-import signal
-import socket
 import stat
 import subprocess
-import tempfile
 import time
 from pathlib import Path
+
+import autopilot_support
+from autopilot_support import AutopilotMonitor, ChildAutopilot, port_free
 
 SITL_ENV = "UAV_LS_RL_SITL"
 SPEEDUP = 10
@@ -30,6 +32,8 @@ MISSION_PARM = Path(__file__).resolve().parent.parent / "config" / "ardupilot_mi
 #: and a bridge heartbeat at 10 Hz of wall clock (1 Hz of SITL's time).
 SCALED = {"FS_GCS_TIMEOUT": 20.0}
 HEARTBEAT_RATE_HZ = 10.0
+#: Instance numbers the tests use (ports 5760+10N .. 5763+10N).
+INSTANCES = range(1, 60)
 
 
 def parm_file(path: Path = MISSION_PARM) -> dict[str, float]:
@@ -49,8 +53,7 @@ def mission_params(**changes: float) -> dict[str, float]:
 
 def launcher() -> Path | None:
     """The launcher named by ``UAV_LS_RL_SITL``, or ``None`` (the SITL tests skip)."""
-    value = os.environ.get(SITL_ENV, "")
-    return Path(value) if value and Path(value).is_file() else None
+    return autopilot_support.launcher(SITL_ENV)
 
 
 def skip_reason() -> str:
@@ -59,13 +62,9 @@ def skip_reason() -> str:
             "ArduCopter SITL's run-sitl to fly the real autopilot)")
 
 
-def _port_free(port: int) -> bool:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
-        try:
-            sock.bind(("127.0.0.1", port))
-        except OSError:
-            return False
-    return True
+def _ports_free(instance: int) -> bool:
+    """SITL instance N listens on TCP 5760+10N (serial0), +2 (serial1) and +3 (serial2)."""
+    return all(port_free(5760 + 10 * instance + k) for k in (0, 2, 3))
 
 
 def _runnable(path: Path, workdir: Path) -> Path:
@@ -80,36 +79,34 @@ def _runnable(path: Path, workdir: Path) -> Path:
     return copy / path.name
 
 
-class Sitl:
+class Sitl(ChildAutopilot):
     """One ArduCopter SITL: ``url`` for the bridge (serial0), ``monitor_url`` for a watcher."""
 
     def __init__(self, params: dict[str, float] | None = None, speedup: int = SPEEDUP):
         path = launcher()
         if path is None:
             raise RuntimeError(skip_reason())
-        self.workdir = Path(tempfile.mkdtemp(prefix="uav_ls_rl_sitl_"))
-        self.instance = next(n for n in range(1, 60)
-                             if all(_port_free(5760 + 10 * n + k) for k in (0, 2, 3)))
-        run = _runnable(path, self.workdir)
-        self.args = [str(run), "-I", str(self.instance), "--speedup", str(speedup)]
-        if params:
-            extra = self.workdir / "extra.parm"
-            extra.write_text("".join(f"{k} {v}\n" for k, v in params.items()))
-            self.args += ["--defaults", f"{run.parent / 'copter.parm'},{extra}"]
-        self.log = open(self.workdir / "sitl.log", "ab")
-        self.port = 5760 + 10 * self.instance
-        self._launch(wipe=True)
+        super().__init__("sitl", INSTANCES, _ports_free, "sitl.log")
+        try:
+            run = _runnable(path, self.workdir)
+            self.args = [str(run), "-I", str(self.instance), "--speedup", str(speedup)]
+            if params:
+                extra = self.workdir / "extra.parm"
+                extra.write_text("".join(f"{k} {v}\n" for k, v in params.items()))
+                self.args += ["--defaults", f"{run.parent / 'copter.parm'},{extra}"]
+            self.port = 5760 + 10 * self.instance
+            self._launch(wipe=True)
+        except BaseException:
+            self.stop()
+            raise
 
     def _launch(self, wipe: bool) -> None:
-        self.process = subprocess.Popen(self.args + (["-w"] if wipe else []), cwd=self.workdir,
-                                        stdin=subprocess.DEVNULL, stdout=self.log,
-                                        stderr=subprocess.STDOUT, start_new_session=True)
+        self._spawn(self.args + (["-w"] if wipe else []))
         deadline = time.monotonic() + 30
-        while _port_free(self.port):
+        while port_free(self.port):
             if self.process.poll() is not None or time.monotonic() > deadline:
-                self.stop()
                 raise RuntimeError(f"SITL did not listen on {self.port}: "
-                                   f"{(self.workdir / 'sitl.log').read_text()[-500:]}")
+                                   f"{self.log_path.read_text()[-500:]}")
             time.sleep(0.05)
 
     def reboot(self) -> None:
@@ -127,95 +124,18 @@ class Sitl:
         """serial1, for a second client watching the vehicle."""
         return f"tcp:127.0.0.1:{self.port + 2}"
 
-    def stop(self) -> None:
-        """Stop SITL (its process group) and remove its directory."""
-        self._kill()
-        self.log.close()
-        shutil.rmtree(self.workdir, ignore_errors=True)
 
-    def _kill(self) -> None:
-        try:
-            os.killpg(self.process.pid, signal.SIGTERM)
-            self.process.wait(timeout=10)
-        except (ProcessLookupError, subprocess.TimeoutExpired):
-            try:
-                os.killpg(self.process.pid, signal.SIGKILL)
-            except ProcessLookupError:
-                pass
-            self.process.wait()
-
-
-class Monitor:
+class Monitor(AutopilotMonitor):
     """A second MAVLink client on SITL's serial1: an independent witness of the vehicle."""
+
+    NAME = "SITL"
 
     def __init__(self, url: str):
         os.environ.setdefault("MAVLINK20", "1")
         from pymavlink import mavutil
-        self.mavlink = mavutil.mavlink
-        self.conn = mavutil.mavlink_connection(url, source_system=254, retries=5)
-        self.conn.wait_heartbeat(timeout=30)
-        self.armed = False
-        self.custom_mode = -1
-        self.ned: tuple[float, float, float] | None = None
-        self.heartbeats = 0
-        for msg_id in (self.mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED,):
-            self.conn.mav.command_long_send(self.conn.target_system, self.conn.target_component,
-                                            self.mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0,
-                                            msg_id, 2e5, 0, 0, 0, 0, 0)
-
-    def poll(self) -> "Monitor":
-        """Read everything pending (no backlog: the newest values win)."""
-        while True:
-            msg = self.conn.recv_match(blocking=False)
-            if msg is None:
-                return self
-            kind = msg.get_type()
-            if kind == "HEARTBEAT" and msg.get_srcComponent() == 1:
-                self.heartbeats += 1
-                self.armed = bool(msg.base_mode & self.mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
-                self.custom_mode = msg.custom_mode
-            elif kind == "LOCAL_POSITION_NED":
-                self.ned = (msg.x, msg.y, msg.z)
-
-    def wait(self, condition, timeout: float, what: str) -> None:
-        """Poll until ``condition(self)`` holds; ``AssertionError`` after ``timeout``."""
-        deadline = time.monotonic() + timeout
-        while not condition(self.poll()):
-            if time.monotonic() > deadline:
-                raise AssertionError(f"timed out after {timeout:g} s waiting for {what} "
-                                     f"(armed {self.armed}, mode {self.custom_mode}, "
-                                     f"ned {self.ned})")
-            time.sleep(0.05)
-
-    def set_param(self, name: str, value: float, timeout: float = 10.0) -> None:
-        """PARAM_SET, confirmed by the autopilot's PARAM_VALUE echo."""
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            self.conn.mav.param_set_send(self.conn.target_system, self.conn.target_component,
-                                         name.encode(), float(value),
-                                         self.mavlink.MAV_PARAM_TYPE_REAL32)
-            end = time.monotonic() + 1.0
-            while time.monotonic() < end:
-                msg = self.conn.recv_match(type="PARAM_VALUE", blocking=True, timeout=0.2)
-                if msg is not None and msg.param_id == name \
-                        and abs(msg.param_value - value) < 1e-3:
-                    return
-        raise AssertionError(f"SITL did not confirm {name} = {value}")
-
-    def landed_near(self, points, radius_m: float) -> tuple[float, float] | None:
-        """The point of ``points`` (grid metres) the vehicle is landed and disarmed at."""
-        return next((p for p in points if self.landed_at(*p, radius_m=radius_m)), None)
-
-    def landed_at(self, x: float, y: float, radius_m: float = 3.0) -> bool:
-        """Disarmed on the ground within ``radius_m`` of grid ``(x, y)`` (origin at home)."""
-        if self.ned is None or self.armed:
-            return False
-        north, east, down = self.ned
-        return abs(down) < 1.0 and ((east - x) ** 2 + (north - y) ** 2) ** 0.5 <= radius_m
-
-    def close(self) -> None:
-        """Close the connection."""
-        self.conn.close()
+        conn = mavutil.mavlink_connection(url, source_system=254, retries=5)
+        conn.wait_heartbeat(timeout=30)
+        self._watch(conn, position_interval_us=2e5)
 
 
 def start_controller(sitl: Sitl, log=None, **changes):

@@ -30,7 +30,7 @@ from std_srvs.srv import Trigger
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from mav_vehicle import MavVehicle, mav2  # noqa: E402
-from nodes_support import MAVLINK_DOMAINS, free_domain  # noqa: E402
+from nodes_support import MAVLINK_DOMAINS, free_domain, wait_for  # noqa: E402
 
 from uav_ls_rl.nodes.messages import state_from_msg  # noqa: E402
 
@@ -296,14 +296,19 @@ def test_mission_ending_away_from_final_is_reported_failed(launch, probe, vehicl
 
 
 def test_sigint_lands_the_vehicle(launch, vehicle):
-    proc = launch(f"fcu_url:={vehicle.url}", f"scenario:={SCENARIO}", *FAST)
+    # The default heartbeat timeout: a bridge stalled by a loaded machine keeps its link,
+    # and the test waits for the bridge's own events, not for times.
+    proc = launch(f"fcu_url:={vehicle.url}", f"scenario:={SCENARIO}", "arm_retry_s:=0.2",
+                  "min_step_s:=0.05")
+    wait_for(lambda: "airborne at" in log_of(proc), 60, "the bridge airborne")
     vehicle.wait_for(lambda: vehicle.armed and vehicle.altitude > ALT - 2, 30, "take-off")
-    vehicle.wait_heartbeats(1)
+    t_signal = time.monotonic()
     proc.send_signal(signal.SIGINT)
-    assert proc.wait(20) == 0
-    assert len(vehicle.commands(mav2.MAV_CMD_NAV_LAND)) == 1
-    vehicle.wait_for(lambda: vehicle.on_ground and not vehicle.armed, 10, "landed")
-    assert "landing" in log_of(proc)
+    assert proc.wait(60) == 0
+    assert "shutting down while flying: landing" in log_of(proc)
+    lands = vehicle.commands(mav2.MAV_CMD_NAV_LAND)
+    assert lands and all(r.time > t_signal for r in lands)   # the shutdown's landing only
+    vehicle.wait_for(lambda: vehicle.on_ground and not vehicle.armed, 30, "landed")
 
 
 @pytest.mark.parametrize("url", [

@@ -4,12 +4,15 @@
 
 No ROS in here: ``mavlink_bridge_node`` is a thin shell around :class:`FlightController`.
 One concern per module: :mod:`.url` (the ``fcu_url``), :mod:`.link` (connection and
-pump), :mod:`.telemetry` (message intake), :mod:`.commands` (acks and retries),
+pump), :mod:`.vehicle` (message intake), :mod:`.telemetry` (the snapshot),
+:mod:`.commands` (acks and retries), :mod:`.authority` (the safety decisions),
+:mod:`.safety` (judging the vehicle), :mod:`.stream` (the setpoint stream),
 :mod:`.autopilots` (modes from pymavlink's tables), :mod:`.phases` (the state machine),
 :mod:`.mapping` (grid <-> local NED), :mod:`.energy` (the mission's battery),
 :mod:`.config` (parameters), :mod:`.preflight` (the contract on the autopilot's parameters),
 :mod:`.geometry` and :mod:`.missions` (fence and rally points, the mission protocol),
-:mod:`.vehicle_setup` (the preflight run) and :mod:`.controller` (the flight).
+:mod:`.vehicle_setup` (the preflight run), :mod:`.reporting` (log and callbacks),
+:mod:`.flight` (the flight) and :mod:`.controller` (the facade).
 """
 
 from uav_ls_rl.mavlink.autopilots import AUTOPILOTS

@@ -4,8 +4,10 @@
 
 from __future__ import annotations
 
+import threading
+from typing import Callable
+
 from uav_ls_rl.mavlink.link import LinkLost, now
-from uav_ls_rl.mavlink.phases import Phase
 from uav_ls_rl.mavlink.telemetry import TELEMETRY_RATES_HZ
 from uav_ls_rl.mavlink.wire import mavlink
 
@@ -36,38 +38,60 @@ def result_name(result: int | None) -> str:
     return entry.name.removeprefix("MAV_RESULT_") if entry is not None else str(result)
 
 
-class CommandsMixin:
-    """Command sending of :class:`~uav_ls_rl.mavlink.FlightController`."""
+class Commander:
+    """COMMAND_LONG and its COMMAND_ACK: the one owner of the acks still pending.
 
-    def _require_link(self) -> None:
+    The flight hands it each COMMAND_ACK the intake took in (:meth:`on_ack`); :meth:`command`
+    sends, waits for the ack of its own command while pumping I/O, and retries with back-off.
+    """
+
+    def __init__(self, config, send: Callable[[int, int, list[float]], None],
+                 io_once: Callable[[float], None], pump: Callable[[float], None],
+                 link_up: Callable[[], bool], recent_text: Callable[[], str],
+                 log: Callable[[str, str], None]):
+        """``send(command, attempt, params)`` puts one COMMAND_LONG on the link.
+
+        ``recent_text()`` is the autopilot's STATUSTEXT of the last seconds (empty: none),
+        quoted when a command is refused.
+        """
+        self._config = config
+        self._send = send
+        self._io_once = io_once
+        self._pump = pump
+        self._link_up = link_up
+        self._recent_text = recent_text
+        self._log = log
+        self._lock = threading.Lock()
+        self._acks: dict[int, int] = {}
+
+    def on_ack(self, command: int, result: int) -> None:
+        """A COMMAND_ACK came."""
         with self._lock:
-            alive = self._link_up_locked()
-        if not alive:
-            raise LinkLost("no live HEARTBEAT")
+            self._acks[command] = result
 
-    def _command(self, command: int, *params: float, retries: int | None = None) -> None:
+    def command(self, command: int, *params: float, retries: int | None = None) -> None:
         """Send COMMAND_LONG, wait for its COMMAND_ACK, retry with back-off.
 
         ACCEPTED returns; TEMPORARILY_REJECTED or no ack retries (waits 0.2, 0.4, 0.8 s
         ...); DENIED, FAILED, UNSUPPORTED or CANCELLED raise :class:`CommandFailed`.
         """
         name = command_name(command)
-        attempts = retries if retries is not None else self.config.command_retries
+        attempts = retries if retries is not None else self._config.command_retries
         padded = (list(params) + [0.0] * 7)[:7]
         backoff = 0.2
         result = None
         for attempt in range(max(attempts, 1)):
-            self._require_link()
+            if not self._link_up():
+                raise LinkLost("no live HEARTBEAT")
             with self._lock:
                 self._acks.pop(command, None)
-            self._send("command_long_send", self._target_sys, self._target_comp, command,
-                       min(attempt, 255), *padded)
+            self._send(command, min(attempt, 255), padded)
             result = self._wait_ack(command)
             if result == mavlink.MAV_RESULT_ACCEPTED:
                 return
             if result in _FAILED_RESULTS:
-                recent = now() - self._statustext_time < 3.0
-                reason = f" ({self._statustext})" if recent and self._statustext else ""
+                text = self._recent_text()
+                reason = f" ({text})" if text else ""
                 raise CommandFailed(f"{name} refused: {result_name(result)}{reason}", result)
             self._log("warn", f"{name}: {result_name(result)}, retrying in {backoff:.1f} s")
             self._pump(backoff)
@@ -75,49 +99,31 @@ class CommandsMixin:
         raise CommandFailed(f"{name} failed after {attempts} tries: {result_name(result)}",
                             result)
 
+    def request_telemetry(self, fallback: Callable[[], None]) -> None:
+        """Ask for LOCAL_POSITION_NED, BATTERY_STATUS, SYS_STATUS, EXTENDED_SYS_STATE.
+
+        ``fallback()`` asks for all data streams the old way, when a request was refused.
+        """
+        refused = False
+        for msg_id, hz in TELEMETRY_RATES_HZ.items():
+            rate = hz or self._config.telemetry_rate_hz
+            try:
+                self.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, float(msg_id), 1e6 / rate,
+                             retries=2)
+            except CommandFailed as exc:
+                self._log("warn", f"telemetry request for message {msg_id}: {exc}")
+                refused = True
+        if refused:
+            fallback()
+
     def _wait_ack(self, command: int) -> int | None:
-        end = now() + self.config.ack_timeout_s
+        end = now() + self._config.ack_timeout_s
         while now() < end:
             self._io_once(min(end - now(), 0.02))
             with self._lock:
                 result = self._acks.pop(command, None)
             if result == mavlink.MAV_RESULT_IN_PROGRESS:
-                end = now() + self.config.ack_timeout_s * 5
+                end = now() + self._config.ack_timeout_s * 5
             elif result is not None:
                 return result
         return None
-
-    def _request_telemetry(self) -> None:
-        """Ask for LOCAL_POSITION_NED, BATTERY_STATUS, SYS_STATUS, EXTENDED_SYS_STATE."""
-        fallback = False
-        for msg_id, hz in TELEMETRY_RATES_HZ.items():
-            rate = hz or self.config.telemetry_rate_hz
-            try:
-                self._command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, float(msg_id),
-                              1e6 / rate, retries=2)
-            except CommandFailed as exc:
-                self._log("warn", f"telemetry request for message {msg_id}: {exc}")
-                fallback = True
-        if fallback:
-            self._send("request_data_stream_send", self._target_sys, self._target_comp,
-                       mavlink.MAV_DATA_STREAM_ALL, int(self.config.telemetry_rate_hz), 1)
-
-    def _in_guided(self) -> bool:
-        return self._autopilot is not None and self._autopilot.is_guided(self._custom_mode)
-
-    def _ensure_guided(self) -> None:
-        """Request the guided mode until a fresh HEARTBEAT confirms it."""
-        ap = self._autopilot
-        for _ in range(5):
-            if self._in_guided():
-                return
-            self._set_phase(Phase.SETTING_MODE)
-            self._command(mavlink.MAV_CMD_DO_SET_MODE, *ap.guided_params())
-            seen = self._hb_count
-            # Confirm from a HEARTBEAT sent after the ack, not from an older one.
-            if self._wait(lambda: self._hb_count >= seen + 1 and self._in_guided(),
-                          max(2.5, 2.5 * self.config.heartbeat_timeout_s)):
-                return
-            self._log("warn", f"{ap.guided_name} acknowledged but HEARTBEAT shows "
-                      f"{self.telemetry().mode}; requesting again")
-        raise CommandFailed(f"{ap.guided_name} not confirmed by HEARTBEAT")

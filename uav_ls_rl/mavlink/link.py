@@ -2,10 +2,10 @@
 # SPDX-License-Identifier: Apache-2.0
 """The autopilot link: one pymavlink connection, our heartbeat, and the I/O pump.
 
-Only the bridge's worker thread touches the connection. Every wait of the flight code runs
-:meth:`LinkMixin._io_once`, which reads and dispatches messages, sends our heartbeat
-(``heartbeat_rate_hz``), streams the current setpoint, and raises :class:`LinkLost` when
-the vehicle falls silent.
+Only the bridge's worker thread touches the connection. :meth:`Link.pump` reads what came and
+hands each message to a handler (the vehicle's intake), sends our heartbeat
+(``heartbeat_rate_hz``), and raises :class:`LinkLost` when the connection closes; every wait
+of the flight runs it, then judges the vehicle's events and streams the setpoint.
 """
 
 from __future__ import annotations
@@ -42,89 +42,105 @@ def now() -> float:
     return time.monotonic()
 
 
-class LinkMixin:
-    """Connection, sending and the pump of :class:`~uav_ls_rl.mavlink.FlightController`."""
+class Link:
+    """The connection to the autopilot, our heartbeat and the wake-up pipe; owns them."""
 
-    def _wake(self) -> None:
+    def __init__(self, url, config):
+        """``url`` is the parsed ``fcu_url``; ``config`` the :class:`BridgeConfig`."""
+        self._url = url
+        self._config = config
+        self._conn = None
+        self._eof = False
+        self._sent_hb = -math.inf
+        self._start_time = now()
+        self._wake_r, self._wake_w = os.pipe()
+        os.set_blocking(self._wake_r, False)
+        os.set_blocking(self._wake_w, False)
+
+    @property
+    def url(self):
+        """The parsed ``fcu_url``."""
+        return self._url
+
+    @property
+    def connected(self) -> bool:
+        """Whether a connection is open and not closed by the other end."""
+        return self._conn is not None and not self._eof
+
+    @property
+    def is_open(self) -> bool:
+        """Whether a connection object exists (it may have seen its end)."""
+        return self._conn is not None
+
+    @property
+    def eof(self) -> bool:
+        """Whether the other end closed the connection."""
+        return self._eof
+
+    def wake(self) -> None:
+        """Wake the worker thread out of its ``select``."""
         try:
             os.write(self._wake_w, b"x")
         except OSError:
             pass
 
-    def _link_up_locked(self) -> bool:
-        return (self._conn is not None and not self._eof and self._autopilot is not None
-                and now() - self._last_hb <= self.config.heartbeat_timeout_s)
-
-    def _open(self) -> None:
-        conn = self.url.open(self.config.source_system, self.config.source_component)
+    def open(self) -> None:
+        """Open the connection (``OSError``, ``ValueError`` ... when it cannot)."""
+        conn = self._url.open(self._config.source_system, self._config.source_component)
         # pymavlink prints and retries by itself on EOF; we reconnect ourselves instead.
         conn.handle_eof = self._mark_eof
         conn.handle_disconnect = self._mark_eof
-        with self._lock:
-            self._conn = conn
-            self._eof = False
+        self._conn = conn
+        self._eof = False
 
     def _mark_eof(self) -> None:
         self._eof = True
 
-    def _close(self) -> None:
-        with self._lock:
-            conn, self._conn = self._conn, None
-            self._autopilot = None
-            self._target_sys = self._target_comp = 0
-            self._last_hb = -math.inf
+    def close(self) -> None:
+        """Close the connection (if any)."""
+        conn, self._conn = self._conn, None
         if conn is not None:
             try:
                 conn.close()
             except OSError:
                 pass
 
-    def _send(self, fn_name: str, *args) -> None:
+    def close_wake(self) -> None:
+        """Close the wake-up pipe (at shutdown, once the thread is gone)."""
+        for fd in (self._wake_r, self._wake_w):
+            try:
+                os.close(fd)
+            except OSError:
+                pass
+        self._wake_r = self._wake_w = -1
+
+    def send(self, fn_name: str, *args) -> None:
+        """Call ``conn.mav.<fn_name>(*args)``; :class:`LinkLost` when that fails."""
         conn = self._conn
         if conn is None:
             raise LinkLost("not connected")
         try:
             getattr(conn.mav, fn_name)(*args)
         except OSError as exc:
-            if exc.errno in (errno.ECONNREFUSED,) and not self.url.is_tcp_client:
+            if exc.errno in (errno.ECONNREFUSED,) and not self._url.is_tcp_client:
                 return  # UDP peer not up yet: nothing to do but try again later
             raise LinkLost(f"send failed: {exc}") from None
 
-    def _send_heartbeat(self) -> None:
-        self._send("heartbeat_send", mavlink.MAV_TYPE_ONBOARD_CONTROLLER,
-                   mavlink.MAV_AUTOPILOT_INVALID, 0, 0, mavlink.MAV_STATE_ACTIVE)
+    def send_heartbeat(self) -> None:
+        """Our HEARTBEAT, as an onboard controller."""
+        self.send("heartbeat_send", mavlink.MAV_TYPE_ONBOARD_CONTROLLER,
+                  mavlink.MAV_AUTOPILOT_INVALID, 0, 0, mavlink.MAV_STATE_ACTIVE)
         self._sent_hb = now()
 
-    def _send_setpoint(self, ned: tuple[float, float, float]) -> None:
+    def send_setpoint(self, target: tuple[int, int], ned: tuple[float, float, float]) -> None:
+        """One SET_POSITION_TARGET_LOCAL_NED (position only) to ``target`` (system, comp)."""
         boot_ms = int((now() - self._start_time) * 1000) & 0xFFFFFFFF
-        self._send("set_position_target_local_ned_send", boot_ms, self._target_sys,
-                   self._target_comp, mavlink.MAV_FRAME_LOCAL_NED, POSITION_ONLY_MASK,
-                   ned[0], ned[1], ned[2], 0, 0, 0, 0, 0, 0, 0, 0)
-        if self._stream_sent < self._stream_set:
-            self.setpoint_latency_s.append(now() - self._stream_set)
-        self._stream_sent = now()
-        self.setpoints_sent += 1
+        self.send("set_position_target_local_ned_send", boot_ms, *target,
+                  mavlink.MAV_FRAME_LOCAL_NED, POSITION_ONLY_MASK,
+                  ned[0], ned[1], ned[2], 0, 0, 0, 0, 0, 0, 0, 0)
 
-    def _pump(self, duration: float) -> None:
-        """Do I/O for ``duration`` seconds (at least once)."""
-        end = now() + duration
-        while True:
-            self._io_once(min(max(end - now(), 0.0), 0.02))
-            if now() >= end:
-                return
-
-    def _wait(self, predicate: Callable[[], bool], timeout: float) -> bool:
-        """Pump until ``predicate()`` holds or ``timeout`` passes; return whether it held."""
-        end = now() + timeout
-        while not predicate():
-            if now() >= end:
-                return False
-            self._io_once(min(end - now(), 0.02))
-        return True
-
-    def _io_once(self, timeout: float) -> None:
-        if self._stop_requested and not self._exiting:
-            raise Stopping()
+    def pump(self, timeout: float, handle: Callable[[object], None]) -> None:
+        """Wait ``timeout`` at most, hand each message to ``handle``, send our heartbeat."""
         conn = self._conn
         if conn is None:
             raise LinkLost("not connected")
@@ -145,30 +161,26 @@ class LinkMixin:
             try:
                 msg = conn.recv_msg()
             except OSError as exc:
-                if self.url.is_tcp_client or self.url.kind == "tcpin":
+                if self._url.is_tcp_client or self._url.kind == "tcpin":
                     raise LinkLost(f"receive failed: {exc}") from None
                 break  # UDP: an ICMP "port unreachable" from a peer not up yet
             if msg is None:
                 break
-            self._handle(msg)
+            handle(msg)
         if self._eof:
             raise LinkLost("connection closed by the autopilot")
-        t = now()
-        if t - self._sent_hb >= 1.0 / self.config.heartbeat_rate_hz:
-            self._send_heartbeat()
-        if self._autopilot is not None and t - self._last_hb > self.config.heartbeat_timeout_s:
-            raise LinkLost(f"no HEARTBEAT for {self.config.heartbeat_timeout_s:g} s")
-        self._stream_tick(t)
+        if now() - self._sent_hb >= 1.0 / self._config.heartbeat_rate_hz:
+            self.send_heartbeat()
 
-    def _sleep(self, seconds: float) -> bool:
-        """Wait without a link; return True if shutdown was requested."""
+    def sleep(self, seconds: float, stopping: Callable[[], bool]) -> bool:
+        """Wait without a link; return True as soon as ``stopping()`` holds."""
         end = now() + seconds
         while now() < end:
-            if self._stop_requested:
+            if stopping():
                 return True
             try:
                 select.select([self._wake_r], [], [], min(end - now(), 0.1))
                 os.read(self._wake_r, 4096)
             except (OSError, ValueError):
                 time.sleep(0.01)
-        return self._stop_requested
+        return stopping()

@@ -34,36 +34,45 @@ def type_name(mission_type: int) -> str:
     return entry.name.removeprefix("MAV_MISSION_TYPE_") if entry else str(mission_type)
 
 
-class MissionsMixin:
-    """Mission protocol of :class:`~uav_ls_rl.mavlink.FlightController`."""
+class MissionProtocol:
+    """The mission protocol over the link, with the vehicle's queued mission messages.
+
+    ``wait(predicate, timeout)`` pumps I/O until ``predicate()`` holds (the flight's wait).
+    """
+
+    def __init__(self, config, link, vehicle, wait):
+        """Talk through ``link`` to ``vehicle``; every wait goes through ``wait``."""
+        self._config = config
+        self._link = link
+        self._vehicle = vehicle
+        self._wait = wait
+
+    def _send(self, fn_name: str, *args) -> None:
+        self._link.send(fn_name, *self._vehicle.target, *args)
 
     def _next_mission_msg(self, kinds: tuple[str, ...], mission_type: int, timeout: float):
         """The next queued mission message of one of ``kinds`` for ``mission_type``."""
         found = []
 
         def arrived() -> bool:
-            while self._mission_inbox:
-                msg = self._mission_inbox.popleft()
-                if msg.get_type() in kinds and getattr(msg, "mission_type", 0) == mission_type:
-                    found.append(msg)
-                    return True
-            return False
+            msg = self._vehicle.take_mission_msg(kinds, mission_type)
+            if msg is not None:
+                found.append(msg)
+            return msg is not None
 
         return found[0] if self._wait(arrived, timeout) else None
 
     def _send_item(self, seq: int, item: Item, mission_type: int) -> None:
-        self._send("mission_item_int_send", self._target_sys, self._target_comp, seq,
-                   item.frame, item.command, 0, 0, item.param1, 0, 0, 0, item.lat, item.lon,
-                   item.alt, mission_type)
+        self._send("mission_item_int_send", seq, item.frame, item.command, 0, 0, item.param1,
+                   0, 0, 0, item.lat, item.lon, item.alt, mission_type)
 
-    def _upload_items(self, mission_type: int, items: list[Item]) -> None:
+    def upload(self, mission_type: int, items: list[Item]) -> None:
         """Upload ``items`` as the autopilot's ``mission_type`` list."""
         name = type_name(mission_type)
-        timeout = self.config.ack_timeout_s
-        self._mission_inbox.clear()
-        for _ in range(max(self.config.command_retries, 1)):
-            self._send("mission_count_send", self._target_sys, self._target_comp, len(items),
-                       mission_type)
+        timeout = self._config.ack_timeout_s
+        self._vehicle.clear_mission_inbox()
+        for _ in range(max(self._config.command_retries, 1)):
+            self._send("mission_count_send", len(items), mission_type)
             msg = self._next_mission_msg(("MISSION_REQUEST", "MISSION_REQUEST_INT",
                                           "MISSION_ACK"), mission_type, timeout)
             if msg is not None:
@@ -74,7 +83,7 @@ class MissionsMixin:
         while True:
             if msg is None:
                 stalls += 1
-                if stalls > self.config.command_retries:
+                if stalls > self._config.command_retries:
                     raise CommandFailed(f"{name} upload: the autopilot stopped asking")
             elif msg.get_type() == "MISSION_ACK":
                 if msg.type != mavlink.MAV_MISSION_ACCEPTED:
@@ -88,15 +97,14 @@ class MissionsMixin:
             msg = self._next_mission_msg(("MISSION_REQUEST", "MISSION_REQUEST_INT",
                                           "MISSION_ACK"), mission_type, 4 * timeout)
 
-    def _download_items(self, mission_type: int) -> list[Item]:
+    def download(self, mission_type: int) -> list[Item]:
         """Read the autopilot's ``mission_type`` list back."""
         name = type_name(mission_type)
-        timeout = self.config.ack_timeout_s
-        self._mission_inbox.clear()
+        timeout = self._config.ack_timeout_s
+        self._vehicle.clear_mission_inbox()
         count = None
-        for _ in range(max(self.config.command_retries, 1)):
-            self._send("mission_request_list_send", self._target_sys, self._target_comp,
-                       mission_type)
+        for _ in range(max(self._config.command_retries, 1)):
+            self._send("mission_request_list_send", mission_type)
             count = self._next_mission_msg(("MISSION_COUNT",), mission_type, timeout)
             if count is not None:
                 break
@@ -104,15 +112,13 @@ class MissionsMixin:
             raise CommandFailed(f"{name} read-back: no MISSION_COUNT")
         items = []
         for seq in range(count.count):
-            for _ in range(max(self.config.command_retries, 1)):
-                self._send("mission_request_int_send", self._target_sys, self._target_comp,
-                           seq, mission_type)
+            for _ in range(max(self._config.command_retries, 1)):
+                self._send("mission_request_int_send", seq, mission_type)
                 msg = self._next_mission_msg(("MISSION_ITEM_INT",), mission_type, timeout)
                 if msg is not None and msg.seq == seq:
                     break
             else:
                 raise CommandFailed(f"{name} read-back: item {seq} never came")
             items.append(Item(msg.command, msg.frame, msg.param1, msg.x, msg.y, msg.z))
-        self._send("mission_ack_send", self._target_sys, self._target_comp,
-                   mavlink.MAV_MISSION_ACCEPTED, mission_type)
+        self._send("mission_ack_send", mavlink.MAV_MISSION_ACCEPTED, mission_type)
         return items

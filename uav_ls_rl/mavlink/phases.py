@@ -2,12 +2,14 @@
 # SPDX-License-Identifier: Apache-2.0
 """The bridge's flight phases as an explicit state machine: the one table of transitions.
 
-:func:`check_transition` is the only judge of which phase may follow which; the flight
-code asks it on every change, so a phase the table does not allow is a bug found at once.
+:func:`check_transition` is the only judge of which phase may follow which, and
+:class:`PhaseMachine` the only holder of the phase: the flight changes it through
+:meth:`PhaseMachine.go`, so a phase the table does not allow is a bug found at once.
 """
 
 from __future__ import annotations
 
+import threading
 from enum import Enum
 
 
@@ -68,3 +70,26 @@ def check_transition(old: Phase, new: Phase) -> None:
     """Raise :class:`PhaseError` unless ``old -> new`` is in :data:`TRANSITIONS`."""
     if new not in TRANSITIONS[old]:
         raise PhaseError(f"phase {old.value!r} cannot go to {new.value!r}")
+
+
+class PhaseMachine:
+    """The bridge's current phase; it changes only along :data:`TRANSITIONS`."""
+
+    def __init__(self, phase: Phase = Phase.STARTING):
+        """Start in ``phase``."""
+        self._lock = threading.Lock()
+        self._phase = phase
+
+    @property
+    def phase(self) -> Phase:
+        """The current phase."""
+        return self._phase
+
+    def go(self, new: Phase) -> bool:
+        """Change to ``new`` (:class:`PhaseError` if the table forbids); ``True`` if changed."""
+        with self._lock:
+            if new == self._phase:
+                return False
+            check_transition(self._phase, new)
+            self._phase = new
+            return True

@@ -5,68 +5,97 @@
 from __future__ import annotations
 
 import logging
+from typing import Callable
 
-from uav_ls_rl.mavlink.link import now
-from uav_ls_rl.mavlink.phases import Phase, check_transition
+from uav_ls_rl.mavlink.phases import Phase
 
 
-class ReportingMixin:
-    """Reporting of :class:`~uav_ls_rl.mavlink.FlightController` (callbacks and the log)."""
+class Reporter:
+    """The log, the user's callbacks, and the last error; owns what it has said.
 
-    def _log(self, level: str, text: str) -> None:
+    ``snapshot(step)`` is the bridge's :class:`~uav_ls_rl.mavlink.telemetry.Telemetry`;
+    ``callback(kind)`` the user's ``on_<kind>`` callback (``None``: none set).
+    """
+
+    def __init__(self, log: Callable[[str, str], None] | None, snapshot, callback):
+        """``log(level, text)`` gets the log (default: the ``uav_ls_rl.mavlink`` logger)."""
+        self._log_fn = log
+        self._snapshot = snapshot
+        self._callback = callback
+        self._last_status_key = None
+        self._logged_phase = Phase.STARTING
+        self._last_error = ""
+        self._error_active = False
+
+    @property
+    def last_error(self) -> str:
+        """The last error said; it stays after it is cleared."""
+        return self._last_error
+
+    @property
+    def error_active(self) -> bool:
+        """Whether the last error still holds (no success since)."""
+        return self._error_active
+
+    def log(self, level: str, text: str) -> None:
+        """Log ``text`` at ``level`` (``debug``, ``info``, ``warn``, ``error``)."""
         if self._log_fn is not None:
             self._log_fn(level, text)
         else:
             logging.getLogger("uav_ls_rl.mavlink").log(
                 {"debug": 10, "info": 20, "warn": 30, "error": 40}.get(level, 20), text)
 
-    def _emit_status(self) -> None:
-        snap = self.telemetry()
-        key = (snap.link_up, snap.mode, snap.armed, snap.phase, snap.suspended,
-               snap.last_error, snap.error_active, snap.preflight, snap.failsafe,
-               snap.failsafe_landing)
-        if key != self._last_status_key:
-            self._last_status_key = key
-            self._call(self.on_status, snap)
-
-    def _call(self, callback, *args) -> None:
+    def call(self, kind: str, *args) -> None:
+        """Call the user's ``on_<kind>`` callback, if any; its failure is logged."""
+        callback = self._callback(kind)
         if callback is None:
             return
         try:
             callback(*args)
         except Exception as exc:  # a callback must never kill the flight thread
-            self._log("error", f"callback failed: {exc!r}")
+            self.log("error", f"callback failed: {exc!r}")
 
-    def _set_phase(self, phase: Phase) -> None:
-        if phase == self._phase:
-            return
-        check_transition(self._phase, phase)
-        with self._lock:
-            self._phase = phase
+    def tell(self, kind: str) -> None:
+        """Call ``on_<kind>`` with the bridge's snapshot."""
+        self.call(kind, self._snapshot(""))
+
+    def status(self) -> None:
+        """Call ``on_status`` when link, mode, armed, phase, error ... changed."""
+        snap = self._snapshot("")
+        key = (snap.link_up, snap.mode, snap.armed, snap.phase, snap.suspended,
+               snap.last_error, snap.error_active, snap.preflight, snap.failsafe,
+               snap.failsafe_landing)
+        if key != self._last_status_key:
+            self._last_status_key = key
+            self.call("status", snap)
+
+    def phase(self, phase: Phase) -> None:
+        """The phase changed to ``phase``: log it (a reconnect loop once) and tell."""
         if phase != self._logged_phase and phase != Phase.CONNECTING:
-            self._logged_phase = phase   # a reconnect loop logs "link lost" once
-            self._log("info", f"phase: {phase.value}")
-        self._emit_status()
+            self._logged_phase = phase
+            self.log("info", f"phase: {phase.value}")
+        self.status()
 
-    def _error(self, text: str) -> None:
+    def error(self, text: str) -> None:
+        """An error: log and tell it, once while the same error holds."""
         if text == self._last_error and self._error_active:
             return   # the same failure again (a retry loop): said once is enough
-        with self._lock:
-            self._last_error = text
-            self._error_active = True
-        self._log("error", text)
-        self._emit_status()
+        self._last_error = text
+        self._error_active = True
+        self.log("error", text)
+        self.status()
 
-    def _clear_error(self) -> None:
+    def note_error(self, text: str) -> None:
+        """Keep ``text`` as the last error without raising it (a retry that may succeed)."""
+        self._last_error = text
+
+    def clear_error(self) -> None:
+        """Something succeeded: the last error no longer holds."""
         if self._error_active:
-            with self._lock:
-                self._error_active = False
-            self._emit_status()
+            self._error_active = False
+            self.status()
 
-    def _report_step(self, kind: str) -> None:
-        self._clear_error()
-        with self._lock:
-            self._last_step_time = now()
-        with self._lock:
-            snap = self._snapshot_locked(step=kind)
-        self._call(self.on_step, snap)
+    def step(self, kind: str) -> None:
+        """A step is complete (``initial``, ``flying`` or ``landed``): call ``on_step``."""
+        self.clear_error()
+        self.call("step", self._snapshot(kind))

@@ -2,10 +2,10 @@
 # SPDX-License-Identifier: Apache-2.0
 """The preflight before the first arming: parameters read and judged, geometry uploaded.
 
-:meth:`PreflightMixin._preflight` reads the contract's parameters (:mod:`.preflight`),
+:meth:`Preflight.run` reads the contract's parameters (:mod:`.preflight`),
 uploads the fence and the rally points (:mod:`.geometry`, :mod:`.missions`), reads them
 back and compares. On PX4, whose Return may choose home, home moves to the final point
-after arming (:meth:`PreflightMixin._home_at_final`). ``preflight:=enforce`` keeps the
+after arming (:meth:`Preflight.home_at_final`). ``preflight:=enforce`` keeps the
 vehicle disarmed on any violation, ``warn`` reports and flies, ``off`` skips it all.
 """
 
@@ -15,7 +15,7 @@ import math
 
 from uav_ls_rl.mavlink.commands import CommandFailed
 from uav_ls_rl.mavlink.geometry import grid_to_latlon, latlon_to_grid
-from uav_ls_rl.mavlink.missions import Item, type_name
+from uav_ls_rl.mavlink.missions import Item, MissionProtocol, type_name
 from uav_ls_rl.mavlink.phases import Phase
 from uav_ls_rl.mavlink.preflight import ALIASES, Context, contract_params, fence_reach_m, \
     violations
@@ -23,48 +23,92 @@ from uav_ls_rl.mavlink.wire import mavlink
 
 #: Read-back positions must match the upload this closely (m).
 READ_BACK_TOLERANCE_M = 1.0
+#: How often a fence or rally transfer is tried before it counts as a problem.
+TRANSFER_TRIES = 2
 
 
-class PreflightMixin:
-    """Preflight of :class:`~uav_ls_rl.mavlink.FlightController`."""
+class Preflight:
+    """The preflight run and its result; owns what it found and what it read back.
+
+    ``flight`` gives it the flight's ``wait(predicate, timeout)``, ``set_phase(phase)`` and
+    ``suspend(reason)``; ``status()`` tells the bridge's users that the result changed.
+    """
+
+    def __init__(self, config, geometry, link, vehicle, commander, reporter, flight):
+        """Run against ``vehicle`` over ``link``, commands through ``commander``."""
+        self.config = config
+        self.geometry = geometry
+        self._link = link
+        self._vehicle = vehicle
+        self._commander = commander
+        self._reporter = reporter
+        self._flight = flight
+        self._missions = MissionProtocol(config, link, vehicle, flight.wait)
+        self._passed = False
+        self._state = "not run"
+        self._problems: tuple[str, ...] = ()
+        #: Fence and rally points as read back from the autopilot (grid metres).
+        self.read_back: dict[str, list[tuple[float, float]]] = {}
+
+    @property
+    def state(self) -> str:
+        """``not run``, ``passed``, ``warned``, ``failed`` or ``off``."""
+        return self._state
+
+    @property
+    def problems(self) -> tuple[str, ...]:
+        """The violations found, one a line."""
+        return self._problems
+
+    def _wait(self, predicate, timeout: float) -> bool:
+        return self._flight.wait(predicate, timeout)
+
+    def _command(self, command: int, *params: float, retries: int | None = None) -> None:
+        self._commander.command(command, *params, retries=retries)
+
+    def _log(self, level: str, text: str) -> None:
+        self._reporter.log(level, text)
 
     def _read_params(self, names: list[str]) -> dict[str, float]:
         """Read parameters by name; the ones the autopilot does not answer are absent."""
         timeout = max(self.config.ack_timeout_s, 0.5)
 
+        vehicle = self._vehicle
+
         def fetch(wanted: list[str]) -> None:
-            pending = [n for n in wanted if n not in self._params]
+            pending = [n for n in wanted if vehicle.param(n) is None]
             for _ in range(max(self.config.command_retries, 1)):
                 if not pending:
                     return
                 for name in pending:
-                    self._send("param_request_read_send", self._target_sys,
-                               self._target_comp, name.encode(), -1)
-                self._wait(lambda: all(n in self._params for n in pending), timeout)
-                pending = [n for n in pending if n not in self._params]
+                    self._link.send("param_request_read_send", *vehicle.target, name.encode(),
+                                    -1)
+                self._wait(lambda: vehicle.has_params(pending), timeout)
+                pending = [n for n in pending if vehicle.param(n) is None]
 
-        with self._lock:
-            self._params.clear()
+        vehicle.forget_params()
         fetch(names)
-        fetch([ALIASES[n] for n in names if n not in self._params and n in ALIASES])
+        fetch([ALIASES[n] for n in names if vehicle.param(n) is None and n in ALIASES])
         values = {}
         for name in names:
-            known = name if name in self._params else ALIASES.get(name)
-            if known in self._params:
-                values[name] = self._params[known]
+            value = vehicle.param(name)
+            if value is None and name in ALIASES:
+                value = vehicle.param(ALIASES[name])
+            if value is not None:
+                values[name] = value
         return values
 
     def _global_origin(self) -> tuple[int, int]:
         """Latitude, longitude (1e-7 deg) of the local NED origin (``GPS_GLOBAL_ORIGIN``)."""
-        if self._origin is None:
+        if self._vehicle.origin is None:
             try:
                 self._command(mavlink.MAV_CMD_REQUEST_MESSAGE,
                               float(mavlink.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN), retries=1)
             except CommandFailed:
                 pass   # no origin yet: the EKF has no position; the wait below says so
-            if not self._wait(lambda: self._origin is not None, 1.0):
+            if not self._wait(lambda: self._vehicle.origin is not None, 1.0):
                 raise CommandFailed("no GPS_GLOBAL_ORIGIN yet (no position estimate)")
-        return self._origin
+        return self._vehicle.origin
 
     def _fence_corners_m(self) -> list[tuple[float, float]]:
         return self.geometry.fence_m(self.config.fence_margin_m)
@@ -87,6 +131,21 @@ class PreflightMixin:
                  for p in self.geometry.rally_points_m]
         return {mavlink.MAV_MISSION_TYPE_FENCE: fence, mavlink.MAV_MISSION_TYPE_RALLY: rally}
 
+    def _transfer(self, mission_type: int, items: list[Item]) -> list[Item]:
+        """Upload ``items`` and read them back; a broken transfer is tried again.
+
+        PX4 gives a transfer up after its own timeout, which at a lockstep speed factor is
+        a fraction of a second of wall clock: a bridge stalled by a loaded machine misses it.
+        """
+        for _ in range(TRANSFER_TRIES - 1):
+            try:
+                self._missions.upload(mission_type, items)
+                return self._missions.download(mission_type)
+            except CommandFailed as exc:
+                self._log("warn", f"preflight: {exc}; transferring again")
+        self._missions.upload(mission_type, items)   # the last try: its failure counts
+        return self._missions.download(mission_type)
+
     def _put_geometry(self) -> list[str]:
         """Upload fence and rally points, read them back; the problems, one line each."""
         origin = self._global_origin()
@@ -96,8 +155,7 @@ class PreflightMixin:
         for mission_type, items in self._geometry_items(origin).items():
             name = type_name(mission_type)
             try:
-                self._upload_items(mission_type, items)
-                got = self._download_items(mission_type)
+                got = self._transfer(mission_type, items)
             except CommandFailed as exc:
                 problems.append(str(exc))
                 continue
@@ -119,24 +177,23 @@ class PreflightMixin:
 
     def _request_home(self, timeout_s: float) -> tuple[int, int, int] | None:
         """A fresh HOME_POSITION: lat, lon (1e-7 deg), altitude (mm AMSL); ``None`` if none."""
-        with self._lock:
-            self._home = None
+        self._vehicle.forget_home()
         try:
             self._command(mavlink.MAV_CMD_REQUEST_MESSAGE,
                           float(mavlink.MAVLINK_MSG_ID_HOME_POSITION), retries=2)
         except CommandFailed:
             return None
-        self._wait(lambda: self._home is not None, timeout_s)
-        return self._home
+        self._wait(lambda: self._vehicle.home is not None, timeout_s)
+        return self._vehicle.home
 
-    def _home_at_final(self) -> None:
+    def home_at_final(self) -> None:
         """Where a Return may choose home (PX4), move home to the final point; say so if not.
 
         PX4 v1.14 counts home (where it armed: the start point) among the Return's
         destinations beside the rally points. The start is neither a landing spot nor the
         final point, so after arming home becomes the final point, and is read back.
         """
-        if not self._autopilot.home_at_final or self.config.preflight == "off":
+        if not self._vehicle.autopilot.home_at_final or self.config.preflight == "off":
             return
         wait_s = max(self.config.ack_timeout_s, 1.0)
         try:
@@ -155,27 +212,27 @@ class PreflightMixin:
                 raise CommandFailed(f"HOME_POSITION reads ({got[0]:.1f}, {got[1]:.1f}), not "
                                     "the final point")
         except CommandFailed as exc:
-            self._error(f"home not moved to the final point ({exc}): a Return may land at the "
-                        "start point")
+            self._reporter.error(f"home not moved to the final point ({exc}): a Return may "
+                                 "land at the start point")
             return
         self._log("info", f"home set to the final point ({got[0]:.1f}, {got[1]:.1f}) and read "
                   "back: a Return lands at a landing spot or the final point")
 
-    def _preflight(self) -> bool:
+    def run(self) -> bool:
         """Run the preflight once; ``False`` when it keeps the vehicle disarmed.
 
         Raises :class:`CommandFailed` while the autopilot is not ready (no origin yet):
         the take-off retries it as it retries arming.
         """
         mode = self.config.preflight
-        if mode == "off" or self._preflight_passed:
-            if mode == "off" and self._preflight_state != "off":
+        if mode == "off" or self._passed:
+            if mode == "off" and self._state != "off":
                 self._set_preflight("off", [])
                 self._log("warn", "preflight off: the autopilot's failsafes, fence and rally "
                           "points are not checked")
             return True
-        ap = self._autopilot
-        self._set_phase(Phase.PREFLIGHT)
+        ap = self._vehicle.autopilot
+        self._flight.set_phase(Phase.PREFLIGHT)
         values = self._read_params(contract_params(ap.name))
         problems = violations(ap.name, values, self._preflight_context())
         if not problems or mode == "warn":
@@ -185,19 +242,18 @@ class PreflightMixin:
             self._log(level, f"preflight: {line}")
         if problems and mode == "enforce":
             self._set_preflight("failed", problems)
-            self._suspend(f"preflight failed ({len(problems)} violations: "
-                          f"{problems[0].split(':')[0]}...); fix the autopilot's parameters "
-                          f"({ap.params_file}), then ~/resume")
+            self._flight.suspend(f"preflight failed ({len(problems)} violations: "
+                                 f"{problems[0].split(':')[0]}...); fix the autopilot's "
+                                 f"parameters ({ap.params_file}), then ~/resume")
             return False
         self._set_preflight("warned" if problems else "passed", problems)
         if not problems:
             self._log("info", f"preflight passed: {len(values)} parameters as the mission "
                       "needs them")
-        self._preflight_passed = True
+        self._passed = True
         return True
 
     def _set_preflight(self, state: str, problems: list[str]) -> None:
-        with self._lock:
-            self._preflight_state = state
-            self._preflight_problems = tuple(problems)
-        self._emit_status()
+        self._state = state
+        self._problems = tuple(problems)
+        self._reporter.status()
