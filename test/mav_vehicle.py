@@ -7,8 +7,9 @@ starts when the first TCP client connects, refuses to arm for a while with STATU
 reasons, can acknowledge GUIDED and then fall back to STABILIZE, sends telemetry only
 after ``MAV_CMD_SET_MESSAGE_INTERVAL`` or REQUEST_DATA_STREAM, takes off only in GUIDED
 and armed, flies SET_POSITION_TARGET_LOCAL_NED targets at a set speed, lands and
-disarms. With ``autopilot="px4"`` it is PX4-like (OFFBOARD needs a setpoint stream,
-take-off from setpoints). Everything it receives is recorded for the tests to check.
+disarms. With ``autopilot="px4"`` it is PX4-like (OFFBOARD, and arming in OFFBOARD, need
+a setpoint stream; take-off from setpoints; back in OFFBOARD after a landing's disarm).
+Everything it receives is recorded for the tests to check.
 """
 
 from __future__ import annotations
@@ -373,6 +374,12 @@ class MavVehicle:
                 mode = int(msg.param2)
             self._set_mode(mode, now, command)
         elif command == mav2.MAV_CMD_COMPONENT_ARM_DISARM:
+            if (msg.param1 == 1 and self.autopilot == "px4" and self.mode == PX4_OFFBOARD
+                    and now - self._last_setpoint > 0.5):
+                # PX4 v1.14 arms in OFFBOARD only with a live setpoint stream.
+                self._text(mav2.MAV_SEVERITY_CRITICAL, "Arming denied: no offboard signal")
+                self._ack(command, mav2.MAV_RESULT_TEMPORARILY_REJECTED)
+                return
             if msg.param1 == 1:
                 since = now - (self.boot_time or now)
                 if since < self.arm_refusal_s:
@@ -484,6 +491,10 @@ class MavVehicle:
             self.target = None
             self._touchdown_at = None
             self.events.append((now, "disarmed after landing"))
+            if self.autopilot == "px4":
+                # PX4 v1.14 goes back to the mode the user chose before Land: it sits in
+                # OFFBOARD, disarmed, on the ground.
+                self.mode = PX4_OFFBOARD
 
     def _send_heartbeat(self) -> None:
         base = mav2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED

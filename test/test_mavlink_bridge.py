@@ -187,6 +187,43 @@ def test_full_sequence_px4_udp(fleet):
     assert controller.set_goal(0.0, 200.0, 0.0)
     vehicle.wait_for(lambda: not vehicle.armed and vehicle.on_ground, 10, "landed")
     assert at(vehicle, 0, 200)
+    wait_for(lambda: controller.telemetry().phase == "landed", 5, "landed phase")
+    assert vehicle.mode == PX4_OFFBOARD   # back in OFFBOARD, disarmed, the stream stopped
+    t_landed = time.monotonic()
+    vehicle.wait_heartbeats(2)
+    assert not [r for r in setpoints(vehicle, t_landed) if r.time > t_landed + 0.2]
+
+    # After the rest: re-armed in OFFBOARD with the stream live at the landed position.
+    assert controller.set_goal(0.0, 300.0, ALT)
+    vehicle.wait_for(lambda: at(vehicle, 0, 300) and vehicle.altitude > ALT - 2, 10,
+                     "re-take-off and waypoint (0, 300)")
+    arms = [r for r in vehicle.commands(ARM) if r.msg.param1 == 1 and r.time > t_landed]
+    assert arms and arms[0].mode == PX4_OFFBOARD, "not re-armed in OFFBOARD"
+    before = [r for r in setpoints(vehicle, t_landed) if r.time < arms[0].time]
+    assert before and arms[0].time - before[-1].time < 0.5, "no live stream at the re-arm"
+    assert (before[-1].msg.x, before[-1].msg.y, before[-1].msg.z) == pytest.approx(
+        (200.0, 0.0, -ALT), abs=1.0)
+    assert not [t for t, e in vehicle.events if e.startswith("ignored")]
+
+
+def test_re_arm_refused_after_a_rest_stays_landed_and_says_why(fleet):
+    # The autopilot refuses every re-arm: the take-off gives up after arm_timeout_s, and
+    # the next goal, a rest where the vehicle is, goes to the landed phase along the table.
+    port = free_udp_port()
+    vehicle = fleet.vehicle(transport="udp", autopilot="px4", arm_refusal_s=0.3,
+                            udp_peer=("127.0.0.1", port))
+    controller = fleet.controller(fast_config(f"udpin:127.0.0.1:{port}", arm_timeout_s=1.0))
+    airborne(vehicle, controller)
+    assert controller.set_goal(0.0, 0.0, 0.0)
+    wait_for(lambda: controller.telemetry().phase == "landed", 10, "landed phase")
+    vehicle.reject_always[ARM] = mav2.MAV_RESULT_TEMPORARILY_REJECTED
+    assert controller.set_goal(0.0, 100.0, ALT)
+    wait_for(lambda: "not ready to fly after 1 s" in controller.telemetry().last_error, 15,
+             "the take-off given up")
+    assert controller.set_goal(0.0, 0.0, 0.0)   # rest where it is
+    wait_for(lambda: controller.telemetry().phase == "landed", 10, "landed again")
+    assert "internal error" not in controller.telemetry().last_error
+    assert not vehicle.armed and controller.running
 
 
 def test_udpout_ardupilot(fleet):

@@ -187,7 +187,7 @@ def test_pilot_hold_then_land_in_flight_the_bridge_suspends_and_never_fights(px4
         def holds(m):
             assert m.custom_mode == LOITER and m.armed, (m.changes, log.lines[-5:])
         heartbeats_pass(monitor, 30, holds)
-        assert aloft_at(monitor, 900, 1000, radius=10)
+        assert aloft_at(monitor, 900, 1000, radius=10), (monitor.ned, log.lines[-12:])
         assert monitor.set_mode("LAND") == 0     # the pilot: Land
         monitor.wait(lambda m: m.landed_at(900, 1000, radius_m=10), 60, "the pilot's landing")
 

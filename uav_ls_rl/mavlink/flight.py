@@ -243,13 +243,13 @@ class Flight:
                     north, east, _ = self._wait_position()
                     hold = (north, east, -self.config.altitude_m)
                     self._setpoints.hold_at(hold, stream=ap.takeoff_by_setpoint)
-                    if ap.takeoff_by_setpoint:   # PX4 refuses OFFBOARD without a stream
-                        self.pump(0.5)
                 if not self._preflight.run():
                     return   # suspended: the vehicle stays disarmed
+                self._stream_before_offboard(hold)
                 self._ensure_guided()
                 if not vehicle.armed:
                     self.set_phase(Phase.ARMING)
+                    self._stream_before_offboard(hold)
                     self._command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1.0, retries=1)
                     self.wait(lambda: vehicle.armed,
                               max(2.5, 2 * self.config.heartbeat_timeout_s))
@@ -258,8 +258,8 @@ class Flight:
                     raise CommandFailed(f"not ready to fly after "
                                         f"{self.config.arm_timeout_s:g} s: {exc}") from None
                 self._reporter.note_error(f"arming: {exc}")
-                self._reporter.log("warn", f"not ready to arm: {exc}; retrying in "
-                                   f"{self.config.arm_retry_s:g} s")
+                self._reporter.log("warn", f"not ready to arm: {exc}{self._stream_state()}; "
+                                   f"retrying in {self.config.arm_retry_s:g} s")
                 self.pump(self.config.arm_retry_s)
                 continue
             if vehicle.armed and vehicle.in_guided():
@@ -267,6 +267,32 @@ class Flight:
                 return
             if now() > deadline:
                 raise CommandFailed("could not arm in the guided mode")
+
+    def _stream_before_offboard(self, hold) -> None:
+        """Where the take-off is by setpoints (PX4): the stream runs before OFFBOARD or arming.
+
+        PX4 refuses OFFBOARD, and arming in OFFBOARD, without a live setpoint stream; after
+        a rest it sits disarmed in OFFBOARD. Whatever stopped the stream meanwhile, it is
+        streaming the hold point above the vehicle, for half a second, before each request.
+        """
+        if not self._vehicle.autopilot.takeoff_by_setpoint:
+            return
+        if self._setpoints.target is None:
+            self._reporter.log("warn", "the setpoint stream was stopped while getting ready; "
+                               "streaming the hold point again")
+            self._setpoints.hold_at(hold)
+        if self._setpoints.sent_age_s() > 0.2:
+            self.pump(0.5)
+
+    def _stream_state(self) -> str:
+        """For a refused arming where the take-off is by setpoints: what the stream sends."""
+        if not self._vehicle.autopilot.takeoff_by_setpoint:
+            return ""
+        target, age = self._setpoints.target, self._setpoints.sent_age_s()
+        if target is None:
+            return " (setpoint stream off)"
+        return (f" (setpoint stream at ({target[0]:.1f}, {target[1]:.1f}, {target[2]:.1f}) "
+                f"NED, last sent {age:.2f} s ago)")
 
     def _take_off(self) -> None:
         ap, vehicle = self._vehicle.autopilot, self._vehicle
@@ -532,6 +558,7 @@ class Flight:
                 delay = min(delay * 2, self.config.reconnect_max_s)
             except Exception as exc:  # keep flying code bugs from silently killing the link
                 self._reporter.error(f"internal error: {exc!r}")
+                self.set_phase(Phase.CONNECTING)   # start again from the link, along the table
                 if self._link.sleep(1.0, lambda: self._stop_requested):
                     break
         self._exit_sequence()

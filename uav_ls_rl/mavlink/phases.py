@@ -38,19 +38,24 @@ _P = Phase
 #: pilot or a failsafe can take the vehicle at any time.
 _ANYWHERE = {_P.LINK_LOST, _P.STOPPED, _P.SUSPENDED, _P.CONNECTING}
 _GETTING_READY = {_P.PREFLIGHT, _P.SETTING_MODE, _P.ARMING, _P.TAKING_OFF}
+#: Where a take-off that failed (not ready to fly, arming refused, altitude not reached)
+#: goes on: the vehicle is still on the ground, so the next goal may be a rest there, the
+#: mission may end, or the take-off is tried again.
+_TAKE_OFF_FAILED = _GETTING_READY | {_P.LANDED, _P.DONE}
 TRANSITIONS: dict[Phase, set[Phase]] = {
     _P.STARTING: {_P.WAITING_HEARTBEAT},
     _P.CONNECTING: {_P.WAITING_HEARTBEAT},
     _P.LINK_LOST: {_P.WAITING_HEARTBEAT},
     _P.WAITING_HEARTBEAT: _GETTING_READY | {_P.HOLDING, _P.FLYING, _P.LANDED, _P.LANDING,
                                             _P.DONE},
-    _P.PREFLIGHT: _GETTING_READY,
-    _P.SETTING_MODE: _GETTING_READY,
-    _P.ARMING: _GETTING_READY,
-    _P.TAKING_OFF: _GETTING_READY | {_P.HOLDING, _P.FLYING},
+    _P.PREFLIGHT: _TAKE_OFF_FAILED,
+    _P.SETTING_MODE: _TAKE_OFF_FAILED,
+    _P.ARMING: _TAKE_OFF_FAILED,
+    _P.TAKING_OFF: _TAKE_OFF_FAILED | {_P.HOLDING, _P.FLYING},
     _P.HOLDING: {_P.FLYING, _P.LANDING, _P.HOLDING},
     _P.FLYING: {_P.FLYING, _P.HOLDING, _P.LANDING, _P.LANDED},
-    _P.LANDING: {_P.LANDED, _P.DONE},
+    # A landing not confirmed or not finished in time: the vehicle is flown on from there.
+    _P.LANDING: _GETTING_READY | {_P.LANDED, _P.DONE, _P.FLYING, _P.HOLDING},
     _P.LANDED: _GETTING_READY | {_P.LANDED, _P.LANDING, _P.DONE},
     _P.SUSPENDED: _GETTING_READY | {_P.HOLDING, _P.FLYING, _P.LANDED, _P.LANDING, _P.DONE},
     _P.DONE: {_P.DONE},

@@ -42,6 +42,10 @@ class SetpointStream:
         """Where the flight holds until the next goal; ``None``: on the ground."""
         return self._hold
 
+    def sent_age_s(self) -> float:
+        """Seconds since the last target went out (``inf``: never, or the stream is off)."""
+        return math.inf if self._target is None else now() - self._sent
+
     def stop(self) -> None:
         """Send nothing (suspended, landing, link lost); the hold point stays."""
         with self._lock:
