@@ -22,7 +22,6 @@ import argparse
 import math
 import os
 import random
-import re
 import signal
 import subprocess
 import sys
@@ -167,8 +166,9 @@ def main() -> int:
         ratio = result.collected_data / figure["collected_data"]
         latency = run["latency_ms"]
         last = states[-1]
-        found = re.search(r"mission done after .*measured drain (\d+)%", run["bridge_log"])
-        drain = f"{found.group(1)}%" if found else "-"
+        report = run["bridge_report"] or {}   # the bridge's latched ~/mission_report
+        drain = (f"{float(report['measured_drain_pct']):.0f}%"
+                 if report.get("measured_drain_pct") else "-")
         print(f"| {autopilot} | {battery} | {min_step_s:g} | {len(states) - 1} "
               f"({sum(s.landed for s in states[1:])}) | {run['done_s']:.1f} | "
               f"{run['landed_s']:.1f} | {result.collected_data:.3f} | "

@@ -174,6 +174,20 @@ def evaluate_figure(scenario: str) -> dict:
     return json.loads(out.stdout)
 
 
+def bridge_reports(context):
+    """A node keeping the bridge's latched ``~/mission_report`` (``.reports``, in order)."""
+    from diagnostic_msgs.msg import DiagnosticStatus
+    from rclpy.node import Node
+    from uav_ls_rl.nodes.bridge_report import REPORT_TOPIC
+    from uav_ls_rl.nodes.common import LATCHED_QUEUE
+
+    node = Node("bridge_report_reader", context=context)
+    node.reports = []
+    node.create_subscription(DiagnosticStatus, REPORT_TOPIC, node.reports.append,
+                             LATCHED_QUEUE)
+    return node
+
+
 def fly_mission(sitl: Sitl, scenario: str, min_step_s: float, log_dir: Path,
                 timeout_s: float, domain: int, bridge_params: dict | None = None) -> dict:
     """Fly a whole mission: policy_node + channel_node + the bridge on SITL.
@@ -181,7 +195,8 @@ def fly_mission(sitl: Sitl, scenario: str, min_step_s: float, log_dir: Path,
     The bridge gets only ``fcu_url``, ``scenario``, ``publish_state`` and ``min_step_s``
     (plus ``bridge_params``), the policy ``state_timeout_s``; the channel answers with
     expected rates so that the tally compares with ``evaluate``. Returns the observed
-    mission, the wall time, the bridge's waypoint -> setpoint latencies and its log.
+    mission, the wall time, the bridge's waypoint -> setpoint latencies, its log and its
+    ``~/mission_report`` (``bridge_report``: the values by key, ``None`` when none came).
     """
     from uav_ls_rl.mission import MissionModel
     from uav_ls_rl.scenario import load_scenario
@@ -192,7 +207,8 @@ def fly_mission(sitl: Sitl, scenario: str, min_step_s: float, log_dir: Path,
 
     model = MissionModel(load_scenario(scenario))
     deadline = time.monotonic() + timeout_s
-    with Observing(domain, model) as (observer, _), NodeGroup(domain, log_dir) as group:
+    observing = Observing(domain, model, extra=(bridge_reports,))
+    with observing as (observer, _), NodeGroup(domain, log_dir) as group:
         started = time.monotonic()
         bridge = group.start("mavlink_bridge_node", {
             "fcu_url": sitl.url, "scenario": scenario, "publish_state": True,
@@ -215,17 +231,23 @@ def fly_mission(sitl: Sitl, scenario: str, min_step_s: float, log_dir: Path,
         done_s = time.monotonic() - started
         wait(lambda: "mission over: landed" in bridge.output(), "the landing after done")
         landed_s = time.monotonic() - started
+        wait(lambda: observing.extra_nodes[0].reports, "the bridge's ~/mission_report")
     # after the shutdown: the log has the latency summary
-    return _flown(observer, model, done_s, landed_s, bridge.output())
+    return _flown(observer, model, done_s, landed_s, bridge.output(),
+                  observing.extra_nodes[0].reports)
 
 
-def _flown(observer, model, done_s: float, landed_s: float, bridge_log: str) -> dict:
+def _flown(observer, model, done_s: float, landed_s: float, bridge_log: str,
+           reports: list) -> dict:
     """What :func:`fly_mission` and :func:`fly_flight_launch` report of a mission."""
+    from uav_ls_rl.nodes.mission_report import report_values
     result, expected, _ = observer.result()
     latency = re.search(r"latency: p50 ([\d.]+) ms, max ([\d.]+) ms over (\d+)", bridge_log)
     return dict(result=result, expected=expected, states=[s for _, s in observer.states],
                 done_s=done_s, landed_s=landed_s, bridge_log=bridge_log, model=model,
-                latency_ms=tuple(float(v) for v in latency.groups()) if latency else None)
+                latency_ms=tuple(float(v) for v in latency.groups()) if latency else None,
+                bridge_report=report_values(reports[-1]) if reports else None,
+                bridge_report_text=reports[-1].message if reports else "")
 
 
 def fly_flight_launch(sitl: Sitl, scenario: str, min_step_s: float, log_dir: Path,
@@ -255,7 +277,8 @@ def fly_flight_launch(sitl: Sitl, scenario: str, min_step_s: float, log_dir: Pat
     params_file.write_text(yaml.safe_dump(params))
     model = MissionModel(load_scenario(scenario))
     deadline = time.monotonic() + timeout_s
-    with Observing(domain, model) as (observer, context), \
+    observing = Observing(domain, model, extra=(bridge_reports,))
+    with observing as (observer, context), \
             Launched(install, domain, log_dir, "flight.launch.py", f"fcu_url:={sitl.url}",
                      f"scenario:={scenario}", f"min_step_s:={min_step_s}",
                      f"params_file:={params_file}") as launched:
@@ -266,10 +289,13 @@ def fly_flight_launch(sitl: Sitl, scenario: str, min_step_s: float, log_dir: Pat
         launched.wait_for(lambda: "mission over: landed" in launched.output(),
                           deadline - time.monotonic(), "the landing after done")
         landed_s = time.monotonic() - started
+        launched.wait_for(lambda: observing.extra_nodes[0].reports,
+                          deadline - time.monotonic(), "the bridge's ~/mission_report")
         code = launched.interrupt()
         lines = launched.output().splitlines()
     flown = _flown(observer, model, done_s, landed_s,
-                   "\n".join(line for line in lines if "mavlink_bridge_node" in line))
+                   "\n".join(line for line in lines if "mavlink_bridge_node" in line),
+                   observing.extra_nodes[0].reports)
     flown.update(bridge_parameters=held, bridge_section=section, launch_code=code,
                  launch_log="\n".join(lines))
     return flown

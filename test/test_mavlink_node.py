@@ -286,6 +286,18 @@ def test_mission_ending_away_from_final_is_reported_failed(launch, probe, vehicl
                "the failure on /diagnostics")
     assert probe.mission[-1].level == DiagnosticStatus.ERROR
     assert "away from final_m (400, 400)" in log_of(proc)
+    # The latched ~/mission_report reaches a subscriber that joins after the mission.
+    reports = []
+    with probe.lock:
+        probe.node.create_subscription(DiagnosticStatus, "/mavlink_bridge_node/mission_report",
+                                       probe._keep(reports), LATCHED)
+    probe.wait(lambda: reports, 10, "the latched ~/mission_report")
+    values = {kv.key: kv.value for kv in reports[-1].values}
+    assert len(reports) == 1 and reports[-1].level == DiagnosticStatus.ERROR
+    assert reports[-1].message.startswith("mission FAILED: done after")
+    assert (values["outcome"], values["at_final"]) == ("done away from final", "false")
+    assert (values["x_m"], values["y_m"]) == ("0", "0")
+    assert int(values["steps"]) == len(probe.states) - 1
     vehicle.wait_for(lambda: vehicle.on_ground and not vehicle.armed, 15, "landed")
     assert near(vehicle, 0, 0) and len(vehicle.commands(mav2.MAV_CMD_NAV_LAND)) == 1
     probe.send(100.0, 0.0, ALT)

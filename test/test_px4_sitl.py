@@ -161,7 +161,11 @@ def test_whole_mission_ends_at_final_point_landed(px4, tmp_path):
     finally:
         monitor.close()
     assert "preflight passed" in mission["bridge_log"]
-    assert "mission done after" in mission["bridge_log"]
+    report = mission["bridge_report"]   # the latched ~/mission_report, not the log
+    assert report is not None, mission["bridge_log"][-2000:]
+    assert (report["outcome"], report["at_final"]) == ("done", "true"), report
+    assert int(report["steps"]) == len(states) - 1
+    assert mission["bridge_report_text"].startswith("mission done after")
     print(f"PX4 mission: {len(states) - 1} steps, done after {mission['done_s']:.1f} s wall, "
           f"{result.collected_data:.1f} of evaluate's {figure['collected_data']:.1f} bit/Hz, "
           f"landed at ({east:.1f}, {north:.1f})")

@@ -133,7 +133,11 @@ def test_whole_mission_ends_at_final_point_landed(sitl, tmp_path, request):
         monitor.wait(lambda m: m.landed_at(*final), 30, "the vehicle landed at final_m")
     finally:
         monitor.close()
-    assert "mission done after" in mission["bridge_log"]
+    report = mission["bridge_report"]   # the latched ~/mission_report, not the log
+    assert report is not None, mission["bridge_log"][-2000:]
+    assert (report["outcome"], report["at_final"]) == ("done", "true"), report
+    assert int(report["steps"]) == len(states) - 1
+    assert mission["bridge_report_text"].startswith("mission done after")
     assert "preflight passed" in mission["bridge_log"]
 
 

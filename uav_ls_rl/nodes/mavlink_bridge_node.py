@@ -6,7 +6,9 @@ All flying is in :mod:`uav_ls_rl.mavlink`; this node declares the parameters of
 :class:`~uav_ls_rl.mavlink.BridgeConfig` and maps topics. With ``publish_state:=true`` it
 publishes ``uav/state`` from the vehicle with the mission's energy counted as the simulator
 counts it (:class:`~uav_ls_rl.mavlink.MissionEnergy`), so it replaces ``uav_sim_node`` and
-``policy_node`` runs unchanged. ``~/resume`` (std_srvs/Trigger) lifts a suspension.
+``policy_node`` runs unchanged. ``~/resume`` (std_srvs/Trigger) lifts a suspension. How
+the mission ended goes out once on the latched ``~/mission_report``
+(:mod:`uav_ls_rl.nodes.bridge_report`).
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ from uav_ls_rl.mavlink import (BridgeConfig, FlightController, MissionEnergy,
                                MissionGeometry, Telemetry, check_waypoint, parameters)
 from uav_ls_rl.limits import MAX_FLEET_UAVS
 from uav_ls_rl.mission import MissionModel
+from uav_ls_rl.nodes.bridge_report import bridge_report
 from uav_ls_rl.nodes.common import LATCHED, RELIABLE, declare, run
 from uav_ls_rl.nodes.messages import state_to_msg
 from uav_ls_rl.nodes.fleet_wire import fleet_member
@@ -62,6 +65,7 @@ class MavlinkBridgeNode(Node):
         self.pose_pub = self.create_publisher(PoseStamped, "uav/pose", RELIABLE)
         self.battery_pub = self.create_publisher(BatteryState, "uav/battery", RELIABLE)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", RELIABLE)
+        self.report_pub = self.create_publisher(DiagnosticStatus, "~/mission_report", LATCHED)
         self.state_pub = (self.create_publisher(Float64MultiArray, "uav/state", LATCHED)
                           if config.publish_state else None)
         self.create_subscription(PoseStamped, "uav/waypoint", self._on_waypoint, RELIABLE)
@@ -186,6 +190,9 @@ class MavlinkBridgeNode(Node):
             self.mission_status = (DiagnosticStatus.ERROR, f"mission stopped after "
                                    f"{self.energy.steps} steps: {t.failsafe_landing}")
             self._log("error", self.mission_status[1])
+            point = (None if t.position_ned is None
+                     else self.config.mapping.from_ned(*t.position_ned)[:2])
+            self._report("stopped by failsafe", point, self.energy.drain(t.battery_fraction))
         link = DiagnosticStatus(name=f"{self.name}: autopilot link", hardware_id=self.name)
         if not t.link_up:
             link.level, link.message = DiagnosticStatus.ERROR, f"link down ({t.phase})"
@@ -274,9 +281,17 @@ class MavlinkBridgeNode(Node):
             self._set_mission_status(DiagnosticStatus.ERROR, f"mission FAILED: done after "
                                      f"{self.energy.steps} steps at {where}, away from "
                                      f"final_m ({final[0]:g}, {final[1]:g}){energy}")
+        self._report("done" if point == final else "done away from final", point, drain)
         if self.config.land_when_done:
             self._log("info", "mission over: landing where the vehicle is")
         self.controller.end_mission(land=self.config.land_when_done)
+
+    def _report(self, outcome: str, point, drain) -> None:
+        """How the mission ended, once, on the latched ``~/mission_report``."""
+        final = tuple(float(v) for v in self.scenario.final_m)
+        self._publish(self.report_pub, bridge_report(
+            self.name, outcome, self.mission_status[1], self.energy.steps, point, final,
+            self.energy.remaining_wh, self.energy.source, drain))
 
     def destroy_node(self):
         """Land if flying (unless ``land_on_exit`` is false), then stop."""
