@@ -16,7 +16,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from mav_vehicle import GUIDED, LOITER, PX4_OFFBOARD, STABILIZE, MavVehicle, mav2  # noqa: E402
+from mav_vehicle import (GUIDED, LOITER, PX4_HOLD, PX4_OFFBOARD, STABILIZE,  # noqa: E402
+                         MavVehicle, mav2)
 from nodes_support import wait_for  # noqa: E402
 
 from uav_ls_rl.errors import UserError  # noqa: E402
@@ -361,6 +362,27 @@ def test_pilot_mode_change_suspends_the_bridge(fleet):
     assert controller.resume()[0]       # the operator's ~/resume
     vehicle.wait_for(lambda: at(vehicle, 500, 0), 10, "waypoint after resume")
     assert controller.resume() == (False, "not suspended")
+
+
+def test_px4_resume_in_flight_streams_before_taking_offboard_back(fleet):
+    port = free_udp_port()
+    vehicle = fleet.vehicle(transport="udp", autopilot="px4", arm_refusal_s=0.3,
+                            udp_peer=("127.0.0.1", port))
+    controller = fleet.controller(fast_config(f"udpin:127.0.0.1:{port}"))
+    airborne(vehicle, controller)
+    vehicle.set_mode_external(PX4_HOLD)   # the pilot: Hold
+    wait_for(lambda: controller.telemetry().suspended, 3, "suspension")
+    t0 = time.monotonic() + 0.2
+    vehicle.wait_heartbeats(2)
+    assert setpoints(vehicle, t0) == []
+    assert controller.resume()[0]
+    assert controller.set_goal(0.0, 300.0, ALT)
+    vehicle.wait_for(lambda: at(vehicle, 0, 300), 10, "waypoint after resume")
+    offboard = [r for r in vehicle.commands(SET_MODE) if r.time > t0]
+    assert offboard and offboard[-1].mode == PX4_HOLD   # the bridge took OFFBOARD back
+    before = [r for r in setpoints(vehicle, t0) if r.time < offboard[0].time]
+    assert before and offboard[0].time - before[-1].time < 0.5   # with a live stream
+    assert not [t for t, e in vehicle.events if e.startswith("ignored")]
 
 
 def test_pilot_takeover_during_landing_is_respected(fleet):

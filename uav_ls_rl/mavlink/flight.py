@@ -219,7 +219,9 @@ class Flight:
                 if not self._authority.may_take_off():
                     self.suspend(f"flying in {self._vehicle.mode}")
                     return
-                self._ensure_guided()   # the operator resumed: take it back
+                north, east, _ = self._wait_position()   # the operator resumed: take it back
+                self._stream_before_offboard((north, east, -self.config.altitude_m))
+                self._ensure_guided()
             self._authority.take_control()
             return
         if not self._authority.may_take_off():
