@@ -98,6 +98,16 @@ def setpoints(vehicle: MavVehicle, after: float = 0.0) -> list:
     return [r for r in vehicle.messages("SET_POSITION_TARGET_LOCAL_NED") if r.time > after]
 
 
+def px4_airborne(fleet, **changes):
+    """A PX4-like vehicle on UDP (it sends to a ``udpin`` bridge), the bridge airborne on it."""
+    port = free_udp_port()
+    vehicle = fleet.vehicle(transport="udp", autopilot="px4", arm_refusal_s=0.3,
+                            udp_peer=("127.0.0.1", port))
+    controller = fleet.controller(fast_config(f"udpin:127.0.0.1:{port}", **changes))
+    airborne(vehicle, controller)
+    return vehicle, controller
+
+
 # --------------------------------------------------------------------------- flights
 
 
@@ -164,11 +174,7 @@ def test_full_sequence_ardupilot_tcp(fleet):
 
 
 def test_full_sequence_px4_udp(fleet):
-    port = free_udp_port()
-    vehicle = fleet.vehicle(transport="udp", autopilot="px4", arm_refusal_s=0.3,
-                            udp_peer=("127.0.0.1", port))
-    controller = fleet.controller(fast_config(f"udpin:127.0.0.1:{port}"))
-    airborne(vehicle, controller)
+    vehicle, controller = px4_airborne(fleet)
     assert controller.telemetry().autopilot == "px4"
     offboard = [r for r in vehicle.commands(SET_MODE) if int(r.msg.param2) == 6]
     assert offboard, "OFFBOARD never requested"
@@ -210,11 +216,7 @@ def test_full_sequence_px4_udp(fleet):
 def test_re_arm_refused_after_a_rest_stays_landed_and_says_why(fleet):
     # The autopilot refuses every re-arm: the take-off gives up after arm_timeout_s, and
     # the next goal, a rest where the vehicle is, goes to the landed phase along the table.
-    port = free_udp_port()
-    vehicle = fleet.vehicle(transport="udp", autopilot="px4", arm_refusal_s=0.3,
-                            udp_peer=("127.0.0.1", port))
-    controller = fleet.controller(fast_config(f"udpin:127.0.0.1:{port}", arm_timeout_s=1.0))
-    airborne(vehicle, controller)
+    vehicle, controller = px4_airborne(fleet, arm_timeout_s=1.0)
     assert controller.set_goal(0.0, 0.0, 0.0)
     wait_for(lambda: controller.telemetry().phase == "landed", 10, "landed phase")
     vehicle.reject_always[ARM] = mav2.MAV_RESULT_TEMPORARILY_REJECTED
@@ -365,11 +367,7 @@ def test_pilot_mode_change_suspends_the_bridge(fleet):
 
 
 def test_px4_resume_in_flight_streams_before_taking_offboard_back(fleet):
-    port = free_udp_port()
-    vehicle = fleet.vehicle(transport="udp", autopilot="px4", arm_refusal_s=0.3,
-                            udp_peer=("127.0.0.1", port))
-    controller = fleet.controller(fast_config(f"udpin:127.0.0.1:{port}"))
-    airborne(vehicle, controller)
+    vehicle, controller = px4_airborne(fleet)
     vehicle.set_mode_external(PX4_HOLD)   # the pilot: Hold
     wait_for(lambda: controller.telemetry().suspended, 3, "suspension")
     t0 = time.monotonic() + 0.2
