@@ -219,8 +219,7 @@ class Flight:
                 if not self._authority.may_take_off():
                     self.suspend(f"flying in {self._vehicle.mode}")
                     return
-                north, east, _ = self._wait_position()   # the operator resumed: take it back
-                self._stream_before_offboard((north, east, -self.config.altitude_m))
+                self._stream_before_offboard()   # the operator resumed: take it back
                 self._ensure_guided()
             self._authority.take_control()
             return
@@ -270,18 +269,24 @@ class Flight:
             if now() > deadline:
                 raise CommandFailed("could not arm in the guided mode")
 
-    def _stream_before_offboard(self, hold) -> None:
+    def _stream_before_offboard(self, hold=None) -> None:
         """Where the take-off is by setpoints (PX4): the stream runs before OFFBOARD or arming.
 
         PX4 refuses OFFBOARD, and arming in OFFBOARD, without a live setpoint stream; after
         a rest it sits disarmed in OFFBOARD. Whatever stopped the stream meanwhile, it is
-        streaming the hold point above the vehicle, for half a second, before each request.
+        streaming ``hold`` (``None``: above where the vehicle is), for half a second,
+        before each request.
         """
         if not self._vehicle.autopilot.takeoff_by_setpoint:
             return
         if self._setpoints.target is None:
-            self._reporter.log("warn", "the setpoint stream was stopped while getting ready; "
-                               "streaming the hold point again")
+            if hold is None:   # taking OFFBOARD back in flight
+                north, east, _ = self._wait_position()
+                hold = (north, east, -self.config.altitude_m)
+                self._reporter.log("info", "streaming the hold point before OFFBOARD")
+            else:
+                self._reporter.log("warn", "the setpoint stream was stopped while getting "
+                                   "ready; streaming the hold point again")
             self._setpoints.hold_at(hold)
         if self._setpoints.sent_age_s() > 0.2:
             self.pump(0.5)
