@@ -229,6 +229,23 @@ def test_re_arm_refused_after_a_rest_stays_landed_and_says_why(fleet):
     assert not vehicle.armed and controller.running
 
 
+def test_a_rest_landed_off_the_point_stays_on_the_ground(fleet):
+    # PX4 at speed touches down a few metres from the point it was sent to land on; the
+    # next landed step at that grid point rests there, it does not take off and re-land.
+    vehicle, controller = px4_airborne(fleet)
+    assert controller.set_goal(0.0, 0.0, 0.0)
+    wait_for(lambda: controller.telemetry().phase == "landed", 10, "landed phase")
+    vehicle.wait_for(lambda: not vehicle.armed, 5, "disarmed")
+    arms, steps = len(vehicle.commands(ARM)), len(controller.steps)
+    assert controller.set_goal(0.0, 3.0, 0.0)   # 3 m off: beyond acceptance_radius_m
+    wait_for(lambda: len(controller.steps) == steps + 1, 5, "the landed step")
+    assert controller.steps[-1].step == "landed"
+    vehicle.wait_heartbeats(2)
+    assert len(vehicle.commands(ARM)) == arms and not vehicle.armed
+    assert controller.set_goal(0.0, 100.0, 0.0)   # the next grid point: fly there
+    vehicle.wait_for(lambda: at(vehicle, 0, 100) and vehicle.on_ground, 10, "at (0, 100)")
+
+
 def test_udpout_ardupilot(fleet):
     vehicle = fleet.vehicle(transport="udp", arm_refusal_s=0.2)
     controller = fleet.controller(fast_config(vehicle.url))   # udpout: the vehicle listens

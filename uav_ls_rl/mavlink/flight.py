@@ -405,8 +405,11 @@ class Flight:
         """Fly to the goal at altitude, land there, wait on the ground."""
         target = (goal.north, goal.east, -self.config.altitude_m)
         position = self._vehicle.position
-        horizontal = position is not None and math.dist(
-            position[:2], target[:2]) <= self.config.acceptance_radius_m
+        # Landed at the goal's grid point: stay. The landing starts within the acceptance
+        # radius and may touch down a little further (PX4 at speed: 2 m); a vehicle on the
+        # ground counts where it snaps to the grid, as the mission's steps count it.
+        on_point = max(self.config.acceptance_radius_m, 0.5 * self.geometry.cell_m)
+        horizontal = position is not None and math.dist(position[:2], target[:2]) < on_point
         if not self._airborne() and horizontal:
             self._landed(goal)
             return
