@@ -16,7 +16,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from mav_vehicle import GUIDED, LOITER, PX4_OFFBOARD, STABILIZE, MavVehicle, mav2  # noqa: E402
+from mav_vehicle import (GUIDED, LOITER, PX4_HOLD, PX4_OFFBOARD, STABILIZE,  # noqa: E402
+                         MavVehicle, mav2)
 from nodes_support import wait_for  # noqa: E402
 
 from uav_ls_rl.errors import UserError  # noqa: E402
@@ -97,6 +98,16 @@ def setpoints(vehicle: MavVehicle, after: float = 0.0) -> list:
     return [r for r in vehicle.messages("SET_POSITION_TARGET_LOCAL_NED") if r.time > after]
 
 
+def px4_airborne(fleet, **changes):
+    """A PX4-like vehicle on UDP (it sends to a ``udpin`` bridge), the bridge airborne on it."""
+    port = free_udp_port()
+    vehicle = fleet.vehicle(transport="udp", autopilot="px4", arm_refusal_s=0.3,
+                            udp_peer=("127.0.0.1", port))
+    controller = fleet.controller(fast_config(f"udpin:127.0.0.1:{port}", **changes))
+    airborne(vehicle, controller)
+    return vehicle, controller
+
+
 # --------------------------------------------------------------------------- flights
 
 
@@ -163,11 +174,7 @@ def test_full_sequence_ardupilot_tcp(fleet):
 
 
 def test_full_sequence_px4_udp(fleet):
-    port = free_udp_port()
-    vehicle = fleet.vehicle(transport="udp", autopilot="px4", arm_refusal_s=0.3,
-                            udp_peer=("127.0.0.1", port))
-    controller = fleet.controller(fast_config(f"udpin:127.0.0.1:{port}"))
-    airborne(vehicle, controller)
+    vehicle, controller = px4_airborne(fleet)
     assert controller.telemetry().autopilot == "px4"
     offboard = [r for r in vehicle.commands(SET_MODE) if int(r.msg.param2) == 6]
     assert offboard, "OFFBOARD never requested"
@@ -187,6 +194,56 @@ def test_full_sequence_px4_udp(fleet):
     assert controller.set_goal(0.0, 200.0, 0.0)
     vehicle.wait_for(lambda: not vehicle.armed and vehicle.on_ground, 10, "landed")
     assert at(vehicle, 0, 200)
+    wait_for(lambda: controller.telemetry().phase == "landed", 5, "landed phase")
+    assert vehicle.mode == PX4_OFFBOARD   # back in OFFBOARD, disarmed, the stream stopped
+    t_landed = time.monotonic()
+    vehicle.wait_heartbeats(2)
+    assert not [r for r in setpoints(vehicle, t_landed) if r.time > t_landed + 0.2]
+
+    # After the rest: re-armed in OFFBOARD with the stream live at the landed position.
+    assert controller.set_goal(0.0, 300.0, ALT)
+    vehicle.wait_for(lambda: at(vehicle, 0, 300) and vehicle.altitude > ALT - 2, 10,
+                     "re-take-off and waypoint (0, 300)")
+    arms = [r for r in vehicle.commands(ARM) if r.msg.param1 == 1 and r.time > t_landed]
+    assert arms and arms[0].mode == PX4_OFFBOARD, "not re-armed in OFFBOARD"
+    before = [r for r in setpoints(vehicle, t_landed) if r.time < arms[0].time]
+    assert before and arms[0].time - before[-1].time < 0.5, "no live stream at the re-arm"
+    assert (before[-1].msg.x, before[-1].msg.y, before[-1].msg.z) == pytest.approx(
+        (200.0, 0.0, -ALT), abs=1.0)
+    assert not [t for t, e in vehicle.events if e.startswith("ignored")]
+
+
+def test_re_arm_refused_after_a_rest_stays_landed_and_says_why(fleet):
+    # The autopilot refuses every re-arm: the take-off gives up after arm_timeout_s, and
+    # the next goal, a rest where the vehicle is, goes to the landed phase along the table.
+    vehicle, controller = px4_airborne(fleet, arm_timeout_s=1.0)
+    assert controller.set_goal(0.0, 0.0, 0.0)
+    wait_for(lambda: controller.telemetry().phase == "landed", 10, "landed phase")
+    vehicle.reject_always[ARM] = mav2.MAV_RESULT_TEMPORARILY_REJECTED
+    assert controller.set_goal(0.0, 100.0, ALT)
+    wait_for(lambda: "not ready to fly after 1 s" in controller.telemetry().last_error, 15,
+             "the take-off given up")
+    assert controller.set_goal(0.0, 0.0, 0.0)   # rest where it is
+    wait_for(lambda: controller.telemetry().phase == "landed", 10, "landed again")
+    assert "internal error" not in controller.telemetry().last_error
+    assert not vehicle.armed and controller.running
+
+
+def test_a_rest_landed_off_the_point_stays_on_the_ground(fleet):
+    # PX4 at speed touches down a few metres from the point it was sent to land on; the
+    # next landed step at that grid point rests there, it does not take off and re-land.
+    vehicle, controller = px4_airborne(fleet)
+    assert controller.set_goal(0.0, 0.0, 0.0)
+    wait_for(lambda: controller.telemetry().phase == "landed", 10, "landed phase")
+    vehicle.wait_for(lambda: not vehicle.armed, 5, "disarmed")
+    arms, steps = len(vehicle.commands(ARM)), len(controller.steps)
+    assert controller.set_goal(0.0, 3.0, 0.0)   # 3 m off: beyond acceptance_radius_m
+    wait_for(lambda: len(controller.steps) == steps + 1, 5, "the landed step")
+    assert controller.steps[-1].step == "landed"
+    vehicle.wait_heartbeats(2)
+    assert len(vehicle.commands(ARM)) == arms and not vehicle.armed
+    assert controller.set_goal(0.0, 100.0, 0.0)   # the next grid point: fly there
+    vehicle.wait_for(lambda: at(vehicle, 0, 100) and vehicle.on_ground, 10, "at (0, 100)")
 
 
 def test_udpout_ardupilot(fleet):
@@ -324,6 +381,23 @@ def test_pilot_mode_change_suspends_the_bridge(fleet):
     assert controller.resume()[0]       # the operator's ~/resume
     vehicle.wait_for(lambda: at(vehicle, 500, 0), 10, "waypoint after resume")
     assert controller.resume() == (False, "not suspended")
+
+
+def test_px4_resume_in_flight_streams_before_taking_offboard_back(fleet):
+    vehicle, controller = px4_airborne(fleet)
+    vehicle.set_mode_external(PX4_HOLD)   # the pilot: Hold
+    wait_for(lambda: controller.telemetry().suspended, 3, "suspension")
+    t0 = time.monotonic() + 0.2
+    vehicle.wait_heartbeats(2)
+    assert setpoints(vehicle, t0) == []
+    assert controller.resume()[0]
+    assert controller.set_goal(0.0, 300.0, ALT)
+    vehicle.wait_for(lambda: at(vehicle, 0, 300), 10, "waypoint after resume")
+    offboard = [r for r in vehicle.commands(SET_MODE) if r.time > t0]
+    assert offboard and offboard[-1].mode == PX4_HOLD   # the bridge took OFFBOARD back
+    before = [r for r in setpoints(vehicle, t0) if r.time < offboard[0].time]
+    assert before and offboard[0].time - before[-1].time < 0.5   # with a live stream
+    assert not [t for t, e in vehicle.events if e.startswith("ignored")]
 
 
 def test_pilot_takeover_during_landing_is_respected(fleet):

@@ -161,7 +161,11 @@ def test_whole_mission_ends_at_final_point_landed(px4, tmp_path):
     finally:
         monitor.close()
     assert "preflight passed" in mission["bridge_log"]
-    assert "mission done after" in mission["bridge_log"]
+    report = mission["bridge_report"]   # the latched ~/mission_report, not the log
+    assert report is not None, mission["bridge_log"][-2000:]
+    assert (report["outcome"], report["at_final"]) == ("done", "true"), report
+    assert int(report["steps"]) == len(states) - 1
+    assert mission["bridge_report_text"].startswith("mission done after")
     print(f"PX4 mission: {len(states) - 1} steps, done after {mission['done_s']:.1f} s wall, "
           f"{result.collected_data:.1f} of evaluate's {figure['collected_data']:.1f} bit/Hz, "
           f"landed at ({east:.1f}, {north:.1f})")
@@ -187,7 +191,7 @@ def test_pilot_hold_then_land_in_flight_the_bridge_suspends_and_never_fights(px4
         def holds(m):
             assert m.custom_mode == LOITER and m.armed, (m.changes, log.lines[-5:])
         heartbeats_pass(monitor, 30, holds)
-        assert aloft_at(monitor, 900, 1000, radius=10)
+        assert aloft_at(monitor, 900, 1000, radius=10), (monitor.ned, log.lines[-12:])
         assert monitor.set_mode("LAND") == 0     # the pilot: Land
         monitor.wait(lambda m: m.landed_at(900, 1000, radius_m=10), 60, "the pilot's landing")
 
