@@ -73,7 +73,9 @@ def _fly(m, channels: int = 1):
     wait_for(lambda: m.observer.done and _tally_line(policy), TIMEOUT_S, "the tally")
     collected, steps, note = _tally_line(policy)
     _, flown, _ = m.observer.result()   # the expected data of the flown trajectory
-    assert steps == len(m.observer.states) - 1 > 5
+    incomplete = re.search(r"INCOMPLETE: (\d+) steps flown", note)
+    assert (int(incomplete.group(1)) if incomplete else steps) == len(m.observer.states) - 1 > 5
+    assert channels > 1 or not incomplete, note
     assert collected <= flown * (1 + 1e-6), (collected, flown, policy.output())
     if channels == 1 or "INCOMPLETE" not in note:
         assert abs(collected - flown) <= 1e-6 * flown, (collected, flown, policy.output())

@@ -50,9 +50,6 @@ class FleetObserver(Node):
             self.subs[f"{ns}/{POLICY_REPORT}"] = self.create_subscription(
                 DiagnosticStatus, f"{ns}/{POLICY_REPORT}",
                 lambda m, u=u: self.reports.__setitem__(u, m), LATCHED_QUEUE)
-            self.subs[f"{ns}/uav/cmd"] = self.create_subscription(
-                UInt8, f"{ns}/uav/cmd", lambda m, u=u: self.commands[u].append(int(m.data)),
-                RELIABLE_QUEUE)
             self.subs[f"{ns}/step_sum_rate"] = self.create_subscription(
                 Float64MultiArray, f"{ns}/step_sum_rate",
                 lambda m, u=u: self.on_answer(self.tallies[u], m), RELIABLE_QUEUE)
@@ -66,7 +63,16 @@ class FleetObserver(Node):
         return self.subs[topic].get_publisher_count()
 
     def on_state(self, u: int, state) -> None:
-        """Record a state; check every joint step it completes (the nodes drop bad ones)."""
+        """Record a state; check every joint step it completes (the nodes drop bad ones).
+
+        The UAV's commands are followed from its first state on: a policy that waits for
+        this subscriber of its ``uav/cmd`` then cannot start before the observer holds the
+        mission's start, however late the simulator's states reach it.
+        """
+        cmd = f"{uav_namespace(u)}/uav/cmd"
+        if cmd not in self.subs:
+            self.subs[cmd] = self.create_subscription(
+                UInt8, cmd, lambda m, u=u: self.commands[u].append(int(m.data)), RELIABLE_QUEUE)
         self.landed[u][state.step] = state.landed
         self.tallies[u].add_state(state.step)
         self.fleet_tally.add_state(max(self.tallies[v].steps for v in range(self.model.size)))
