@@ -300,6 +300,9 @@ def main() -> int:
     parser.add_argument("--floor-prior", action="store_true",
                         help="the cautious map not below the offset and shares' map "
                              "(AdaptConfig.cautious_floor_prior; with --first-mission-only)")
+    parser.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
+                        help="another AdaptConfig field of the in-mission rule, e.g. "
+                             "point_sd=1.0 (with --first-mission-only or --diagnose)")
     parser.add_argument("--diagnose", type=int, metavar="STEPS",
                         help="only the nominal route's first contradiction and the upper "
                              "bound of an immediate re-plan after each of its first STEPS "
@@ -325,13 +328,18 @@ def main() -> int:
             (args.write_pairs / f"{name}_nominal.yaml").write_text(yaml.safe_dump(nominal))
             (args.write_pairs / f"{name}_true.yaml").write_text(yaml.safe_dump(true))
         return 0
+    rule = {"replan_gap_on_change": args.gap_on_change, "cautious_floor_prior": args.floor_prior}
+    if args.replan_gap is not None:
+        rule["replan_gap_steps"] = args.replan_gap
+    fields = {f.name for f in dataclasses.fields(AdaptConfig)}
+    for item in args.set:
+        key, _, value = item.partition("=")
+        if key not in fields or not value:
+            parser.error(f"--set {item}: expected FIELD=VALUE with an AdaptConfig field")
+        rule[key] = yaml.safe_load(value)
     if args.diagnose:
-        return diagnose(pairs, args.seeds[0], args.diagnose)
+        return diagnose(pairs, args.seeds[0], args.diagnose, rule)
     if args.first_mission_only:
-        rule = {"replan_gap_on_change": args.gap_on_change,
-                "cautious_floor_prior": args.floor_prior}
-        if args.replan_gap is not None:
-            rule["replan_gap_steps"] = args.replan_gap
         return first_missions(pairs, args.seeds, probe=args.probe, rule=rule)
     runs = []
     print("| pair | seed | nominal plan | nominal weights | mission 1 without re-planning | "
@@ -405,7 +413,7 @@ def _fly_rest(model: MissionModel, plan, point: int, spent: int) -> float:
     return total
 
 
-def diagnose(pairs: dict, seed: int, steps: int) -> int:
+def diagnose(pairs: dict, seed: int, steps: int, rule: dict | None = None) -> int:
     """Where mission 1 could re-plan: the nominal route's first contradiction and upper bounds.
 
     Flies the nominal plan in the true world (fading seed ``seed``) and, after each of its
@@ -419,7 +427,7 @@ def diagnose(pairs: dict, seed: int, steps: int) -> int:
           "(step) | oracle from the first contradiction | last step the oracle beats the "
           "nominal plan by 0.5 points |")
     print("|---|---|---|---|---|---|---|---|")
-    cfg = AdaptConfig(seed=seed + 1)
+    cfg = AdaptConfig(seed=seed + 1, **(rule or {}))
     for pair, (nominal_dict, true_dict) in pairs.items():
         model = MissionModel(scenario_from_dict(nominal_dict))
         world = World(scenario_from_dict(true_dict), seed=seed)

@@ -86,6 +86,7 @@ class RateBelief:
         self.user_misfit_var = cfg.user_misfit_sd ** 2
         self.user_evidence_margin = cfg.user_evidence_margin
         self.cautious_floor_prior = cfg.cautious_floor_prior
+        self.user_min_points = cfg.user_min_points
         users_m = np.asarray(nominal.scenario.users_m, dtype=float).reshape(-1, 2)
         self.user_precision = None
         if cfg.user_weight_sd > 0 and len(users_m):
@@ -102,11 +103,14 @@ class RateBelief:
         self.log_var_prior = np.maximum(np.log(samples + self.tiny).var(axis=0), 1e-4)
         self.prior_samples = cfg.noise_prior_samples
         self.nugget = cfg.misfit_sd ** 2
-        self.signal_var = cfg.prior_sd ** 2 + cfg.level_sd ** 2
+        self.signal_var = cfg.prior_sd ** 2 + cfg.level_sd ** 2 + cfg.point_sd ** 2
         dist_sq = ((nominal.points_m[:, None, :] - nominal.points_m[None, :, :]) ** 2).sum(-1)
         length_m = cfg.length_cells * nominal.scenario.cell_m
+        # A map-wide level, changes over about a cell (a moved user), and one point's own
+        # (a building under the UAV blocks every link there, not its neighbours').
         self.kernel = (cfg.level_sd ** 2
-                       + cfg.prior_sd ** 2 * np.exp(-dist_sq / (2.0 * length_m ** 2)))
+                       + cfg.prior_sd ** 2 * np.exp(-dist_sq / (2.0 * length_m ** 2))
+                       + cfg.point_sd ** 2 * np.eye(nominal.num_points))
         self.count = np.zeros(nominal.num_points)
         self.total = np.zeros(nominal.num_points)
         self.total_sq = np.zeros(nominal.num_points)
@@ -163,11 +167,35 @@ class RateBelief:
         if len(seen) == 0 or self.offset_user_maps.shape[2] == 0:
             return self.user_weights
         mean, var = self._point_stats(seen)
+        self.best_offset, weights = self._fit_shares(seen, mean, var)
+        users = self.offset_user_maps[self.best_offset]
+        if self.user_precision is not None and not np.all(weights == 1.0):
+            keep = np.ones(len(seen), dtype=bool)
+            for _ in range(self.user_min_points - 1):
+                # Users gone must show at several points: leave out the one that argues
+                # for the shares most (a building over one point is not users gone).
+                scale = 1.0 / (mean * np.sqrt(var + self.user_misfit_var))
+                design, target = users[seen] * scale[:, None], mean * scale
+                gain = (design.sum(axis=1) - target) ** 2 - (design @ weights - target) ** 2
+                keep[np.argmax(np.where(keep, gain, -np.inf))] = False
+                _, weights = self._fit_shares(seen[keep], mean[keep], var[keep],
+                                              offsets=(self.best_offset,))
+                if np.all(weights == 1.0):
+                    break
+            if not self._shares_explain(seen[keep], mean[keep], var[keep], users, weights):
+                weights = np.ones(users.shape[1])
+        self.user_weights = weights
+        self.prior = users @ self.user_weights
+        return self.user_weights
+
+    def _fit_shares(self, seen: np.ndarray, mean: np.ndarray, var: np.ndarray,
+                    offsets: tuple[int, ...] | None = None) -> tuple[int, np.ndarray]:
+        """The offset index (none or :meth:`fit_offset`'s) and the user shares fitted to it."""
         scale = 1.0 / (mean * np.sqrt(var + self.user_misfit_var))
         target = mean * scale
         best = None
         zero = int(np.argmin(np.abs(self.offsets_db)))
-        for index in dict.fromkeys((zero, self.best_offset)):
+        for index in offsets or dict.fromkeys((zero, self.best_offset)):
             users = self.offset_user_maps[index]
             design = users[seen] * scale[:, None]
             if self.user_precision is None:
@@ -182,22 +210,21 @@ class RateBelief:
                      + 0.5 * (self.offsets_db[index] / self.offset_sd_db) ** 2)
             if best is None or cost < best[0]:
                 best = (cost, index, weights)
-        _, self.best_offset, weights = best
-        users = self.offset_user_maps[self.best_offset]
-        if self.user_precision is not None and not np.all(weights == 1.0):
-            # Users gone, or links shadowed? The local correction explains what either
-            # prior leaves; the shares are dropped where they leave it clearly more to
-            # explain (its log evidence lower by more than ``user_evidence_margin``): a
-            # building shadows a few points, which the correction alone explains more
-            # cheaply than shares that lower every point near the user.
-            factor = self._correction_factor(seen, var)
-            if (self._correction_cost(factor, mean, seen, users @ weights)
-                    > self._correction_cost(factor, mean, seen, users.sum(axis=1))
-                    + self.user_evidence_margin):
-                weights = np.ones(users.shape[1])
-        self.user_weights = weights
-        self.prior = users @ self.user_weights
-        return self.user_weights
+        return best[1], best[2]
+
+    def _shares_explain(self, seen: np.ndarray, mean: np.ndarray, var: np.ndarray,
+                        users: np.ndarray, weights: np.ndarray) -> bool:
+        """Users gone, or links shadowed? Whether the shares are the better explanation.
+
+        The local correction explains what either prior leaves; the shares are dropped
+        where they leave it clearly more to explain (its log evidence lower by more than
+        ``user_evidence_margin``): a building shadows a few points, which the correction
+        alone explains more cheaply than shares that lower every point near the user.
+        """
+        factor = self._correction_factor(seen, var)
+        return (self._correction_cost(factor, mean, seen, users @ weights)
+                <= self._correction_cost(factor, mean, seen, users.sum(axis=1))
+                + self.user_evidence_margin)
 
     def _correction_factor(self, seen: np.ndarray, var: np.ndarray) -> np.ndarray:
         """Cholesky factor of the local correction's covariance at the visited points."""

@@ -36,6 +36,7 @@ class AdaptConfig:
     method: str = "model"
     length_cells: float = 1.0        # correlation length of the rate correction, grid cells
     prior_sd: float = 1.0            # prior deviation of the local log rate correction
+    point_sd: float = 0.0            # ... of a log correction of one point alone (not spread)
     level_sd: float = 0.5            # prior deviation of the map-wide log rate correction
     offset_range_db: tuple[float, float] = (-40.0, 20.0)   # cell-edge SNR offsets tried
     offset_sd_db: float = 10.0       # prior deviation of the cell-edge SNR offset
@@ -43,6 +44,7 @@ class AdaptConfig:
     user_group_m: float = 200.0      # users this close share their fate (correlated shares)
     user_misfit_sd: float = 0.3      # relative misfit of a point mean in the users' fit
     user_evidence_margin: float = 0.2  # log odds for users gone over links shadowed
+    user_min_points: int = 1         # users gone must show at this many points
     beta: float = 0.5                # optimism: posterior deviations added when exploring
     explore_margin: float = 0.02     # explore only if optimism promises this much more
     noise_prior_samples: float = 4.0  # weight of the nominal fading variance per point
