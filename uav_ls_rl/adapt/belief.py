@@ -109,8 +109,8 @@ class RateBelief:
         # A map-wide level, changes over about a cell (a moved user), and one point's own
         # (a building under the UAV blocks every link there, not its neighbours').
         self.kernel = (cfg.level_sd ** 2
-                       + cfg.prior_sd ** 2 * np.exp(-dist_sq / (2.0 * length_m ** 2))
-                       + cfg.point_sd ** 2 * np.eye(nominal.num_points))
+                       + cfg.prior_sd ** 2 * np.exp(-dist_sq / (2.0 * length_m ** 2)))
+        self.kernel[np.diag_indices(nominal.num_points)] += cfg.point_sd ** 2
         self.count = np.zeros(nominal.num_points)
         self.total = np.zeros(nominal.num_points)
         self.total_sq = np.zeros(nominal.num_points)
@@ -171,11 +171,11 @@ class RateBelief:
         users = self.offset_user_maps[self.best_offset]
         if self.user_precision is not None and not np.all(weights == 1.0):
             keep = np.ones(len(seen), dtype=bool)
+            scale = self._share_scale(mean, var)
+            design, target = users[seen] * scale[:, None], mean * scale
             for _ in range(self.user_min_points - 1):
                 # Users gone must show at several points: leave out the one that argues
                 # for the shares most (a building over one point is not users gone).
-                scale = 1.0 / (mean * np.sqrt(var + self.user_misfit_var))
-                design, target = users[seen] * scale[:, None], mean * scale
                 gain = (design.sum(axis=1) - target) ** 2 - (design @ weights - target) ** 2
                 keep[np.argmax(np.where(keep, gain, -np.inf))] = False
                 _, weights = self._fit_shares(seen[keep], mean[keep], var[keep],
@@ -191,7 +191,7 @@ class RateBelief:
     def _fit_shares(self, seen: np.ndarray, mean: np.ndarray, var: np.ndarray,
                     offsets: tuple[int, ...] | None = None) -> tuple[int, np.ndarray]:
         """The offset index (none or :meth:`fit_offset`'s) and the user shares fitted to it."""
-        scale = 1.0 / (mean * np.sqrt(var + self.user_misfit_var))
+        scale = self._share_scale(mean, var)
         target = mean * scale
         best = None
         zero = int(np.argmin(np.abs(self.offsets_db)))
@@ -211,6 +211,10 @@ class RateBelief:
             if best is None or cost < best[0]:
                 best = (cost, index, weights)
         return best[1], best[2]
+
+    def _share_scale(self, mean: np.ndarray, var: np.ndarray) -> np.ndarray:
+        """Weights that make the shares' residuals relative errors, with at least the misfit."""
+        return 1.0 / (mean * np.sqrt(var + self.user_misfit_var))
 
     def _shares_explain(self, seen: np.ndarray, mean: np.ndarray, var: np.ndarray,
                         users: np.ndarray, weights: np.ndarray) -> bool:
