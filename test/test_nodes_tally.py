@@ -64,7 +64,8 @@ def _fly(m, channels: int = 1):
     """
     weights = make_weights(m.tmp_path / "w.pt", QUIET, seed=3)
     policy = m.group.start("policy_node", {"scenario": m.path, "weights": weights,
-                                           "min_subscribers": 3, "tally_wait_s": 3.0})
+                                           "min_subscribers": 3, "tally_wait_s": 3.0,
+                                           "channel_wait_s": TIMEOUT_S / 2})
     wait_for(lambda: m.observer.count_publishers("/uav/cmd") == 1
              and m.observer.count_subscribers("/step_sum_rate") >= 2 + channels
              and m.observer.count_publishers("/step_sum_rate") >= channels, TIMEOUT_S,

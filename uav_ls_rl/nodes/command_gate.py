@@ -82,8 +82,13 @@ class CommandGate:
         if matched == 0 or matched < self.node.count_publishers(self.answer_sub.topic_name):
             if time.monotonic() - self.first_state < self.channel_wait_s:
                 return False   # every answerer the graph lists must be heard from step 1
+            listed = self.node.count_publishers(self.answer_sub.topic_name)
             if matched == 0:
                 self.node.get_logger().warn("no channel answers on step_sum_rate: collected "
                                             "data is not tallied")
+            elif matched < listed:
+                self.node.get_logger().warn(
+                    f"step_sum_rate: {matched} of the {listed} publishers listed are matched "
+                    f"after channel_wait_s: the others' answers may be missing from the tally")
         self.open = True
         return True
