@@ -29,6 +29,7 @@ from uav_ls_rl.scenario import load_scenario, resolve_scenario_path
 TIMEOUT_S = 90.0
 QUIET, LOUD = "paper_fig3_snr-15", "paper_fig3_snr10"   # one grid, rates 8-79 x apart
 FLOOD = 10_000
+STEP_PERIOD_S = 0.05
 
 
 def _tally_line(node):
@@ -38,14 +39,18 @@ def _tally_line(node):
 
 
 @pytest.fixture
-def mission(tmp_path):
-    """The simulator and the channel of a QUIET mission, a policy held before its first step."""
+def mission(tmp_path, request):
+    """The simulator and the channel of a QUIET mission, a policy held before its first step.
+
+    Parametrized indirectly, the simulator steps at that period (s) instead of at once.
+    """
     domain = free_domain()
     model = MissionModel(load_scenario(QUIET))
     with Observing(domain, model) as (observer, _):
         with NodeGroup(domain, tmp_path) as group:
             path = str(resolve_scenario_path(QUIET))
-            sim = group.start("uav_sim_node", {"scenario": path})
+            sim = group.start("uav_sim_node", {"scenario": path,
+                                               "step_period_s": getattr(request, "param", 0.0)})
             wait_for(lambda: observer.states, TIMEOUT_S, "the simulator")
             channel = group.start("channel_node", {"scenario": path, "expected": True})
             wait_for(lambda: observer.matched("step_sum_rate"), TIMEOUT_S, "the channel")
@@ -83,9 +88,14 @@ def _fly(m, channels: int = 1):
     return policy, note
 
 
+@pytest.mark.parametrize("mission", [STEP_PERIOD_S], indirect=True)
 @pytest.mark.parametrize("scenario", [QUIET, LOUD])
 def test_a_second_channel_answering_the_mission_is_a_conflict(mission, scenario):
-    """An identical second channel, or one of a scenario with 8-79x the rates: not added up."""
+    """An identical second channel, or one of a scenario with 8-79x the rates: not added up.
+
+    The mission steps at a pace, so that the two channels' answers interleave: a channel
+    whose answers all come after the mission's end looks like a restarted one.
+    """
     m = mission
     (m.tmp_path / "second").mkdir()
     with NodeGroup(m.group.domain_id, m.tmp_path / "second") as group:
@@ -97,7 +107,7 @@ def test_a_second_channel_answering_the_mission_is_a_conflict(mission, scenario)
         wait_for(lambda: len({a.channel for a in map(answer_from_msg, m.observer.received[
             "step_sum_rate"]) if a.step == len(m.observer.states) - 1}) == 2, TIMEOUT_S,
             "both channels answering the last state")
-        assert "CONFLICT: 2 channel runs answered at once" in note
+        assert "CONFLICT: 2 channel runs answered at once" in note, policy.output()
         assert "answer this mission at once" in policy.output()
         wait_for(lambda: 1 in m.observer.reports, TIMEOUT_S, "the mission report")
         report = m.observer.reports[1]
