@@ -41,11 +41,18 @@ def shadowed(uav_xy: np.ndarray, altitude_m: float, users_xy: np.ndarray,
     """
     uav_xy = np.asarray(uav_xy, dtype=float).reshape(-1, 2)
     users_xy = np.asarray(users_xy, dtype=float).reshape(-1, 2)
-    blocked = np.zeros((len(uav_xy), len(users_xy)), dtype=bool)
-    if not obstacles or blocked.size == 0:
-        return blocked
+    if not obstacles or len(uav_xy) * len(users_xy) == 0:
+        return np.zeros((len(uav_xy), len(users_xy)), dtype=bool)
     lo = np.array([[o.x_m[0], o.y_m[0], 0.0] for o in obstacles])  # (M, 3)
     hi = np.array([[o.x_m[1], o.y_m[1], o.height_m] for o in obstacles])
+    return shadowed_by_each(uav_xy, altitude_m, users_xy, lo, hi).any(axis=-1)
+
+
+def shadowed_by_each(uav_xy: np.ndarray, altitude_m: float, users_xy: np.ndarray,
+                     lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """:func:`shadowed` per box, boxes given by corners ``lo``/``hi`` ``(M, 3)``: ``(N, K, M)``."""
+    uav_xy = np.asarray(uav_xy, dtype=float).reshape(-1, 2)
+    users_xy = np.asarray(users_xy, dtype=float).reshape(-1, 2)
     p0 = np.concatenate([uav_xy, np.full((len(uav_xy), 1), altitude_m)], axis=1)
     p1 = np.concatenate([users_xy, np.zeros((len(users_xy), 1))], axis=1)
     start = p0[:, None, None, :]                      # (N, 1, 1, 3)
@@ -59,7 +66,7 @@ def shadowed(uav_xy: np.ndarray, altitude_m: float, users_xy: np.ndarray,
     t_far = np.where(parallel, np.where(inside, np.inf, -np.inf), np.maximum(t_lo, t_hi))
     enter = np.maximum(t_near.max(axis=-1), 0.0)   # (N, K, M)
     leave = np.minimum(t_far.min(axis=-1), 1.0)
-    return (enter <= leave).any(axis=-1)
+    return enter <= leave
 
 
 def mean_snr(scenario: Scenario, uav_xy: np.ndarray) -> np.ndarray:

@@ -2,15 +2,19 @@
 # SPDX-License-Identifier: Apache-2.0
 """What a learner believes about the sum rate map, and when a mission contradicts it.
 
-The believed map is built in three layers, each explaining what the one before leaves:
+The believed map is built in layers, each explaining what the ones before leave:
 
 1. a map-wide cell-edge SNR offset (:meth:`RateBelief.fit_offset`): the nominal map as it
    would be at another SNR, the offset that best explains the measured point means;
 2. a share per nominal user (:meth:`RateBelief.fit_user_weights`): the sum rate is a sum
    over users, so a user who is not there (removed, moved away) is learned from the points
    near them and vanishes from the *whole* map, also where the UAV has not been;
-3. a local correction: a Gaussian process on ``log(measured / prior)`` over the grid
-   (buildings, users that were not on the map).
+3. optionally, buildings that are not on the map (:meth:`RateBelief.fit_buildings`):
+   less rate than the map where a box placed on the ground shadows the links that the
+   measurements say are lost, so that the shadow is believed in behind the box only,
+   also where the UAV has not been;
+4. a local correction: a Gaussian process on ``log(measured / prior)`` over the grid
+   (buildings not placed, users that were not on the map).
 """
 
 from __future__ import annotations
@@ -21,8 +25,13 @@ import math
 import numpy as np
 
 from uav_ls_rl.adapt.config import AdaptConfig
-from uav_ls_rl.channel import expected_rate
+from uav_ls_rl.channel import expected_rate, shadowed_by_each
 from uav_ls_rl.mission import MissionModel
+
+
+#: Grid points whose links are tested against every candidate box at once (bounds the
+#: temporary arrays of the slab test).
+BOX_TEST_POINTS = 16
 
 
 class CorrectedRates:
@@ -75,7 +84,7 @@ class RateBelief:
         # The nominal map per user as it would be at other cell-edge SNRs: (offsets, P, K).
         self.offsets_db = np.arange(cfg.offset_range_db[0], cfg.offset_range_db[1] + 0.5, 1.0)
         gain = 10.0 ** (self.offsets_db / 10.0)
-        snr = nominal.rates.snr
+        snr = self.offset_snr = nominal.rates.snr
         self.offset_user_maps = np.stack([
             expected_rate(snr * g, nominal.rates.fading, nominal.rates.rayleigh_sigma)
             for g in gain])
@@ -87,6 +96,10 @@ class RateBelief:
         self.user_evidence_margin = cfg.user_evidence_margin
         self.cautious_floor_prior = cfg.cautious_floor_prior
         self.user_min_points = cfg.user_min_points
+        self.buildings_most, self.building_cost = cfg.unmapped_buildings, cfg.building_cost
+        self.buildings: list[tuple[tuple[float, ...], tuple[float, ...]]] = []
+        if self.buildings_most:
+            self._init_buildings(nominal, cfg.building_candidates)
         users_m = np.asarray(nominal.scenario.users_m, dtype=float).reshape(-1, 2)
         self.user_precision = None
         if cfg.user_weight_sd > 0 and len(users_m):
@@ -186,7 +199,107 @@ class RateBelief:
                 weights = np.ones(users.shape[1])
         self.user_weights = weights
         self.prior = users @ self.user_weights
+        if self.buildings_most:
+            self.fit_buildings(seen, mean, var)
         return self.user_weights
+
+    def _init_buildings(self, nominal: MissionModel, candidates: int) -> None:
+        """Boxes an unmapped building may be: footprints on a half-cell raster, two sizes.
+
+        And two heights: below the UAV it shadows far links only, above it every link that
+        crosses its footprint.
+        """
+        scenario = nominal.scenario
+        cell, size = scenario.cell_m, scenario.size_m
+        steps = int(round(2 * size / cell)) + 1
+        stride = max(1, math.ceil(steps / math.sqrt(max(candidates, 1))))
+        ticks = np.linspace(0.0, size, steps)[::stride]
+        cx, cy = (a.ravel() for a in np.meshgrid(ticks, ticks))
+        lo, hi = [], []
+        for half in (0.3 * cell, 0.5 * cell):
+            for height in (0.75 * scenario.altitude_m, 2.0 * scenario.altitude_m):
+                lo.append(np.stack([cx - half, cy - half, np.zeros_like(cx)], axis=1))
+                hi.append(np.stack([cx + half, cy + half, np.full_like(cx, height)], axis=1))
+        self._box_lo, self._box_hi = np.concatenate(lo), np.concatenate(hi)
+        self._users_m = np.asarray(scenario.users_m, dtype=float).reshape(-1, 2)
+        self._points_m, self._altitude_m = nominal.points_m, scenario.altitude_m
+        self._known_blocked = nominal.rates.blocked
+        self._nlos_gain = scenario.nlos_factor
+        self._fading = (scenario.fading, scenario.rayleigh_sigma)
+        self._nlos_maps: dict[int, np.ndarray] = {}
+        self._blocked: dict[int, np.ndarray] = {}
+
+    def _blocked_at(self, points: np.ndarray) -> np.ndarray:
+        """Which links each candidate box shadows at ``points``: (n, K, B), once a point."""
+        new = [p for p in map(int, points) if p not in self._blocked]
+        for start in range(0, len(new), BOX_TEST_POINTS):
+            chunk = new[start:start + BOX_TEST_POINTS]
+            masks = shadowed_by_each(self._points_m[chunk], self._altitude_m, self._users_m,
+                                     self._box_lo, self._box_hi)
+            self._blocked.update(zip(chunk, masks))
+        return np.stack([self._blocked[int(p)] for p in points])
+
+    def _shadow_loss(self, index: int) -> np.ndarray:
+        """Per point and user, the rate a link loses when a building shadows it: (P, K)."""
+        if index not in self._nlos_maps:
+            gain = 10.0 ** (self.offsets_db[index] / 10.0)
+            nlos = expected_rate(self.offset_snr * gain * self._nlos_gain, *self._fading)
+            self._nlos_maps[index] = np.where(
+                self._known_blocked, 0.0, self.offset_user_maps[index] - nlos)
+        return self._nlos_maps[index]
+
+    def fit_buildings(self, seen: np.ndarray, mean: np.ndarray, var: np.ndarray) -> list:
+        """Buildings not on the map: the boxes whose shadows best explain the rate lost.
+
+        One box at a time, up to ``unmapped_buildings``, each the candidate whose shadow
+        best fits the means' relative errors (weighted as in the shares' fit), kept while
+        the fit gains more than ``building_cost``. Tried over the shares' map and over the
+        nominal map with every user there: lost links, or users partly gone, whichever
+        costs less with its prior. The map gains the shadows, behind the boxes only.
+        """
+        scale = self._share_scale(mean, var)
+        zero = int(np.argmin(np.abs(self.offsets_db)))
+        options = [(self.best_offset, self.user_weights)]
+        if self.best_offset != zero or not np.all(self.user_weights == 1.0):
+            options.append((zero, np.ones_like(self.user_weights)))
+        blocked_seen = self._blocked_at(seen)   # (n, K, B)
+        best = None
+        for index, weights in options:
+            loss = self._shadow_loss(index)[seen] * weights    # (n, K)
+            prior = self.offset_user_maps[index][seen] @ weights
+            lost = np.zeros(blocked_seen.shape[:2], dtype=bool)
+            cost = 0.5 * float(np.sum(((prior - mean) * scale) ** 2))
+            chosen = []
+            for _ in range(self.buildings_most):
+                union = blocked_seen | lost[:, :, None]
+                drop = np.einsum("nk,nkb->nb", loss, union)
+                costs = 0.5 * (((prior[:, None] - drop - mean[:, None])
+                                * scale[:, None]) ** 2).sum(axis=0)
+                pick = int(np.argmin(costs))
+                if costs[pick] + self.building_cost >= cost:
+                    break
+                cost, lost = float(costs[pick]), union[:, :, pick]
+                chosen.append(pick)
+            total = (cost + self.building_cost * len(chosen) + self._shares_prior_cost(weights)
+                     + 0.5 * (self.offsets_db[index] / self.offset_sd_db) ** 2)
+            if best is None or total < best[0]:
+                best = (total, index, weights, chosen)
+        _, index, weights, chosen = best
+        self.buildings = [(tuple(self._box_lo[b]), tuple(self._box_hi[b])) for b in chosen]
+        if chosen or index != self.best_offset or weights is not self.user_weights:
+            self.best_offset, self.user_weights = index, weights
+            lost = np.zeros(self._known_blocked.shape, dtype=bool)
+            if chosen:
+                lost = shadowed_by_each(self._points_m, self._altitude_m, self._users_m,
+                                        self._box_lo[chosen], self._box_hi[chosen]).any(-1)
+            self.prior = (self.offset_user_maps[index] - self._shadow_loss(index) * lost) @ weights
+        return self.buildings
+
+    def _shares_prior_cost(self, weights: np.ndarray) -> float:
+        """Minus the log prior of the user shares (correlated over ``user_group_m``)."""
+        if self.user_precision is None:
+            return 0.0
+        return 0.5 * float((weights - 1) @ self.user_precision @ (weights - 1))
 
     def _fit_shares(self, seen: np.ndarray, mean: np.ndarray, var: np.ndarray,
                     offsets: tuple[int, ...] | None = None) -> tuple[int, np.ndarray]:
@@ -205,7 +318,7 @@ class RateBelief:
                 gram = design.T @ design + self.user_precision
                 rhs = design.T @ target + self.user_precision.sum(axis=1)
                 weights = _box_least_squares(gram, rhs)
-                cost = 0.5 * (weights - 1) @ self.user_precision @ (weights - 1)
+                cost = self._shares_prior_cost(weights)
             cost += (0.5 * np.sum((design @ weights - target) ** 2)
                      + 0.5 * (self.offsets_db[index] / self.offset_sd_db) ** 2)
             if best is None or cost < best[0]:

@@ -45,6 +45,9 @@ class AdaptConfig:
     user_misfit_sd: float = 0.3      # relative misfit of a point mean in the users' fit
     user_evidence_margin: float = 0.2  # log odds for users gone over links shadowed
     user_min_points: int = 1         # users gone must show at this many points
+    unmapped_buildings: int = 0      # at most this many buildings not on the map, placed
+    building_candidates: int = 441   # ... from this many footprint centres at most
+    building_cost: float = 1.0       # ... the fit's cost of one building (log odds)
     beta: float = 0.5                # optimism: posterior deviations added when exploring
     explore_margin: float = 0.02     # explore only if optimism promises this much more
     noise_prior_samples: float = 4.0  # weight of the nominal fading variance per point
