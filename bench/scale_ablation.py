@@ -32,9 +32,9 @@ from uav_ls_rl.mission import MissionModel, MissionResult
 from uav_ls_rl.planner import optimal_mission
 from uav_ls_rl.scenario import load_scenario
 
-#: Variants: changes to the ``fine`` preset (DqnConfig fields). ``coarse_true_spots``
-#: changes the coarse stages (variants that share it share their coarse stages); the other
-#: fields only the last stage.
+#: Variants: changes to the ``fine`` preset (DqnConfig fields). ``coarse_true_spots`` and
+#: ``coarse_shift`` (:data:`COARSE_FIELDS`) change the coarse stages (variants that share
+#: them share their coarse stages); the other fields only the last stage.
 VARIANTS: dict[str, dict] = {
     # the coarse stages snap the landing spots to their points (the fine preset)
     "no_escape": {"coarse_true_spots": False, "stall_episodes": 0},
@@ -42,7 +42,21 @@ VARIANTS: dict[str, dict] = {
     # the coarse stages keep each landing spot's true position (coarse_true_spots: true)
     "true_spots": {"coarse_true_spots": True, "stall_episodes": 0},
     "true_spots_escape": {"coarse_true_spots": True, "stall_episodes": 400},
+    # the coarse grids' origin moved so that the landing spots are their points
+    "shift": {"coarse_shift": True, "stall_episodes": 0},
+    "shift_true_spots": {"coarse_shift": True, "coarse_true_spots": True, "stall_episodes": 0},
+    # ... and the last coarse grid's three candidates flown on the fine grid, the best kept
+    "shift_pick3": {"coarse_shift": True, "coarse_fine_attempts": 3, "stall_episodes": 0},
+    "pick3": {"coarse_fine_attempts": 3, "stall_episodes": 0},
 }
+#: The fields of a variant that change its coarse stages.
+COARSE_FIELDS = ("coarse_true_spots", "coarse_shift", "coarse_fine_attempts")
+
+
+def coarse_key(variant: str) -> tuple:
+    """The coarse-stage fields of ``variant`` (the fine preset's where it does not name them)."""
+    fine = dqn.preset("fine")
+    return tuple(VARIANTS[variant].get(name, getattr(fine, name)) for name in COARSE_FIELDS)
 
 
 def plan_summary(result: MissionResult) -> dict:
@@ -63,20 +77,19 @@ def one_seed(path: str, variants: list[str], seed: int, episodes: int,
     seconds count the coarse stages too.
     """
     rows = []
-    coarse_keys = sorted({VARIANTS[v].get("coarse_true_spots", False) for v in variants},
-                         reverse=True)
-    for true_spots in coarse_keys:
-        group = [v for v in variants if VARIANTS[v].get("coarse_true_spots", False) == true_spots]
-        rows += _one_coarse(path, group, seed, episodes, stop_ratio, true_spots, done)
+    for key in sorted({coarse_key(v) for v in variants}, reverse=True):
+        group = [v for v in variants if coarse_key(v) == key]
+        rows += _one_coarse(path, group, seed, episodes, stop_ratio,
+                            dict(zip(COARSE_FIELDS, key)), done)
     return rows
 
 
 def _one_coarse(path: str, variants: list[str], seed: int, episodes: int,
-                stop_ratio: float, true_spots: bool, done=None) -> list[dict]:
-    """The runs of ``variants``, which share the coarse stages of ``true_spots``."""
+                stop_ratio: float, coarse_fields: dict, done=None) -> list[dict]:
+    """The runs of ``variants``, which share the coarse stages of ``coarse_fields``."""
     model = MissionModel(load_scenario(path))
     optimal, _ = optimal_mission(model)
-    base = dataclasses.replace(dqn.preset("fine"), coarse_true_spots=true_spots)
+    base = dataclasses.replace(dqn.preset("fine"), **coarse_fields)
     state = dqn.new_state(model, base, seed)
     cpu0 = time.process_time()
 
@@ -90,7 +103,7 @@ def _one_coarse(path: str, variants: list[str], seed: int, episodes: int,
     seed_plan = dqn.greedy_mission(model, state.q_network, base.encoding, base.shield)
     coarse_cpu = time.process_time() - cpu0
     coarse = {"episodes": state.episodes, "env_steps": state.env_steps}
-    print(f"    coarse stages ({'true' if true_spots else 'snapped'} spots): {state.stages}, "
+    print(f"    coarse stages ({coarse_fields}): {state.stages}, "
           f"{coarse_cpu:.1f} CPU s; seed {plan_summary(seed_plan)} "
           f"{100 * seed_plan.ratio_to(optimal.collected_data):.2f}%", flush=True)
     rows = []

@@ -9,10 +9,10 @@ the grid (``grid_reward_scale``), a Q-network of the coarse grid is a Q-network 
 one, in the same units. So the ``fine`` preset trains the scenario on the paper's 11 x 11
 grid first (seconds), then on each finer grid up to the asked one, each stage starting
 from the weights of the one before; a seeded stage explores less and learns slower
-(:data:`SEEDED`). A coarse grid snaps the landing spots to its points or, with
-``coarse_true_spots``, keeps each at its true position
-(:class:`uav_ls_rl.coarse.CoarseMissionModel`: the coarse point nearest the spot stands for
-it, with the spot's rates and network input). Each seeded stage first flies its seed: a
+(:data:`SEEDED`). A coarse grid snaps the landing spots to its points; with ``coarse_shift`` its
+origin moves so that the spots are its points, with ``coarse_true_spots`` the coarse point
+nearest each spot stands for it, with the spot's rates and network input
+(:class:`uav_ls_rl.coarse.CoarseMissionModel`). Each seeded stage first flies its seed: a
 coarse stage whose seed already reaches :data:`STAGE_RATIO` is not trained (a row of 0
 missions), and the fine stage keeps the seed as its best weights until training beats it.
 
@@ -34,10 +34,11 @@ does not leave (``docs/training.md``). A resumed run starts the stall count afre
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 
 from uav_ls_rl import dqn
-from uav_ls_rl.coarse import CoarseMissionModel, coarse_scenario
+from uav_ls_rl.coarse import CoarseMissionModel, coarse_scenario, spot_offset
 from uav_ls_rl.errors import UserError
 from uav_ls_rl.mission import MissionModel
 from uav_ls_rl.planner import optimal_mission
@@ -191,17 +192,21 @@ def coarse_grids(grid: int, coarsest: int = COARSEST_GRID) -> list[int]:
         grids.insert(0, cells + 1)
 
 
-def coarse_model(scenario, grid: int, true_spots: bool = False) -> MissionModel:
-    """The ``grid``-point stage of ``scenario``: its spots at their true positions or snapped.
+def coarse_model(scenario, grid: int, true_spots: bool = False,
+                 shift: bool = False) -> MissionModel:
+    """The ``grid``-point stage of ``scenario``: its spots on a shifted grid, true or snapped.
 
-    ``true_spots`` (the ``coarse_true_spots`` of the configuration): the coarse point nearest
-    each landing spot stands for the spot, with its rates and input
-    (:class:`uav_ls_rl.coarse.CoarseMissionModel`); otherwise every position is snapped to
-    the coarse grid (:func:`uav_ls_rl.coarse.coarse_scenario`).
+    ``shift`` (the ``coarse_shift`` of the configuration): the grid's origin moves so that
+    the landing spots are its points (:func:`uav_ls_rl.coarse.spot_offset`). ``true_spots``
+    (``coarse_true_spots``): the coarse point nearest each spot that is not a point stands
+    for the spot, with its rates and input. Either builds a
+    :class:`uav_ls_rl.coarse.CoarseMissionModel`; with neither, every position is snapped
+    to the plain coarse grid (:func:`uav_ls_rl.coarse.coarse_scenario`).
     """
-    if true_spots:
-        return CoarseMissionModel(scenario, grid)
-    return MissionModel(coarse_scenario(scenario, grid))
+    if not (true_spots or shift):
+        return MissionModel(coarse_scenario(scenario, grid))
+    offset = spot_offset(scenario, grid) if shift else (0.0, 0.0)
+    return CoarseMissionModel(scenario, grid, offset, true_spots=true_spots)
 
 
 def seeded_config(cfg, grid: int):
@@ -228,24 +233,32 @@ def coarse_stages(model: MissionModel, cfg, state, *, time_limit_s=None, episode
         return seeded_config(cfg, model.n), time_limit_s, None
     weights = None
     wall_start = state.wall_s
-    for grid in coarse_grids(model.n):
+    grids = coarse_grids(model.n)
+    for grid in grids:
         stage_cfg = (dataclasses.replace(cfg, curriculum=False) if weights is None
                      else seeded_config(cfg, grid))
         try:
-            coarse = coarse_model(model.scenario, grid, cfg.coarse_true_spots)
+            coarse = coarse_model(model.scenario, grid, cfg.coarse_true_spots,
+                                  cfg.coarse_shift)
             optimal, _ = optimal_mission(coarse)
         except UserError:   # snapping made the coarse mission infeasible: skip the grid
             continue
+        picks = cfg.coarse_fine_attempts if grid == grids[-1] else 0
+        pick = _FinePick(model, cfg, state.q_network) if picks else None
         if weights is not None:   # the seed may fly this grid well already
             seed = dqn.greedy_mission(coarse, state.q_network, cfg.encoding, cfg.shield)
             ratio = seed.ratio_to(optimal.collected_data)
-            if ratio >= STAGE_RATIO:
+            if pick is not None:
+                pick.offer(weights, ratio >= STAGE_RATIO)
+            if ratio >= STAGE_RATIO and pick is None:
                 state.stages.append((grid, 0, 0, 0.0, ratio))
                 continue
         stage_wall = state.wall_s
         best = reason = None
         attempt_episodes = ATTEMPT_EPISODES if weights is None else SEEDED_ATTEMPT_EPISODES
         for _ in range(ATTEMPTS):
+            if pick is not None and pick.reached >= picks:
+                break
             budget = attempt_episodes if episodes is None else min(attempt_episodes,
                                                                    episodes - state.episodes)
             limit = None
@@ -267,14 +280,23 @@ def coarse_stages(model: MissionModel, cfg, state, *, time_limit_s=None, episode
             _count_stage(state, grid, sub)
             if best is None or sub.best_score > best.best_score:
                 best = sub
+            if pick is not None:
+                pick.offer(sub.best_state, reason == "ratio")
+                if reason == "ratio":
+                    continue
             if reason != "episodes":
                 break
-        if best is None:
+        if pick is not None and best is None and weights is not None:   # the seed was enough
+            state.stages.append((grid, 0, 0, 0.0, ratio))
+        if pick is not None and pick.weights is not None:
+            weights = pick.weights
+        elif best is None:
             break
-        weights = best.best_state
+        else:
+            weights = best.best_state
         state.q_network.load_state_dict(weights)
         state.target_network.load_state_dict(weights)
-        if reason not in ("ratio", "time", "episodes"):
+        if reason is not None and reason not in ("ratio", "time", "episodes"):
             return cfg, time_limit_s, reason
     if weights is None:
         return dataclasses.replace(cfg, curriculum=False), time_limit_s, None
@@ -284,6 +306,33 @@ def coarse_stages(model: MissionModel, cfg, state, *, time_limit_s=None, episode
     for group in state.optimizer.param_groups:
         group["lr"] = seeded.learning_rate
     return seeded, time_limit_s, None
+
+
+class _FinePick:
+    """The candidate seeds of the last coarse grid, each flown once on the asked grid.
+
+    Every candidate (the seed the stage started from, the best weights of each attempt) is
+    flown greedily on the fine ``model`` (expected rates, under the configuration's
+    shield); the one that collects the most there seeds the last stage. ``reached``
+    counts the candidates that reached the coarse grid's optimum.
+    """
+
+    def __init__(self, model: MissionModel, cfg, network):
+        self.model, self.cfg = model, cfg
+        self.network = copy.deepcopy(network)   # a scratch network of the same shape
+        self.weights, self.score, self.reached = None, float("-inf"), 0
+
+    def offer(self, weights, reached: bool) -> None:
+        """Fly ``weights`` on the fine grid; keep them if they fly it best so far."""
+        if weights is None:   # an attempt stopped before its first greedy check
+            return
+        self.network.load_state_dict(weights)
+        flown = dqn.greedy_mission(self.model, self.network, self.cfg.encoding,
+                                   self.cfg.shield)
+        score = flown.collected_data if flown.returned else -1.0
+        self.reached += int(reached)
+        if score > self.score:
+            self.weights, self.score = copy.deepcopy(weights), score
 
 
 def _stage_progress(progress, grid: int):

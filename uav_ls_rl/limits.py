@@ -202,6 +202,7 @@ TRAINING_INT_RANGES: dict[str, tuple[int, int]] = {
     "eval_every_episodes": (1, 10_000_000),
     "torch_threads": (1, 256),
     "stall_episodes": (0, 10_000_000),
+    "coarse_fine_attempts": (0, 6),
 }
 #: Largest reward of one step, in the trainer's units: n-step returns and Q-values of the
 #: longest mission stay far inside float32 (3.4e38).

@@ -71,6 +71,10 @@ class DqnConfig:
     curriculum: bool = False          # train coarser grids of the scenario first
     coarse_true_spots: bool = False   # curriculum's coarse grids: spots at true positions
     #                                   (False: snapped to the coarse points)
+    coarse_shift: bool = False        # curriculum's coarse grids: origin moved onto the spots
+    coarse_fine_attempts: int = 0     # last coarse grid: train until this many candidates
+    #                                   (its seed counts) reach its optimum, seed the asked
+    #                                   grid from the one that flies it best (0: off)
     off_grid_penalty: float = 0.0
     failed_return_penalty: float = 0.0
     landing_bonus: float = 0.0
