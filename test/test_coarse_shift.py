@@ -178,3 +178,16 @@ def test_the_trained_and_reported_scenario_and_optimum_are_the_fine_ones(tmp_pat
     assert meta["scenario"]["grid"] == SMALL_FINE["grid"]
     optimal, _ = optimal_mission(MissionModel(scenario_from_dict(SMALL_FINE)))
     assert meta["training"]["optimal_data"] == optimal.collected_data
+
+
+@pytest.mark.parametrize("name", ["paper_fig3_snr10", "paper_fig4_beta0.1"])
+def test_the_paper_scenarios_train_with_no_coarse_stage(name):
+    model = MissionModel(load_scenario(name))
+    assert model.n == 11 and dqn.auto_preset(model) == "default"
+    assert curriculum.coarse_grids(model.n) == []
+    # Even the fine preset with both options has no coarser grid to train there.
+    cfg = dataclasses.replace(dqn.FINE, coarse_shift=True, coarse_fine_attempts=3)
+    state = dqn.new_state(model, cfg, 0)
+    seeded, _, stopped = curriculum.coarse_stages(model, cfg, state, episodes=100)
+    assert stopped is None and state.stages == [] and state.episodes == 0
+    assert seeded == dataclasses.replace(cfg, curriculum=False)
