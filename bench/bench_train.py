@@ -15,6 +15,7 @@ on the paper's 10 dB scenario; then the raw speed of the batched environment.
     python bench/bench_train.py --scale --grids 41 --layouts city spread --seeds 0
     python bench/bench_train.py --scale --grids 41 --layouts bench/scale41/twin.yaml
     python bench/bench_train.py --scale --grids 41 --set coarse_true_spots=true
+    python bench/bench_train.py --scale --grids 41 --set coarse_shift=true
 
 The scale table trains the scenario files of ``bench/scale41/`` (five seeds each) and
 ``bench/scale81/`` (three seeds each), layouts the trainer was never tuned on, with the
@@ -181,7 +182,8 @@ def scale_table(grids: list[int], layouts: list[str] | None, seeds: list[int] | 
     skips the runs already made. After the rows, each grid's worst case: the slowest run,
     the most episodes and the lowest final ratio, and every run that missed the target.
     ``assignments``: ``--set`` changes of every run's preset (``coarse_true_spots: true``
-    trains the coarse stages with each landing spot at its true position).
+    trains the coarse stages with each landing spot at its true position,
+    ``coarse_shift: true`` on coarse grids shifted onto the spots).
     """
     import tempfile
 
