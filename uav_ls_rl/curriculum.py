@@ -227,7 +227,10 @@ def coarse_stages(model: MissionModel, cfg, state, *, time_limit_s=None, episode
 
     Returns ``(cfg, time_limit_s, stopped)``: the configuration and time left for the fine
     stage, and a reason to stop (``stopped``, from ``between_steps``) or None. A state that
-    has its stages already (a resumed run) only gets the seeded configuration back.
+    has its stages already (a resumed run) only gets the seeded configuration back. With
+    ``cfg.coarse_fine_attempts`` = k > 0 the last coarse grid trains (even from a seed that
+    already flies it well) until k candidates reach :data:`STAGE_RATIO`, its seed counting
+    as one, and the candidate that flies ``model`` best seeds it (:class:`_FinePick`).
     """
     if state.stages:
         return seeded_config(cfg, model.n), time_limit_s, None
