@@ -207,18 +207,19 @@ def first_mission_at(ratios, level: float):
 
 def run_one(pair: str, method: str, seed: int, missions: int, weights: Path,
             beta: float | None = None, replan: bool = True,
-            dicts: tuple[dict, dict] | None = None, probe: bool = True) -> dict:
+            dicts: tuple[dict, dict] | None = None, rule: dict | None = None) -> dict:
     """One adaptation run, scored like ``uav-ls-rl adapt --json``.
 
-    ``dicts``: the (nominal, true) scenario dictionaries (default: ``PAIRS[pair]``).
+    ``dicts``: the (nominal, true) scenario dictionaries (default: ``PAIRS[pair]``);
+    ``rule``: :class:`AdaptConfig` fields other than their defaults.
     """
     nominal_dict, true_dict = dicts if dicts is not None else PAIRS[pair]
     nominal, true = scenario_from_dict(nominal_dict), scenario_from_dict(true_dict)
     check_compatible(nominal, true)
     policy = QPolicy.load(weights, nominal)
     world = World(true, seed=seed)
-    cfg = AdaptConfig(method=method, seed=seed + 1, replan_in_mission=replan,
-                      probe_in_mission=probe)
+    cfg = AdaptConfig(**{**(rule or {}), "method": method, "seed": seed + 1,
+                         "replan_in_mission": replan})
     if beta is not None:
         cfg = dataclasses.replace(cfg, beta=beta)
     alone = make_learner(nominal, policy.network, policy.metadata,
@@ -285,24 +286,13 @@ def main() -> int:
     parser.add_argument("--missions", type=int, default=10)
     parser.add_argument("--no-replan", action="store_true",
                         help="no in-mission re-planning (between missions only)")
-    parser.add_argument("--probe", action="store_true",
-                        help="detours to measure a place within a mission (off by default)")
     parser.add_argument("--beta", type=float, help="optimism of the model-based methods")
     parser.add_argument("--first-mission-only", action="store_true",
                         help="only mission 1 with and without in-mission re-planning against "
                              "the nominal plan (no weights trained: mission 1 flies the plan)")
-    parser.add_argument("--replan-gap", type=int, metavar="STEPS",
-                        help="in-mission re-planning at most once per STEPS steps "
-                             "(AdaptConfig.replan_gap_steps; with --first-mission-only)")
-    parser.add_argument("--gap-on-change", action="store_true",
-                        help="count that gap only from a re-plan that changed the route "
-                             "(AdaptConfig.replan_gap_on_change; with --first-mission-only)")
-    parser.add_argument("--floor-prior", action="store_true",
-                        help="the cautious map not below the offset and shares' map "
-                             "(AdaptConfig.cautious_floor_prior; with --first-mission-only)")
     parser.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
-                        help="another AdaptConfig field of the in-mission rule, e.g. "
-                             "point_sd=1.0 (with --first-mission-only or --diagnose)")
+                        help="an AdaptConfig field other than its default, e.g. "
+                             "probe_in_mission=false or point_sd=0.5 (repeatable)")
     parser.add_argument("--diagnose", type=int, metavar="STEPS",
                         help="only the nominal route's first contradiction and the upper "
                              "bound of an immediate re-plan after each of its first STEPS "
@@ -328,9 +318,7 @@ def main() -> int:
             (args.write_pairs / f"{name}_nominal.yaml").write_text(yaml.safe_dump(nominal))
             (args.write_pairs / f"{name}_true.yaml").write_text(yaml.safe_dump(true))
         return 0
-    rule = {"replan_gap_on_change": args.gap_on_change, "cautious_floor_prior": args.floor_prior}
-    if args.replan_gap is not None:
-        rule["replan_gap_steps"] = args.replan_gap
+    rule = {}
     fields = {f.name for f in dataclasses.fields(AdaptConfig)}
     for item in args.set:
         key, _, value = item.partition("=")
@@ -340,7 +328,7 @@ def main() -> int:
     if args.diagnose:
         return diagnose(pairs, args.seeds[0], args.diagnose, rule)
     if args.first_mission_only:
-        return first_missions(pairs, args.seeds, probe=args.probe, rule=rule)
+        return first_missions(pairs, args.seeds, rule=rule)
     runs = []
     print("| pair | seed | nominal plan | nominal weights | mission 1 without re-planning | "
           "mission 1 | first mission >= 95% | missions | final kept network | kept - last "
@@ -352,8 +340,7 @@ def main() -> int:
         for method in args.methods:
             for seed in args.seeds:
                 run = run_one(pair, method, seed, args.missions, weights, args.beta,
-                              replan=not args.no_replan, dicts=(nominal, true),
-                              probe=args.probe)
+                              replan=not args.no_replan, dicts=(nominal, true), rule=rule)
                 runs.append(run)
                 print(_row(run), flush=True)
                 if args.json:
@@ -365,12 +352,10 @@ def main() -> int:
     return 0
 
 
-def first_missions(pairs: dict, seeds: list[int], probe: bool = True,
-                   rule: dict | None = None) -> int:
+def first_missions(pairs: dict, seeds: list[int], rule: dict | None = None) -> int:
     """Mission 1 only, per pair and seed: the plan of the prior, re-planned or not.
 
-    ``probe``: whether a re-plan may first fly to measure a place; ``rule``: other
-    :class:`AdaptConfig` fields of the in-mission rule.
+    ``rule``: :class:`AdaptConfig` fields other than their defaults.
     """
     print("| pair | nominal plan | mission 1 without re-planning | mission 1 with re-planning "
           "(per seed) | re-plans (per seed) |")
@@ -386,8 +371,8 @@ def first_missions(pairs: dict, seeds: list[int], probe: bool = True,
         for replan in (False, True):
             for seed in seeds:
                 learner = make_learner(nominal, network, {"encoding": "onehot"},
-                                       AdaptConfig(seed=seed + 1, replan_in_mission=replan,
-                                                   probe_in_mission=probe, **(rule or {})))
+                                       AdaptConfig(**{**(rule or {}), "seed": seed + 1,
+                                                      "replan_in_mission": replan}))
                 mission = fly_mission(World(true, seed=seed), learner.policy(), learner.observe)
                 flown[replan, seed] = (mission.ratio, learner.end_mission()["replans"])
         runs += [{"pair": pair, "ratios": [flown[True, s][0]], "nominal_plan_ratio": plan_ratio}

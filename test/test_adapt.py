@@ -154,13 +154,16 @@ def test_learner_sees_only_its_measurements():
         learner.end_mission()
         bounds.append(len(seen_steps))
     # Nothing reachable from the learner is the true world or its users and obstacles.
-    true_users = np.asarray(true.users_m, dtype=float)
+    hidden = [np.array([[o.x_m[0], o.y_m[0], o.x_m[1], o.y_m[1]] for o in true.obstacles])]
+    if true.users_m != nominal.users_m:
+        hidden.append(np.asarray(true.users_m, dtype=float))
     for obj in _reachable(learner):
         assert obj is not world and obj is not true and obj is not world.model
         if isinstance(obj, Scenario):
             assert obj.content_hash == nominal.content_hash
-        if isinstance(obj, np.ndarray) and obj.shape == true_users.shape:
-            assert not np.array_equal(obj, true_users)
+        for truth in hidden:
+            if isinstance(obj, np.ndarray) and obj.shape == truth.shape:
+                assert not np.array_equal(obj, truth)
     # What it learns is a function of the measured tuples alone: replaying them reproduces it.
     replay = make_learner(nominal, network, meta, AdaptConfig(seed=3))
     for k in range(2):
@@ -211,7 +214,9 @@ def test_users_layer_removes_users_gone_from_the_whole_map():
     gone["users_m"] = [[0, 400], [100, 400]]          # the two users by (300, 100) left
     truth = MissionModel(scenario_from_dict(gone)).rates.expected_sum_rate
     unseen = model.index_of([400, 100])               # never measured, by the users gone
-    beliefs = {sd: RateBelief(model, AdaptConfig(user_weight_sd=sd)) for sd in (0.0, 0.5)}
+    beliefs = {sd: RateBelief(model, AdaptConfig(user_weight_sd=sd, unmapped_buildings=0,
+                                                 user_min_points=1))
+               for sd in (0.0, 0.5)}   # the shares alone: a tall box on users is users gone
     path = [model.index_of([x, 0]) for x in range(0, 400, 100)]
     for belief in beliefs.values():
         belief.add(np.repeat(path, 20), np.repeat(truth[path], 20))

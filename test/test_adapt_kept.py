@@ -182,6 +182,10 @@ def test_plan_first_mission_flies_the_nominal_plan_from_the_start(tmp_path):
     assert flights[False] < 0.9                      # the untrained weights are not
 
 
+#: The two users by (300, 100), where the nominal plan rests, left.
+GONE = dict(copy.deepcopy(NOMINAL), name="tiny_two_spots_gone", users_m=[[0, 400], [100, 400]])
+
+
 def test_policy_node_learner_replans_within_the_mission_from_rates_as_they_arrive(tmp_path):
     nominal = scenario_from_dict(NOMINAL)
     policy = QPolicy.load(untrained_weights(tmp_path / "w.pt", nominal), nominal)
@@ -197,7 +201,7 @@ def test_policy_node_learner_replans_within_the_mission_from_rates_as_they_arriv
             online.measured(index - 1, rates[index - 1])   # answers trail their states
 
     online.new_mission()
-    flown = fly_mission(World(scenario_from_dict(TRUE), seed=0), act, measured)
+    flown = fly_mission(World(scenario_from_dict(GONE), seed=0), act, measured)
     fed_during = len(online.fed)
     online.end_mission(rates)
     online.thread.join()
@@ -207,5 +211,5 @@ def test_policy_node_learner_replans_within_the_mission_from_rates_as_they_arriv
     assert len(online.learner.measured[0]) == len(online.states) - 1
     # The re-plans were flown: the mission left the nominal plan's route.
     _, plan = optimal_mission(MissionModel(nominal))
-    nominal_route = fly_mission(World(scenario_from_dict(TRUE), seed=0), plan.best_action)
+    nominal_route = fly_mission(World(scenario_from_dict(GONE), seed=0), plan.best_action)
     assert flown.result.returned and flown.result.actions != nominal_route.result.actions

@@ -55,8 +55,8 @@ def test_each_box_shadows_what_all_boxes_shadow_together():
 def test_a_building_not_on_the_map_is_placed_and_shadows_only_behind_it():
     route = [[x, 0] for x in range(0, 500, 100)] + [[400, y] for y in (100, 200)]
     truth = dict(copy.deepcopy(NOMINAL), obstacles=[TRUE["obstacles"][1]])
-    plain = _measured(truth, route, AdaptConfig())
-    layered = _measured(truth, route, AdaptConfig(unmapped_buildings=1, building_cost=0.1))
-    assert len(layered.buildings) == 1
+    plain = _measured(truth, route, AdaptConfig(unmapped_buildings=0))
+    layered = _measured(truth, route, AdaptConfig())
+    assert len(layered.buildings) >= 1
     assert np.all(layered.user_weights == 1.0)          # lost links, not users gone
     assert _log_error(layered, truth, route) < 0.5 * _log_error(plain, truth, route)

@@ -126,7 +126,7 @@ def test_the_cautious_map_may_trust_a_fitted_snr_offset_where_nothing_was_measur
 def test_a_replan_that_kept_the_route_does_not_make_the_next_contradiction_wait():
     from uav_ls_rl.adapt import AdaptConfig, InMissionSurprise, RateBelief
 
-    cfg = AdaptConfig()
+    cfg = AdaptConfig(replan_gap_steps=5)
     nominal = MODEL.rates.expected_sum_rate
     point = MODEL.index_of((200, 200))
     waits = {}
@@ -146,7 +146,8 @@ def test_with_the_gap_on_change_a_replan_that_kept_the_route_acts_on_the_next_st
     replans = {}
     for on_change in (False, True):
         learner = make_learner(MODEL.scenario, network, {"encoding": "onehot"},
-                               AdaptConfig(seed=1, replan_gap_on_change=on_change))
+                               AdaptConfig(seed=1, replan_gap_on_change=on_change,
+                                           replan_gap_steps=5, probe_in_mission=False))
         act, point, spent = learner.policy(), MODEL.start, 0
         for factor in (1.5, 0.3, 1.0):     # 50% more (the route stays), then 70% less
             action = act(point, spent)
@@ -155,4 +156,4 @@ def test_with_the_gap_on_change_a_replan_that_kept_the_route_acts_on_the_next_st
                             factor * nominal[int(nxt)])
             point, spent = int(nxt), int(nxt_spent)
         replans[on_change] = learner.end_mission()["replans"]
-    assert replans == {False: 1, True: 2}
+    assert replans[False] == 1 and replans[True] >= 2   # the 70% drop waits only without

@@ -29,6 +29,8 @@ from uav_ls_rl.channel import expected_rate, shadowed_by_each
 from uav_ls_rl.mission import MissionModel
 
 
+#: Candidate boxes whose shadows are averaged for a building's uncertain place.
+BOX_AVERAGE = 64
 #: Grid points whose links are tested against every candidate box at once (bounds the
 #: temporary arrays of the slab test).
 BOX_TEST_POINTS = 16
@@ -117,13 +119,13 @@ class RateBelief:
         self.prior_samples = cfg.noise_prior_samples
         self.nugget = cfg.misfit_sd ** 2
         self.signal_var = cfg.prior_sd ** 2 + cfg.level_sd ** 2 + cfg.point_sd ** 2
+        self.point_var = cfg.point_sd ** 2
         dist_sq = ((nominal.points_m[:, None, :] - nominal.points_m[None, :, :]) ** 2).sum(-1)
         length_m = cfg.length_cells * nominal.scenario.cell_m
-        # A map-wide level, changes over about a cell (a moved user), and one point's own
-        # (a building under the UAV blocks every link there, not its neighbours').
+        # A map-wide level and changes over about a cell (a moved user); one point's own
+        # part is added where a point is measured below the nominal map (:meth:`_own_var`).
         self.kernel = (cfg.level_sd ** 2
                        + cfg.prior_sd ** 2 * np.exp(-dist_sq / (2.0 * length_m ** 2)))
-        self.kernel[np.diag_indices(nominal.num_points)] += cfg.point_sd ** 2
         self.count = np.zeros(nominal.num_points)
         self.total = np.zeros(nominal.num_points)
         self.total_sq = np.zeros(nominal.num_points)
@@ -227,7 +229,8 @@ class RateBelief:
         self._nlos_gain = scenario.nlos_factor
         self._fading = (scenario.fading, scenario.rayleigh_sigma)
         self._nlos_maps: dict[int, np.ndarray] = {}
-        self._blocked: dict[int, np.ndarray] = {}
+        self._blocked: dict[int, np.ndarray] = {}      # point -> (K, B) links shadowed
+        self._box_masks: dict[int, np.ndarray] = {}    # box -> (P, K) links shadowed
 
     def _blocked_at(self, points: np.ndarray) -> np.ndarray:
         """Which links each candidate box shadows at ``points``: (n, K, B), once a point."""
@@ -238,6 +241,16 @@ class RateBelief:
                                      self._box_lo, self._box_hi)
             self._blocked.update(zip(chunk, masks))
         return np.stack([self._blocked[int(p)] for p in points])
+
+    def _box_shadow(self, box: int) -> np.ndarray:
+        """The links box ``box`` shadows at every grid point: (P, K), computed once a box."""
+        if box not in self._box_masks:
+            step = BOX_TEST_POINTS * len(self._box_lo)   # as many pairs as one chunk above
+            self._box_masks[box] = np.concatenate([
+                shadowed_by_each(self._points_m[start:start + step], self._altitude_m,
+                                 self._users_m, self._box_lo[[box]], self._box_hi[[box]])[..., 0]
+                for start in range(0, len(self._points_m), step)])
+        return self._box_masks[box]
 
     def _shadow_loss(self, index: int) -> np.ndarray:
         """Per point and user, the rate a link loses when a building shadows it: (P, K)."""
@@ -269,7 +282,7 @@ class RateBelief:
             prior = self.offset_user_maps[index][seen] @ weights
             lost = np.zeros(blocked_seen.shape[:2], dtype=bool)
             cost = 0.5 * float(np.sum(((prior - mean) * scale) ** 2))
-            chosen = []
+            chosen, last_costs = [], None
             for _ in range(self.buildings_most):
                 union = blocked_seen | lost[:, :, None]
                 drop = np.einsum("nk,nkb->nb", loss, union)
@@ -278,22 +291,39 @@ class RateBelief:
                 pick = int(np.argmin(costs))
                 if costs[pick] + self.building_cost >= cost:
                     break
-                cost, lost = float(costs[pick]), union[:, :, pick]
+                cost, lost, last_costs = float(costs[pick]), union[:, :, pick], costs
                 chosen.append(pick)
             total = (cost + self.building_cost * len(chosen) + self._shares_prior_cost(weights)
                      + 0.5 * (self.offsets_db[index] / self.offset_sd_db) ** 2)
             if best is None or total < best[0]:
-                best = (total, index, weights, chosen)
-        _, index, weights, chosen = best
+                best = (total, index, weights, chosen, last_costs)
+        _, index, weights, chosen, last_costs = best
         self.buildings = [(tuple(self._box_lo[b]), tuple(self._box_hi[b])) for b in chosen]
         if chosen or index != self.best_offset or weights is not self.user_weights:
             self.best_offset, self.user_weights = index, weights
-            lost = np.zeros(self._known_blocked.shape, dtype=bool)
+            lost = np.zeros(self._known_blocked.shape)
             if chosen:
-                lost = shadowed_by_each(self._points_m, self._altitude_m, self._users_m,
-                                        self._box_lo[chosen], self._box_hi[chosen]).any(-1)
+                lost = self._lost_links(chosen, last_costs)
             self.prior = (self.offset_user_maps[index] - self._shadow_loss(index) * lost) @ weights
         return self.buildings
+
+    def _lost_links(self, chosen: list[int], last_costs: np.ndarray) -> np.ndarray:
+        """Per point and user, the chance that a link is shadowed by the boxes found: (P, K).
+
+        The boxes before the last are taken as found; the last one's place is uncertain
+        (many boxes shadow a few measured links alike), so its shadow is averaged over the
+        candidates, each weighted by the likelihood of its fit (the best
+        :data:`BOX_AVERAGE` of them).
+        """
+        found = np.zeros(self._known_blocked.shape, dtype=bool)
+        for box in chosen[:-1]:
+            found |= self._box_shadow(box)
+        last = np.argsort(last_costs)[:BOX_AVERAGE]
+        odds = np.exp(-(last_costs[last] - last_costs[last[0]]))
+        lost = np.zeros(found.shape)
+        for box, weight in zip(last, odds / odds.sum()):
+            lost += weight * (found | self._box_shadow(int(box)))
+        return lost
 
     def _shares_prior_cost(self, weights: np.ndarray) -> float:
         """Minus the log prior of the user shares (correlated over ``user_group_m``)."""
@@ -338,14 +368,24 @@ class RateBelief:
         ``user_evidence_margin``): a building shadows a few points, which the correction
         alone explains more cheaply than shares that lower every point near the user.
         """
-        factor = self._correction_factor(seen, var)
+        factor = self._correction_factor(seen, mean, var)
         return (self._correction_cost(factor, mean, seen, users @ weights)
                 <= self._correction_cost(factor, mean, seen, users.sum(axis=1))
                 + self.user_evidence_margin)
 
-    def _correction_factor(self, seen: np.ndarray, var: np.ndarray) -> np.ndarray:
+    def _own_var(self, seen: np.ndarray, mean: np.ndarray) -> np.ndarray:
+        """Variance of each visited point's own part: ``point_sd``, where it measured less.
+
+        A building under the UAV blocks every link there, not its neighbours'; nothing
+        raises one point's rates alone, so a rise spreads as a local change.
+        """
+        return np.where(mean < self.nominal_rate[seen], self.point_var, 0.0)
+
+    def _correction_factor(self, seen: np.ndarray, mean: np.ndarray,
+                           var: np.ndarray) -> np.ndarray:
         """Cholesky factor of the local correction's covariance at the visited points."""
-        return np.linalg.cholesky(self.kernel[np.ix_(seen, seen)] + np.diag(var))
+        return np.linalg.cholesky(self.kernel[np.ix_(seen, seen)]
+                                  + np.diag(var + self._own_var(seen, mean)))
 
     def _whitened(self, factor: np.ndarray, mean: np.ndarray, seen: np.ndarray,
                   prior: np.ndarray) -> np.ndarray:
@@ -369,11 +409,15 @@ class RateBelief:
             return np.zeros_like(self.prior), np.full_like(self.prior,
                                                            math.sqrt(self.signal_var))
         mean, var = self._point_stats(seen)
-        cross = self.kernel[:, seen]
-        factor = self._correction_factor(seen, var)
+        own = self._own_var(seen, mean)
+        cross = self.kernel[:, seen].copy()
+        cross[seen, np.arange(len(seen))] += own
+        signal_var = np.full(len(self.prior), self.signal_var)
+        signal_var[seen] -= self.point_var - own   # a rise measured has no part of its own
+        factor = self._correction_factor(seen, mean, var)
         alpha = np.linalg.solve(factor.T, self._whitened(factor, mean, seen, self.prior))
         half = np.linalg.solve(factor, cross.T)
-        var_post = np.maximum(self.signal_var - (half ** 2).sum(axis=0), 0.0)
+        var_post = np.maximum(signal_var - (half ** 2).sum(axis=0), 0.0)
         return cross @ alpha, np.sqrt(var_post)
 
     def rate_map(self, optimism: float = 0.0) -> np.ndarray:
