@@ -9,10 +9,10 @@ The believed map is built in layers, each explaining what the ones before leave:
 2. a share per nominal user (:meth:`RateBelief.fit_user_weights`): the sum rate is a sum
    over users, so a user who is not there (removed, moved away) is learned from the points
    near them and vanishes from the *whole* map, also where the UAV has not been;
-3. optionally, buildings that are not on the map (:meth:`RateBelief.fit_buildings`):
-   less rate than the map where a box placed on the ground shadows the links that the
-   measurements say are lost, so that the shadow is believed in behind the box only,
-   also where the UAV has not been;
+3. buildings that are not on the map (:meth:`RateBelief.fit_buildings`): less rate than
+   the map where a box placed on the ground shadows the links that the measurements say
+   are lost, so that the shadow is believed in behind the box only, also where the UAV
+   has not been;
 4. a local correction: a Gaussian process on ``log(measured / prior)`` over the grid
    (buildings not placed, users that were not on the map).
 """
