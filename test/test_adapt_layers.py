@@ -16,7 +16,7 @@ from test_adapt import NOMINAL, TRUE
 from uav_ls_rl.adapt import AdaptConfig, RateBelief
 from uav_ls_rl.channel import shadowed, shadowed_by_each
 from uav_ls_rl.mission import MissionModel
-from uav_ls_rl.scenario import load_scenario, scenario_from_dict
+from uav_ls_rl.scenario import scenario_from_dict
 
 MODEL = MissionModel(scenario_from_dict(NOMINAL))   # 5 x 5, users by (300, 100), (100, 400)
 
@@ -39,15 +39,15 @@ def _log_error(belief: RateBelief, truth: dict, route_m: list) -> float:
 
 
 def test_each_box_shadows_what_all_boxes_shadow_together():
-    scenario = load_scenario("paper_fig3_snr10")
+    altitude_m = MODEL.scenario.altitude_m
     truth = scenario_from_dict(TRUE)
     points = MODEL.points_m
     users = np.asarray(truth.users_m, dtype=float)
     lo = np.array([[o.x_m[0], o.y_m[0], 0.0] for o in truth.obstacles])
     hi = np.array([[o.x_m[1], o.y_m[1], o.height_m] for o in truth.obstacles])
-    each = shadowed_by_each(points, scenario.altitude_m, users, lo, hi)
+    each = shadowed_by_each(points, altitude_m, users, lo, hi)
     assert each.shape == (len(points), len(users), 2)
-    assert np.array_equal(each.any(axis=-1), shadowed(points, scenario.altitude_m, users,
+    assert np.array_equal(each.any(axis=-1), shadowed(points, altitude_m, users,
                                                       truth.obstacles))
     assert each[..., 0].any() and each[..., 1].any() and not np.array_equal(*each.T)
 

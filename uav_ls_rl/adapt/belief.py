@@ -91,18 +91,19 @@ class RateBelief:
             expected_rate(snr * g, nominal.rates.fading, nominal.rates.rayleigh_sigma)
             for g in gain])
         self.offset_maps = self.offset_user_maps.sum(axis=2)
-        self.best_offset = int(np.argmin(np.abs(self.offsets_db)))
+        self.best_offset = self.zero_offset = int(np.argmin(np.abs(self.offsets_db)))
         self.user_weights = np.ones(self.offset_user_maps.shape[2])
         self.offset_sd_db = cfg.offset_sd_db
         self.user_misfit_var = cfg.user_misfit_sd ** 2
         self.user_evidence_margin = cfg.user_evidence_margin
         self.cautious_floor_prior = cfg.cautious_floor_prior
         self.user_min_points = cfg.user_min_points
+        users_m = self._users_m = np.asarray(nominal.scenario.users_m,
+                                             dtype=float).reshape(-1, 2)
         self.buildings_most, self.building_cost = cfg.unmapped_buildings, cfg.building_cost
         self.buildings: list[tuple[tuple[float, ...], tuple[float, ...]]] = []
         if self.buildings_most:
             self._init_buildings(nominal, cfg.building_candidates)
-        users_m = np.asarray(nominal.scenario.users_m, dtype=float).reshape(-1, 2)
         self.user_precision = None
         if cfg.user_weight_sd > 0 and len(users_m):
             dist_sq = ((users_m[:, None, :] - users_m[None, :, :]) ** 2).sum(-1)
@@ -223,7 +224,6 @@ class RateBelief:
                 lo.append(np.stack([cx - half, cy - half, np.zeros_like(cx)], axis=1))
                 hi.append(np.stack([cx + half, cy + half, np.full_like(cx, height)], axis=1))
         self._box_lo, self._box_hi = np.concatenate(lo), np.concatenate(hi)
-        self._users_m = np.asarray(scenario.users_m, dtype=float).reshape(-1, 2)
         self._points_m, self._altitude_m = nominal.points_m, scenario.altitude_m
         self._known_blocked = nominal.rates.blocked
         self._nlos_gain = scenario.nlos_factor
@@ -271,10 +271,9 @@ class RateBelief:
         costs less with its prior. The map gains the shadows, behind the boxes only.
         """
         scale = self._share_scale(mean, var)
-        zero = int(np.argmin(np.abs(self.offsets_db)))
         options = [(self.best_offset, self.user_weights)]
-        if self.best_offset != zero or not np.all(self.user_weights == 1.0):
-            options.append((zero, np.ones_like(self.user_weights)))
+        if self.best_offset != self.zero_offset or not np.all(self.user_weights == 1.0):
+            options.append((self.zero_offset, np.ones_like(self.user_weights)))
         blocked_seen = self._blocked_at(seen)   # (n, K, B)
         best = None
         for index, weights in options:
@@ -294,7 +293,7 @@ class RateBelief:
                 cost, lost, last_costs = float(costs[pick]), union[:, :, pick], costs
                 chosen.append(pick)
             total = (cost + self.building_cost * len(chosen) + self._shares_prior_cost(weights)
-                     + 0.5 * (self.offsets_db[index] / self.offset_sd_db) ** 2)
+                     + self._offset_prior_cost(index))
             if best is None or total < best[0]:
                 best = (total, index, weights, chosen, last_costs)
         _, index, weights, chosen, last_costs = best
@@ -337,8 +336,7 @@ class RateBelief:
         scale = self._share_scale(mean, var)
         target = mean * scale
         best = None
-        zero = int(np.argmin(np.abs(self.offsets_db)))
-        for index in offsets or dict.fromkeys((zero, self.best_offset)):
+        for index in offsets or dict.fromkeys((self.zero_offset, self.best_offset)):
             users = self.offset_user_maps[index]
             design = users[seen] * scale[:, None]
             if self.user_precision is None:
@@ -350,10 +348,14 @@ class RateBelief:
                 weights = _box_least_squares(gram, rhs)
                 cost = self._shares_prior_cost(weights)
             cost += (0.5 * np.sum((design @ weights - target) ** 2)
-                     + 0.5 * (self.offsets_db[index] / self.offset_sd_db) ** 2)
+                     + self._offset_prior_cost(index))
             if best is None or cost < best[0]:
                 best = (cost, index, weights)
         return best[1], best[2]
+
+    def _offset_prior_cost(self, index: int) -> float:
+        """Minus the log prior of the cell-edge SNR offset ``offsets_db[index]``."""
+        return 0.5 * float(self.offsets_db[index] / self.offset_sd_db) ** 2
 
     def _share_scale(self, mean: np.ndarray, var: np.ndarray) -> np.ndarray:
         """Weights that make the shares' residuals relative errors, with at least the misfit."""

@@ -79,10 +79,10 @@ class CommandGate:
         if self.cmd_pub.get_subscription_count() < self.min_subscribers:
             return False
         matched = self.answer_sub.get_publisher_count()
-        if matched == 0 or matched < self.node.count_publishers(self.answer_sub.topic_name):
+        listed = self.node.count_publishers(self.answer_sub.topic_name)
+        if matched == 0 or matched < listed:
             if time.monotonic() - self.first_state < self.channel_wait_s:
                 return False   # every answerer the graph lists must be heard from step 1
-            listed = self.node.count_publishers(self.answer_sub.topic_name)
             if matched == 0:
                 self.node.get_logger().warn("no channel answers on step_sum_rate: collected "
                                             "data is not tallied")
