@@ -58,8 +58,18 @@ def _adapted(policy: QPolicy, missions: int = 2, **cfg) -> tuple[Learner, World,
     return learner, world, flown
 
 
+def test_the_warm_fit_with_its_hinge_flies_the_moved_plan(trained):
+    learner, world, flown = _adapted(trained)
+    check = learner.kept_check
+    assert check.stages[0]["share"] < 0.9      # the trained weights fly the old plan
+    assert check.within_tolerance and check.stages[-1]["stage"] == "warm"
+    assert fly_expected(world, learner.final_policy()).ratio >= 0.95
+
+
 def test_a_fit_that_does_not_converge_at_first_goes_on_until_it_flies_the_plan(trained):
-    learner, world, flown = _adapted(trained, fit_steps=1000, keep_tolerance=0.005)
+    # Without the hinge on the plan's action, the warm start does not get there.
+    learner, world, flown = _adapted(trained, fit_steps=1000, keep_tolerance=0.005,
+                                     margin_weight=0.0)
     assert flown[-1].ratio >= 0.95            # the missions have learned the moved cluster
     check = learner.kept_check
     start, warm = check.stages[0], check.stages[1]

@@ -58,6 +58,7 @@ class AdaptConfig:
     fit_target: float = 0.998        # a fit stage stops once the net flies this share
     keep_tolerance: float = 0.01     # the kept net must fly within this of the plan
     advantage_weight: float = 10.0   # weight of the plan's advantages in the last fit stage
+    margin_weight: float = 10.0      # weight of the hinge on the plan's action's lead
     fit_stages: tuple[str, ...] = STAGES   # fit stages tried until the kept net flies the plan
     replan_in_mission: bool = True   # re-plan mid-mission on measurements the belief denies
     replan_z: float = 3.0            # ... beyond this many fading deviations (log rate)

@@ -36,6 +36,10 @@ STAGES = ("warm", "fresh", "advantage")
 REFERENCE_STATES = 121 * 349
 #: Greedy checks are flown every this many gradient steps.
 CHECK_EVERY = 250
+#: A stage ends after this many checks in a row without a better greedy mission.
+PATIENCE_CHECKS = 6
+#: The lead the hinge asks of the plan's action, as a share of the largest target Q-value.
+MARGIN = 0.01
 
 
 @dataclass
@@ -89,9 +93,16 @@ def fit_budget(model: MissionModel, levels: int, base_steps: int) -> int:
 
 
 def greedy_share(model: MissionModel, network: QNetwork, metadata: dict[str, Any],
-                 plan_data: float) -> tuple[float, float, bool]:
-    """The network's greedy mission under the shield on ``model``: share, data, returned."""
-    result = fly(model, QPolicy(network, model, metadata).act)
+                 plan_data: float, visited: list[tuple[int, int]] | None = None,
+                 ) -> tuple[float, float, bool]:
+    """The network's greedy mission under the shield on ``model``: share, data, returned.
+
+    ``visited``, if given, receives the mission's states ``(point, spent)``.
+    """
+    def record(point, spent, action, next_point, next_spent):
+        visited.append((point, spent))
+    result = fly(model, QPolicy(network, model, metadata).act,
+                 observe=record if visited is not None else None)
     share = result.collected_data / plan_data if result.returned and plan_data > 0 else 0.0
     return share, float(result.collected_data), bool(result.returned)
 
@@ -109,48 +120,87 @@ class PlanTargets:
         path_spent = np.concatenate([[0], np.cumsum(
             model.step_cost[self.path_points, flown.actions])[:-1]])
         self.path_level = np.searchsorted(plan.levels, path_spent)
+        self.points = model.num_points
+        self.flown_level = np.empty(0, dtype=np.int64)   # level * points + point
         self.target = torch.from_numpy(np.where(valid, q_all, 0.0).astype(np.float32))
         self.valid = torch.from_numpy(valid)
         self.best = torch.from_numpy(plan.action.astype(np.int64))
 
-    def batch(self, rng: np.random.Generator, size: int) -> tuple[np.ndarray, np.ndarray]:
-        """Half uniform over the feasible states, half on the plan's own path."""
-        half = size // 2
-        pick = rng.integers(0, len(self.level_idx), size=half)
-        on_path = rng.integers(0, len(self.path_level), size=size - half)
-        return (np.concatenate([self.level_idx[pick], self.path_level[on_path]]),
-                np.concatenate([self.point_idx[pick], self.path_points[on_path]]))
+    def add_visited(self, visited: list[tuple[int, int]]) -> None:
+        """Keep the states a network's greedy mission flew (where its errors matter)."""
+        points, spent = np.array(visited, dtype=np.int64).reshape(-1, 2).T
+        levels = np.searchsorted(self.levels, spent)
+        self.flown_level = np.unique(np.concatenate([self.flown_level, levels * self.points
+                                                     + points]))
+
+    def batch(self, rng: np.random.Generator, size: int) -> tuple[np.ndarray, np.ndarray, int]:
+        """Uniform over the feasible states, then the plan's path and the networks' flights.
+
+        Returns the levels, the points, and where the uniform part ends.
+        """
+        share = 3 if len(self.flown_level) else 2
+        uniform = size // share
+        pick = rng.integers(0, len(self.level_idx), size=uniform)
+        on_path = rng.integers(0, len(self.path_level), size=size // share)
+        levels = [self.level_idx[pick], self.path_level[on_path]]
+        points = [self.point_idx[pick], self.path_points[on_path]]
+        if len(self.flown_level):
+            flown = self.flown_level[rng.integers(0, len(self.flown_level),
+                                                  size=size - uniform - len(on_path))]
+            levels.append(flown // self.points)
+            points.append(flown % self.points)
+        return np.concatenate(levels), np.concatenate(points), uniform
 
 
 def regress(network: QNetwork, targets: PlanTargets, encode, rng: np.random.Generator, *,
-            steps: int, lr: float, batch: int, advantage_weight: float,
-            stop: Callable[[QNetwork], float], stop_share: float) -> tuple[dict, float, int]:
+            steps: int, lr: float, batch: int, advantage_weight: float, margin_weight: float,
+            stop: Callable[[QNetwork, list], float], stop_share: float,
+            ) -> tuple[dict, float, int]:
     """Regress ``network`` onto the plan's Q-values (plus advantages if weighted).
 
-    ``stop(network)`` is the greedy share, checked every :data:`CHECK_EVERY` steps; returns
-    the best weights seen, their share and the steps taken.
+    On the plan's path and on the states the network's own greedy missions flew, a hinge
+    (weighted ``margin_weight``) asks the plan's action to lead every worse one by its
+    true gap, up to :data:`MARGIN` of the largest target: the greedy mission follows the
+    ordering of the actions, which a small regression error can flip where gaps are small.
+    ``stop(network, visited)`` is the greedy share, checked every :data:`CHECK_EVERY` steps,
+    filling ``visited`` with the states flown; the stage ends at ``stop_share``, after
+    ``steps``, or after :data:`PATIENCE_CHECKS` checks without a better mission (weights
+    that resist the new plan); returns the best weights seen, their share and the steps
+    taken.
     """
     optimizer = torch.optim.Adam(network.parameters(), lr=lr)
     best, best_share = q_state(network), -math.inf
-    step = 0
+    margin = MARGIN * float(targets.target.abs().max())
+    step = since_better = 0
     for step in range(steps + 1):
         if step % CHECK_EVERY == 0:
-            share = stop(network)
+            visited: list[tuple[int, int]] = []
+            share = stop(network, visited)
+            if margin_weight > 0:
+                targets.add_visited(visited)
+            since_better += 1
             if share > best_share:
-                best, best_share = q_state(network), share
-            if share >= stop_share or step == steps:
+                best, best_share, since_better = q_state(network), share, 0
+            if share >= stop_share or step == steps or since_better > PATIENCE_CHECKS:
                 break
-        levels, points = targets.batch(rng, batch)
+        levels, points, uniform = targets.batch(rng, batch)
         q = network(encode(points, targets.levels[levels]))
         mask = targets.valid[levels, points]
         goal = targets.target[levels, points]
         loss = ((q - goal)[mask] ** 2).mean()
+        best_action = targets.best[levels, points][:, None]
         if advantage_weight > 0:
             # The gap of every action to the plan's own, whose sign the greedy mission uses.
-            best_action = targets.best[levels, points][:, None]
             gap = q - q.gather(1, best_action)
             goal_gap = goal - goal.gather(1, best_action)
             loss = loss + advantage_weight * ((gap - goal_gap)[mask] ** 2).mean()
+        if margin_weight > 0:
+            q_lead = (q.gather(1, best_action) - q)[uniform:]
+            goal_lead = (goal.gather(1, best_action) - goal)[uniform:]
+            worse = mask[uniform:] & (goal_lead > 0)
+            shortfall = torch.relu(torch.clamp(goal_lead, max=margin) - q_lead)[worse]
+            if shortfall.numel():
+                loss = loss + margin_weight * (shortfall ** 2).mean()
         optimizer.zero_grad(set_to_none=True)
         loss.backward()
         optimizer.step()
@@ -167,6 +217,7 @@ class FitSettings:
     stop_share: float = 0.998
     tolerance: float = 0.01
     advantage_weight: float = 10.0
+    margin_weight: float = 10.0
     stages: tuple[str, ...] = STAGES
 
 
@@ -184,8 +235,8 @@ def fit_to_plan(model: MissionModel, network: QNetwork, plan: OptimalPlan,
     """
     plan_data = plan.optimal_data
 
-    def share_of(net: QNetwork) -> float:
-        return greedy_share(model, net, metadata, plan_data)[0]
+    def share_of(net: QNetwork, visited: list | None = None) -> float:
+        return greedy_share(model, net, metadata, plan_data, visited)[0]
 
     stages: list[dict[str, Any]] = []
     best_state, best_share = q_state(network), share_of(network)
@@ -214,7 +265,7 @@ def fit_to_plan(model: MissionModel, network: QNetwork, plan: OptimalPlan,
             trainee, targets, encode, rng, steps=budget * (2 if name == "fresh" else 1),
             lr=settings.lr, batch=settings.batch,
             advantage_weight=settings.advantage_weight if name == "advantage" else 0.0,
-            stop=share_of, stop_share=settings.stop_share)
+            margin_weight=settings.margin_weight, stop=share_of, stop_share=settings.stop_share)
         stages.append({"stage": name, "steps": steps, "share": share})
         if share > best_share:
             best_state, best_share = state, share

@@ -302,7 +302,8 @@ class ModelLearner(_Recorder):
         plan = solve(model)
         settings = FitSettings(steps=cfg.fit_steps, batch=cfg.fit_batch, lr=cfg.fit_lr,
                                stop_share=cfg.fit_target, tolerance=cfg.keep_tolerance,
-                               advantage_weight=cfg.advantage_weight, stages=cfg.fit_stages)
+                               advantage_weight=cfg.advantage_weight,
+                               margin_weight=cfg.margin_weight, stages=cfg.fit_stages)
 
         def trainer(net: QNetwork) -> tuple[QNetwork, str, int]:
             return self._fit_dqn(model, net, plan.optimal_data)
