@@ -36,7 +36,7 @@ STAGES = ("warm", "fresh", "advantage")
 REFERENCE_STATES = 121 * 349
 #: Greedy checks are flown every this many gradient steps.
 CHECK_EVERY = 250
-#: A stage ends after this many checks in a row without a better greedy mission.
+#: The warm stage ends after this many checks in a row without a better greedy mission.
 PATIENCE_CHECKS = 6
 #: The lead the hinge asks of the plan's action, as a share of the largest target Q-value.
 MARGIN = 0.01
@@ -155,7 +155,7 @@ class PlanTargets:
 def regress(network: QNetwork, targets: PlanTargets, encode, rng: np.random.Generator, *,
             steps: int, lr: float, batch: int, advantage_weight: float, margin_weight: float,
             stop: Callable[[QNetwork, list], float], stop_share: float,
-            ) -> tuple[dict, float, int]:
+            patience: int | None = None) -> tuple[dict, float, int]:
     """Regress ``network`` onto the plan's Q-values (plus advantages if weighted).
 
     On the plan's path and on the states the network's own greedy missions flew, a hinge
@@ -164,9 +164,8 @@ def regress(network: QNetwork, targets: PlanTargets, encode, rng: np.random.Gene
     ordering of the actions, which a small regression error can flip where gaps are small.
     ``stop(network, visited)`` is the greedy share, checked every :data:`CHECK_EVERY` steps,
     filling ``visited`` with the states flown; the stage ends at ``stop_share``, after
-    ``steps``, or after :data:`PATIENCE_CHECKS` checks without a better mission (weights
-    that resist the new plan); returns the best weights seen, their share and the steps
-    taken.
+    ``steps``, or after ``patience`` checks in a row without a better mission; returns the
+    best weights seen, their share and the steps taken.
     """
     optimizer = torch.optim.Adam(network.parameters(), lr=lr)
     best, best_share = q_state(network), -math.inf
@@ -181,7 +180,7 @@ def regress(network: QNetwork, targets: PlanTargets, encode, rng: np.random.Gene
             since_better += 1
             if share > best_share:
                 best, best_share, since_better = q_state(network), share, 0
-            if share >= stop_share or step == steps or since_better > PATIENCE_CHECKS:
+            if share >= stop_share or step == steps or since_better > (patience or math.inf):
                 break
         levels, points, uniform = targets.batch(rng, batch)
         q = network(encode(points, targets.levels[levels]))
@@ -265,7 +264,9 @@ def fit_to_plan(model: MissionModel, network: QNetwork, plan: OptimalPlan,
             trainee, targets, encode, rng, steps=budget * (2 if name == "fresh" else 1),
             lr=settings.lr, batch=settings.batch,
             advantage_weight=settings.advantage_weight if name == "advantage" else 0.0,
-            margin_weight=settings.margin_weight, stop=share_of, stop_share=settings.stop_share)
+            margin_weight=settings.margin_weight, stop=share_of, stop_share=settings.stop_share,
+            # Trained weights that resist the new plan: on to a fresh network early.
+            patience=PATIENCE_CHECKS if name == "warm" else None)
         stages.append({"stage": name, "steps": steps, "share": share})
         if share > best_share:
             best_state, best_share = state, share
