@@ -32,25 +32,40 @@ from uav_ls_rl.mission import MissionModel, MissionResult
 from uav_ls_rl.planner import optimal_mission
 from uav_ls_rl.scenario import load_scenario
 
-#: Variants: changes to the ``fine`` preset (DqnConfig fields). ``coarse_true_spots`` and
-#: ``coarse_shift`` (:data:`COARSE_FIELDS`) change the coarse stages (variants that share
-#: them share their coarse stages); the other fields only the last stage.
-VARIANTS: dict[str, dict] = {
-    # the coarse stages snap the landing spots to their points (the fine preset)
-    "no_escape": {"coarse_true_spots": False, "stall_episodes": 0},
-    "escape": {"coarse_true_spots": False, "stall_episodes": 400},   # + escapes after 400
+#: The fields of every variant that the fine preset had before plan missions: no shift, no
+#: plan missions; a variant names what it changes from these.
+UNAIDED = {"coarse_true_spots": False, "coarse_shift": False, "coarse_fine_attempts": 0,
+           "coarse_plan_share": 0.0, "last_plan_share": 0.0, "stall_episodes": 0}
+#: Variants: changes to the ``fine`` preset (DqnConfig fields). ``coarse_true_spots``,
+#: ``coarse_shift``, ``coarse_fine_attempts`` and ``coarse_plan_share`` (:data:`COARSE_FIELDS`)
+#: change the coarse stages (variants that share them share their coarse stages); the other
+#: fields only the last stage.
+VARIANTS: dict[str, dict] = {name: dict(UNAIDED, **changes) for name, changes in {
+    # the coarse stages snap the landing spots to their points (the fine preset until plan
+    # missions)
+    "no_escape": {},
+    "escape": {"stall_episodes": 400},   # + escapes after 400
     # the coarse stages keep each landing spot's true position (coarse_true_spots: true)
-    "true_spots": {"coarse_true_spots": True, "stall_episodes": 0},
+    "true_spots": {"coarse_true_spots": True},
     "true_spots_escape": {"coarse_true_spots": True, "stall_episodes": 400},
     # the coarse grids' origin moved so that the landing spots are their points
-    "shift": {"coarse_shift": True, "stall_episodes": 0},
-    "shift_true_spots": {"coarse_shift": True, "coarse_true_spots": True, "stall_episodes": 0},
+    "shift": {"coarse_shift": True},
+    "shift_true_spots": {"coarse_shift": True, "coarse_true_spots": True},
     # ... and the last coarse grid's three candidates flown on the fine grid, the best kept
-    "shift_pick3": {"coarse_shift": True, "coarse_fine_attempts": 3, "stall_episodes": 0},
-    "pick3": {"coarse_fine_attempts": 3, "stall_episodes": 0},
-}
+    "shift_pick3": {"coarse_shift": True, "coarse_fine_attempts": 3},
+    "pick3": {"coarse_fine_attempts": 3},
+    # shifted coarse grids, a quarter of their missions flown by their optimal plan
+    "shift_plan": {"coarse_shift": True, "coarse_plan_share": 0.25},
+    # ... and a quarter of the last stage's flown by the asked grid's optimal plan: the
+    # fine preset
+    "shift_plan_last": {"coarse_shift": True, "coarse_plan_share": 0.25,
+                        "last_plan_share": 0.25},
+    # plan missions on the snapped coarse grids and in the last stage
+    "plan_last": {"coarse_plan_share": 0.25, "last_plan_share": 0.25},
+}.items()}
 #: The fields of a variant that change its coarse stages.
-COARSE_FIELDS = ("coarse_true_spots", "coarse_shift", "coarse_fine_attempts")
+COARSE_FIELDS = ("coarse_true_spots", "coarse_shift", "coarse_fine_attempts",
+                 "coarse_plan_share")
 
 
 def coarse_key(variant: str) -> tuple:

@@ -126,7 +126,7 @@ def coarse_runs(fine):
     for picks in (3,):
         cfg = dataclasses.replace(dqn.FINE, num_envs=8, buffer_size=20_000,
                                   learning_starts=256, batch_size=64, coarse_shift=True,
-                                  coarse_fine_attempts=picks)
+                                  coarse_fine_attempts=picks, coarse_plan_share=0.0)
         state = dqn.new_state(fine, cfg, 0)
         _, _, stopped = curriculum.coarse_stages(fine, cfg, state, episodes=6_000)
         assert stopped is None

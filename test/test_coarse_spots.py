@@ -78,7 +78,8 @@ def test_a_seed_of_the_coarse_grid_lands_on_the_fine_grids_spot(fine):
     optimal, _ = optimal_mission(fine)
     assert optimal.landed_steps > 0
     cfg = dataclasses.replace(dqn.FINE, num_envs=8, buffer_size=20_000, learning_starts=256,
-                              batch_size=64, coarse_true_spots=True)
+                              batch_size=64, coarse_true_spots=True, coarse_shift=False,
+                              coarse_plan_share=0.0)
     state = dqn.new_state(fine, cfg, 0)
     _, _, stopped = curriculum.coarse_stages(fine, cfg, state, episodes=3_000)
     assert stopped is None and max(row[4] for row in state.stages) >= curriculum.STAGE_RATIO

@@ -173,7 +173,8 @@ def test_a_stalled_coarse_stage_starts_again_and_its_best_attempt_seeds_the_next
     monkeypatch.setattr(curriculum, "ATTEMPT_EPISODES", 40)   # too few to reach 99%
     monkeypatch.setattr(curriculum, "SEEDED_ATTEMPT_EPISODES", 20)
     cfg = dataclasses.replace(dqn.FINE, num_envs=8, buffer_size=5_000, learning_starts=256,
-                              batch_size=32, eval_every_episodes=20)
+                              batch_size=32, eval_every_episodes=20, coarse_shift=False,
+                              coarse_plan_share=0.0)   # no help towards 99 %
     state = dqn.new_state(model, cfg, 0)
     made = []   # (grid, learning rate) of each attempt's fresh state
     new_state = dqn.new_state
@@ -212,7 +213,9 @@ def test_train_command_picks_the_fine_preset_for_a_fine_grid(tmp_path):
     meta = train_file(data, tmp_path, 300)
     assert (meta["preset"], meta["encoding"]) == ("fine", "fourier")
     assert meta["obs_size"] == features.SIZE and meta["config"]["curriculum"] is True
-    assert meta["config"]["coarse_true_spots"] is False             # snapped unless told
+    assert meta["config"]["coarse_true_spots"] is False             # no stand-ins unless told
+    assert meta["config"]["coarse_shift"] is True                   # the spots are points
+    assert meta["config"]["coarse_plan_share"] == meta["config"]["last_plan_share"] == 0.25
     scenario = scenario_from_dict(data)
     policy = QPolicy.load(out / "policy.pt", scenario)
     model = MissionModel(scenario)

@@ -24,6 +24,11 @@ to :data:`ATTEMPTS`, each from the same starting weights (fresh ones on the coar
 with a new seed, and the best attempt seeds the next stage. A run that has not found the
 optimum's route by then has usually settled on one with a wasted step or a short rest and
 rarely leaves it, while a new attempt usually gets there first (``docs/experiments.md``).
+With ``coarse_plan_share`` that share of a coarse stage's missions is flown by its grid's
+optimal plan (the one its stop is measured against), with ``last_plan_share`` that of the
+last stage by the asked grid's: their returns put the optimal route's and rest's values in
+the replay, which an attempt that has settled at another spot or a short rest never sees
+(the ``fine`` preset flies a quarter of each stage's missions so).
 
 The last stage (:func:`last_stage`) fine-tunes its seed; when it stalls (``stall_episodes``
 missions without a better greedy mission) it escapes the seed's plan with more exploration
@@ -41,7 +46,7 @@ from uav_ls_rl import dqn
 from uav_ls_rl.coarse import CoarseMissionModel, coarse_scenario, spot_offset
 from uav_ls_rl.errors import UserError
 from uav_ls_rl.mission import MissionModel
-from uav_ls_rl.planner import optimal_mission
+from uav_ls_rl.planner import optimal_mission, solve
 
 __all__ = ["coarse_grids", "coarse_model", "coarse_scenario", "coarse_stages", "escape_config",
            "last_stage", "seeded_config", "train"]
@@ -122,16 +127,19 @@ def last_stage(model: MissionModel, cfg, state, *, optimal_data: float, episodes
     the stage goes on with :func:`escape_config` (at most :data:`ESCAPES` times; each
     escape starts epsilon again and has its own ``stall_episodes`` window): each
     escape is a row ``(grid, missions, env steps, seconds, best ratio)`` of the stalled
-    part in ``state.stages``.
+    part in ``state.stages``. With ``cfg.last_plan_share`` that share of its missions is
+    flown by ``model``'s optimal plan (:func:`uav_ls_rl.planner.solve`).
     """
     stage_cfg = cfg
+    plan = solve(model) if cfg.last_plan_share > 0 else None
     for escape in range(ESCAPES + 1):
         start = (state.episodes, state.env_steps, state.wall_s)
         watch = _stall_watch(state, cfg.stall_episodes if escape < ESCAPES else 0,
                              between_steps)
         reason = dqn.train(model, stage_cfg, state, optimal_data=optimal_data,
                            episodes=episodes, time_limit_s=time_limit_s,
-                           stop_ratio=stop_ratio, progress=progress, between_steps=watch)
+                           stop_ratio=stop_ratio, progress=progress, between_steps=watch,
+                           plan=plan, plan_share=cfg.last_plan_share)
         if time_limit_s is not None:
             time_limit_s = max(time_limit_s - (state.wall_s - start[2]), 0.0)
         if reason != "stalled":
@@ -243,7 +251,7 @@ def coarse_stages(model: MissionModel, cfg, state, *, time_limit_s=None, episode
         try:
             coarse = coarse_model(model.scenario, grid, cfg.coarse_true_spots,
                                   cfg.coarse_shift)
-            optimal, _ = optimal_mission(coarse)
+            optimal, plan = optimal_mission(coarse)
         except UserError:   # snapping made the coarse mission infeasible: skip the grid
             continue
         picks = cfg.coarse_fine_attempts if grid == grids[-1] else 0
@@ -279,7 +287,9 @@ def coarse_stages(model: MissionModel, cfg, state, *, time_limit_s=None, episode
                                stop_ratio=STAGE_RATIO, between_steps=(
                                    None if between_steps is None
                                    else lambda _sub: between_steps(state)),
-                               progress=_stage_progress(progress, grid))
+                               progress=_stage_progress(progress, grid),
+                               plan=plan if cfg.coarse_plan_share > 0 else None,
+                               plan_share=cfg.coarse_plan_share)
             _count_stage(state, grid, sub)
             if best is None or sub.best_score > best.best_score:
                 best = sub

@@ -43,6 +43,7 @@ from uav_ls_rl.checkpoint import (GREEDY_COLUMNS, METRIC_COLUMNS, TrainState, ch
                                   new_state, q_state, save_checkpoint, state_from_checkpoint)
 from uav_ls_rl.env import BatchedMissionEnv
 from uav_ls_rl.mission import NUM_ACTIONS, MissionModel, MissionResult
+from uav_ls_rl.planner import OptimalPlan
 from uav_ls_rl.policy import QNetwork
 from uav_ls_rl.replay import NStepAccumulator, ReplayBuffer
 from uav_ls_rl.torch_encoding import TorchObservation, torch_observation
@@ -95,7 +96,8 @@ def train(model: MissionModel, cfg: DqnConfig, state: TrainState, *, optimal_dat
           episodes: int | None = None, time_limit_s: float | None = None,
           stop_ratio: float | None = None,
           progress: Callable[..., None] | None = None,
-          between_steps: Callable[[TrainState], str | None] | None = None) -> str:
+          between_steps: Callable[[TrainState], str | None] | None = None,
+          plan: OptimalPlan | None = None, plan_share: float = 0.0) -> str:
     """Run Algorithm 1 (with ``cfg``'s extensions) until a budget is spent.
 
     Budgets: ``episodes`` (total finished missions, counted over resumes), ``time_limit_s``
@@ -104,7 +106,12 @@ def train(model: MissionModel, cfg: DqnConfig, state: TrainState, *, optimal_dat
     ``"ratio"`` or ``"interrupted"`` (Ctrl-C; ``state`` is consistent and can be saved).
     ``between_steps(state)`` runs before each batched step, where ``state`` is consistent
     (periodic checkpoints, stop requests): a reason it returns stops training with it.
-    ``progress(state, epsilon, ratio)`` runs after each greedy check.
+    ``progress(state, epsilon, ratio)`` runs after each greedy check. With an optimal
+    ``plan`` of ``model`` (:func:`uav_ls_rl.planner.solve`), ``plan_share`` of the missions
+    are flown by it from wherever they start (``"plan"`` in the metrics): their n-step
+    returns are the optimum's own, so the values of the optimal route and rest are in the
+    replay whatever the network's greedy plan is (the curriculum's coarse stages, where
+    the optimum is cheap).
 
     This is one grid's loop; a configuration with ``curriculum`` trains through
     :func:`uav_ls_rl.curriculum.train`, which runs the coarser grids first and then this.
@@ -122,6 +129,8 @@ def train(model: MissionModel, cfg: DqnConfig, state: TrainState, *, optimal_dat
     nstep = NStepAccumulator(cfg.num_envs, cfg.n_step, cfg.gamma)
     all_safe = np.ones((cfg.num_envs, NUM_ACTIONS), dtype=bool)
 
+    planned = np.zeros(cfg.num_envs, dtype=bool)   # missions flown by ``plan``
+
     def reset(mask: np.ndarray) -> np.ndarray:
         """Restart finished missions: at the start, or (exploring starts) anywhere feasible."""
         env.reset(mask)
@@ -129,6 +138,8 @@ def train(model: MissionModel, cfg: DqnConfig, state: TrainState, *, optimal_dat
         if explore.any():
             env.point[explore], env.spent[explore] = sample_feasible_states(
                 model, rng, int(explore.sum()), cfg.spot_starts)
+        if plan is not None:
+            planned[mask] = rng.random(int(mask.sum())) < plan_share
         return explore
 
     explored = reset(np.ones(cfg.num_envs, dtype=bool))
@@ -156,6 +167,10 @@ def train(model: MissionModel, cfg: DqnConfig, state: TrainState, *, optimal_dat
             random_action = (rng.random(safe.shape) * safe).argmax(axis=1)  # uniform in safe
             explore = rng.random(cfg.num_envs) < epsilon
             action = np.where(explore, random_action, greedy)
+            if planned.any():
+                optimal = plan.actions(point, spent)
+                follow = planned & safe[np.arange(cfg.num_envs), optimal]
+                action, explore = np.where(follow, optimal, action), explore & ~follow
             _, reward, terminated, _ = env.step(action)
             state.env_steps += cfg.num_envs
 
@@ -196,6 +211,7 @@ def train(model: MissionModel, cfg: DqnConfig, state: TrainState, *, optimal_dat
                 for i in np.flatnonzero(terminated):
                     state.episodes += 1
                     state.metrics.append((state.episodes, state.env_steps, round(wall, 3),
+                                          "plan" if planned[i] else
                                           "explore" if explored[i] else "start",
                                           float(env.collected[i]), int(env.steps[i]),
                                           epsilon, last_loss))

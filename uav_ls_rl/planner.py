@@ -33,6 +33,15 @@ class OptimalPlan:
         """Return an optimal action in a state reached from the start."""
         return int(self.action[np.searchsorted(self.levels, spent), point])
 
+    def actions(self, points: np.ndarray, spent: np.ndarray) -> np.ndarray:
+        """Optimal actions at a batch of states (flat points, spent battery units).
+
+        A spent count between two reachable levels takes the next level's (the one with
+        less battery left: the cautious choice); beyond the last, the last level's.
+        """
+        rows = np.minimum(np.searchsorted(self.levels, spent), len(self.levels) - 1)
+        return self.action[rows, points]
+
     @property
     def optimal_data(self) -> float:
         """The optimum from the start state (``-inf`` if infeasible)."""

@@ -75,6 +75,10 @@ class DqnConfig:
     coarse_fine_attempts: int = 0     # last coarse grid: train until this many candidates
     #                                   (its seed counts) reach its optimum, seed the asked
     #                                   grid from the one that flies it best (0: off)
+    coarse_plan_share: float = 0.0    # curriculum's coarse grids: missions flown by that
+    #                                   grid's optimal plan (0: none)
+    last_plan_share: float = 0.0      # curriculum's last stage: missions flown by the
+    #                                   asked grid's optimal plan (0: none)
     off_grid_penalty: float = 0.0
     failed_return_penalty: float = 0.0
     landing_bonus: float = 0.0
@@ -104,9 +108,12 @@ PAPER = DqnConfig(
 )
 
 
-#: Fine grids: grid-independent input, Q-values in the units of the 11 x 11 grid, curriculum.
+#: Fine grids: grid-independent input, Q-values in the units of the 11 x 11 grid, curriculum
+#: on coarse grids shifted onto the landing spots, a quarter of each stage's missions flown by
+#: that grid's optimal plan (docs/training.md, "Stalls in the last stage").
 FINE = dataclasses.replace(DEFAULT, preset="fine", encoding="fourier", grid_reward_scale=True,
-                           curriculum=True)
+                           curriculum=True, coarse_shift=True, coarse_plan_share=0.25,
+                           last_plan_share=0.25)
 
 
 def preset(name: str) -> DqnConfig:
@@ -144,7 +151,8 @@ def reward_config(model: MissionModel, cfg: DqnConfig) -> RewardConfig:
 
 
 #: Fields that are fractions in [0, 1].
-_FRACTIONS = {"exploring_starts", "spot_starts", "eps_start", "eps_end"}
+_FRACTIONS = {"exploring_starts", "spot_starts", "eps_start", "eps_end", "coarse_plan_share",
+              "last_plan_share"}
 #: Numeric fields that may be 0 (every other number must be positive).
 _MAY_BE_ZERO = {"off_grid_penalty", "failed_return_penalty",
                 "landing_bonus"} | _FRACTIONS
