@@ -110,8 +110,8 @@ def train(model: MissionModel, cfg: DqnConfig, state: TrainState, *, optimal_dat
     ``plan`` of ``model`` (:func:`uav_ls_rl.planner.solve`), ``plan_share`` of the missions
     are flown by it from wherever they start (``"plan"`` in the metrics): their n-step
     returns are the optimum's own, so the values of the optimal route and rest are in the
-    replay whatever the network's greedy plan is (the curriculum's coarse stages, where
-    the optimum is cheap).
+    replay whatever the network's greedy plan is (the curriculum's stages,
+    :mod:`uav_ls_rl.curriculum`). The greedy checks fly the network alone.
 
     This is one grid's loop; a configuration with ``curriculum`` trains through
     :func:`uav_ls_rl.curriculum.train`, which runs the coarser grids first and then this.
