@@ -15,7 +15,8 @@ on the paper's 10 dB scenario; then the raw speed of the batched environment.
     python bench/bench_train.py --scale --grids 41 --layouts city spread --seeds 0
     python bench/bench_train.py --scale --grids 41 --layouts bench/scale41/twin.yaml
     python bench/bench_train.py --scale --grids 41 --set coarse_true_spots=true
-    python bench/bench_train.py --scale --grids 41 --set coarse_shift=true
+    python bench/bench_train.py --scale --grids 41 --set coarse_shift=false
+    python bench/bench_train.py --scale --set coarse_plan_share=0 --set last_plan_share=0
 
 The scale table trains the scenario files of ``bench/scale41/`` (five seeds each) and
 ``bench/scale81/`` (three seeds each), layouts the trainer was never tuned on, with the
@@ -183,7 +184,8 @@ def scale_table(grids: list[int], layouts: list[str] | None, seeds: list[int] | 
     the most episodes and the lowest final ratio, and every run that missed the target.
     ``assignments``: ``--set`` changes of every run's preset (``coarse_true_spots: true``
     trains the coarse stages with each landing spot at its true position,
-    ``coarse_shift: true`` on coarse grids shifted onto the spots).
+    ``coarse_shift: false`` on coarse grids that snap the spots, ``coarse_plan_share: 0``
+    without plan missions).
     """
     import tempfile
 
