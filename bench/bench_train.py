@@ -16,7 +16,8 @@ on the paper's 10 dB scenario; then the raw speed of the batched environment.
     python bench/bench_train.py --scale --grids 41 --layouts bench/scale41/twin.yaml
     python bench/bench_train.py --scale --grids 41 --set coarse_true_spots=true
     python bench/bench_train.py --scale --grids 41 --set coarse_shift=false
-    python bench/bench_train.py --scale --set coarse_plan_share=0 --set last_plan_share=0
+    python bench/bench_train.py --scale --set coarse_plan_share=0
+    python bench/bench_train.py --scale --set last_plan_share=0.25
 
 The scale table trains the scenario files of ``bench/scale41/`` (five seeds each) and
 ``bench/scale81/`` (three seeds each), layouts the trainer was never tuned on, with the

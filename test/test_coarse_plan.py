@@ -5,7 +5,8 @@
 With ``plan`` and ``plan_share`` the training loop flies that share of its missions by the
 dynamic-programming optimum (from the start or from an exploring start), so the optimal
 route's and rest's n-step returns are in the replay whatever the network's greedy plan is.
-The curriculum's coarse stages use it with ``coarse_plan_share``; the asked grid never does.
+The curriculum's coarse stages use it with ``coarse_plan_share`` (on in ``fine``); the last
+stage only with ``last_plan_share`` (off unless asked).
 """
 
 import dataclasses

@@ -215,7 +215,8 @@ def test_train_command_picks_the_fine_preset_for_a_fine_grid(tmp_path):
     assert meta["obs_size"] == features.SIZE and meta["config"]["curriculum"] is True
     assert meta["config"]["coarse_true_spots"] is False             # no stand-ins unless told
     assert meta["config"]["coarse_shift"] is True                   # the spots are points
-    assert meta["config"]["coarse_plan_share"] == meta["config"]["last_plan_share"] == 0.25
+    assert meta["config"]["coarse_plan_share"] == 0.25              # the coarse grids' optima
+    assert meta["config"]["last_plan_share"] == 0.0                 # ... not the asked grid's
     scenario = scenario_from_dict(data)
     policy = QPolicy.load(out / "policy.pt", scenario)
     model = MissionModel(scenario)

@@ -109,11 +109,12 @@ PAPER = DqnConfig(
 
 
 #: Fine grids: grid-independent input, Q-values in the units of the 11 x 11 grid, curriculum
-#: on coarse grids shifted onto the landing spots, a quarter of each stage's missions flown by
-#: that grid's optimal plan (docs/training.md, "Stalls in the last stage").
+#: on coarse grids shifted onto the landing spots, a quarter of each coarse stage's missions
+#: flown by that grid's optimal plan (docs/training.md, "Stalls in the last stage"). The last
+#: stage learns the asked grid on its own: its plan missions (``last_plan_share``) would
+#: show it the very optimum that its stop and every report are measured against.
 FINE = dataclasses.replace(DEFAULT, preset="fine", encoding="fourier", grid_reward_scale=True,
-                           curriculum=True, coarse_shift=True, coarse_plan_share=0.25,
-                           last_plan_share=0.25)
+                           curriculum=True, coarse_shift=True, coarse_plan_share=0.25)
 
 
 def preset(name: str) -> DqnConfig:
