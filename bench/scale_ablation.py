@@ -54,10 +54,10 @@ VARIANTS: dict[str, dict] = {name: dict(UNAIDED, **changes) for name, changes in
     # ... and the last coarse grid's three candidates flown on the fine grid, the best kept
     "shift_pick3": {"coarse_shift": True, "coarse_fine_attempts": 3},
     "pick3": {"coarse_fine_attempts": 3},
-    # shifted coarse grids, a quarter of their missions flown by their optimal plan
-    "shift_plan": {"coarse_shift": True, "coarse_plan_share": 0.25},
-    # ... and a quarter of the last stage's flown by the asked grid's optimal plan: the
+    # shifted coarse grids, a quarter of their missions flown by their optimal plan: the
     # fine preset
+    "shift_plan": {"coarse_shift": True, "coarse_plan_share": 0.25},
+    # ... and a quarter of the last stage's flown by the asked grid's optimal plan
     "shift_plan_last": {"coarse_shift": True, "coarse_plan_share": 0.25,
                         "last_plan_share": 0.25},
     # plan missions on the snapped coarse grids and in the last stage

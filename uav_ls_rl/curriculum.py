@@ -28,7 +28,8 @@ With ``coarse_plan_share`` that share of a coarse stage's missions is flown by i
 optimal plan (the one its stop is measured against), with ``last_plan_share`` that of the
 last stage by the asked grid's: their returns put the optimal route's and rest's values in
 the replay, which an attempt that has settled at another spot or a short rest never sees
-(the ``fine`` preset flies a quarter of each stage's missions so).
+(the ``fine`` preset flies a quarter of each coarse stage's missions so; its last stage
+learns on its own).
 
 The last stage (:func:`last_stage`) fine-tunes its seed; when it stalls (``stall_episodes``
 missions without a better greedy mission) it escapes the seed's plan with more exploration

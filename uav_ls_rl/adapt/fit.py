@@ -115,21 +115,23 @@ class PlanTargets:
         valid = np.isfinite(q_all)
         self.levels = plan.levels
         self.level_idx, self.point_idx = np.nonzero(valid.any(axis=2))
-        flown = fly(model, plan.best_action)
-        self.path_points = np.array([model.index_of(p) for p in flown.trajectory[:-1]])
-        path_spent = np.concatenate([[0], np.cumsum(
-            model.step_cost[self.path_points, flown.actions])[:-1]])
-        self.path_level = np.searchsorted(plan.levels, path_spent)
         self.points = model.num_points
+        path: list[tuple[int, int]] = []
+        fly(model, plan.best_action, observe=lambda p, s, a, n, ns: path.append((p, s)))
+        self.path_level, self.path_points = self._levels_points(path)
         self.flown_level = np.empty(0, dtype=np.int64)   # level * points + point
         self.target = torch.from_numpy(np.where(valid, q_all, 0.0).astype(np.float32))
         self.valid = torch.from_numpy(valid)
         self.best = torch.from_numpy(plan.action.astype(np.int64))
 
+    def _levels_points(self, states: list[tuple[int, int]]) -> tuple[np.ndarray, np.ndarray]:
+        """The battery level indices and points of ``(point, spent)`` states."""
+        points, spent = np.array(states, dtype=np.int64).reshape(-1, 2).T
+        return np.searchsorted(self.levels, spent), points
+
     def add_visited(self, visited: list[tuple[int, int]]) -> None:
         """Keep the states a network's greedy mission flew (where its errors matter)."""
-        points, spent = np.array(visited, dtype=np.int64).reshape(-1, 2).T
-        levels = np.searchsorted(self.levels, spent)
+        levels, points = self._levels_points(visited)
         self.flown_level = np.unique(np.concatenate([self.flown_level, levels * self.points
                                                      + points]))
 
