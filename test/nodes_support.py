@@ -111,6 +111,16 @@ def wait_for(condition, timeout: float, what: str, step: float = 0.01):
         time.sleep(step)
 
 
+def named_endpoints(infos) -> list:
+    """``infos`` once DDS has told every endpoint's node; empty while one is still unnamed.
+
+    A participant's endpoints can be discovered before its node names arrive, and until
+    then rclpy reports ``_NODE_NAMESPACE_UNKNOWN_`` for them.
+    """
+    infos = list(infos)
+    return [] if any("_UNKNOWN_" in i.node_namespace + i.node_name for i in infos) else infos
+
+
 def group_alive(pid: int) -> bool:
     """Whether any process is left in the process group led by ``pid``."""
     try:

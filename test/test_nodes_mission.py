@@ -22,7 +22,8 @@ import pytest
 from diagnostic_msgs.msg import DiagnosticStatus
 from std_msgs.msg import UInt8
 
-from nodes_support import CONTRACT, free_domain, group_alive, make_weights, retally, wait_for
+from nodes_support import (CONTRACT, free_domain, group_alive, make_weights, named_endpoints,
+                           retally, wait_for)
 from uav_ls_rl.nodes.harness import NodeGroup, Observing, start_mission
 from uav_ls_rl.mission import fly, MissionModel
 from uav_ls_rl.nodes.messages import answer_from_msg
@@ -243,13 +244,15 @@ def test_two_namespaced_missions_fly_at_once_on_one_domain(tmp_path):
                     m.observer.received["scenario/markers"][0].markers} == {f"{ns[1:]}/map"}
             for topic in CONTRACT:
                 assert names.get(ns + topic) == [CONTRACT[topic]], ns + topic
-            commanders = m.observer.get_publishers_info_by_topic(f"{ns}/uav/cmd")
+            commanders, listeners, states = (wait_for(lambda: named_endpoints(
+                info(topic)), 10, f"the named endpoints of {topic}") for info, topic in (
+                (m.observer.get_publishers_info_by_topic, f"{ns}/uav/cmd"),
+                (m.observer.get_subscriptions_info_by_topic, f"{other}/uav/cmd"),
+                (m.observer.get_publishers_info_by_topic, f"{ns}/uav/state")))
             assert [(c.node_namespace, c.node_name) for c in commanders] == [
                 (ns, "policy_node")]
-            listeners = m.observer.get_subscriptions_info_by_topic(f"{other}/uav/cmd")
             assert ns not in {c.node_namespace for c in listeners}
-            assert {c.node_namespace for c in m.observer.get_publishers_info_by_topic(
-                f"{ns}/uav/state")} == {ns}
+            assert {c.node_namespace for c in states} == {ns}
         assert not {topic for topic in names if topic.startswith("/uav/")}
         first = {ns: m.observer.states[1][0] for ns, m in missions.items()}
         last = {ns: m.observer.states[-1][0] for ns, m in missions.items()}

@@ -20,7 +20,7 @@ import pytest
 import yaml
 
 from launch_support import Launched, run_launch, run_launcher, shipped_params, skip_reason
-from nodes_support import CONTRACT, free_domain, REPO
+from nodes_support import CONTRACT, free_domain, named_endpoints, REPO
 from test_launch_file import module_constant
 from sitl_support import evaluate_figure
 from uav_ls_rl.mission import MissionModel
@@ -49,8 +49,8 @@ def fly_launched(install, log_dir, launch_file: str, *arguments: str):
             r"mission done: collected ([\d.]+) bit/Hz over (\d+) steps(.*)$",
             launched.output(), re.M), 30, "the policy's tally")
         publishers = {topic: launched.wait_for(
-            lambda: observer.get_publishers_info_by_topic(ns + topic), 10,
-            f"a publisher of {ns + topic}") for topic in CONTRACT}
+            lambda: named_endpoints(observer.get_publishers_info_by_topic(ns + topic)), 10,
+            f"a named publisher of {ns + topic}") for topic in CONTRACT}
         root = {topic: observer.count_publishers(topic) for topic in CONTRACT} if ns else {}
         code = launched.interrupt()
         output = launched.output()
