@@ -33,9 +33,12 @@ from uav_ls_rl.planner import optimal_mission
 from uav_ls_rl.scenario import load_scenario
 
 #: The fields of every variant that the fine preset had before plan missions: no shift, no
-#: plan missions; a variant names what it changes from these.
+#: plan missions, the last stage's starts those of the seeded stages; a variant names what
+#: it changes from these.
 UNAIDED = {"coarse_true_spots": False, "coarse_shift": False, "coarse_fine_attempts": 0,
-           "coarse_plan_share": 0.0, "last_plan_share": 0.0, "stall_episodes": 0}
+           "coarse_plan_share": 0.0, "last_plan_share": 0.0, "stall_episodes": 0,
+           "exploring_starts": curriculum.SEEDED["exploring_starts"],
+           "spot_starts": dqn.preset("fine").spot_starts}
 #: Variants: changes to the ``fine`` preset (DqnConfig fields). ``coarse_true_spots``,
 #: ``coarse_shift``, ``coarse_fine_attempts`` and ``coarse_plan_share`` (:data:`COARSE_FIELDS`)
 #: change the coarse stages (variants that share them share their coarse stages); the other
@@ -54,9 +57,12 @@ VARIANTS: dict[str, dict] = {name: dict(UNAIDED, **changes) for name, changes in
     # ... and the last coarse grid's three candidates flown on the fine grid, the best kept
     "shift_pick3": {"coarse_shift": True, "coarse_fine_attempts": 3},
     "pick3": {"coarse_fine_attempts": 3},
-    # shifted coarse grids, a quarter of their missions flown by their optimal plan: the
-    # fine preset
+    # shifted coarse grids, a quarter of their missions flown by their optimal plan
     "shift_plan": {"coarse_shift": True, "coarse_plan_share": 0.25},
+    # ... and a quarter of the last stage's missions started on a landing spot: the fine
+    # preset (curriculum.LAST_STAGE)
+    "shift_plan_spot": {"coarse_shift": True, "coarse_plan_share": 0.25,
+                        **curriculum.LAST_STAGE},
     # ... and a quarter of the last stage's flown by the asked grid's optimal plan
     "shift_plan_last": {"coarse_shift": True, "coarse_plan_share": 0.25,
                         "last_plan_share": 0.25},

@@ -179,13 +179,18 @@ def test_a_stalled_coarse_stage_starts_again_and_its_best_attempt_seeds_the_next
     made = []   # (grid, learning rate) of each attempt's fresh state
     new_state = dqn.new_state
     monkeypatch.setattr(dqn, "new_state", lambda m, c, seed: made.append(
-        (m.n, c.learning_rate)) or new_state(m, c, seed))
+        (m.n, c.learning_rate, c.exploring_starts)) or new_state(m, c, seed))
     seeded, _, stopped = curriculum.coarse_stages(model, cfg, state, episodes=10_000)
     # Fresh weights learn at the run's rate; every stage seeded by a coarser one fine-tunes.
     fine_tune = curriculum.SEEDED["learning_rate"]
-    assert made == [(11, cfg.learning_rate)] * curriculum.ATTEMPTS + \
-        [(21, fine_tune)] * curriculum.ATTEMPTS
+    seeded_starts = curriculum.SEEDED["exploring_starts"]
+    assert made == [(11, cfg.learning_rate, cfg.exploring_starts)] * curriculum.ATTEMPTS + \
+        [(21, fine_tune, seeded_starts)] * curriculum.ATTEMPTS
     assert seeded.learning_rate == fine_tune < cfg.learning_rate   # the fine stage too
+    # The asked grid starts more missions away from the start, many on a landing spot.
+    assert (seeded.exploring_starts, seeded.spot_starts) == (
+        curriculum.LAST_STAGE["exploring_starts"], curriculum.LAST_STAGE["spot_starts"])
+    assert seeded.exploring_starts * seeded.spot_starts > seeded_starts * cfg.spot_starts
     # Beyond 41 x 41 the fine-tuning steps shrink with the cell.
     assert curriculum.seeded_config(cfg, 81).learning_rate == pytest.approx(fine_tune / 2)
     assert {group["lr"] for group in state.optimizer.param_groups} == {fine_tune}

@@ -31,11 +31,15 @@ the replay, which an attempt that has settled at another spot or a short rest ne
 (the ``fine`` preset flies a quarter of each coarse stage's missions so; its last stage
 learns on its own).
 
-The last stage (:func:`last_stage`) fine-tunes its seed; when it stalls (``stall_episodes``
-missions without a better greedy mission) it escapes the seed's plan with more exploration
-and a faster rate (:data:`ESCAPE`): a coarse grid cannot see where a landing spot between
-its points is, and the plateau its seed reaches on the fine grid is one that fine-tuning
-does not leave (``docs/training.md``). A resumed run starts the stall count afresh.
+The last stage (:func:`last_stage`) fine-tunes its seed, with half of its missions started
+in random feasible states and half of those on a landing spot (:data:`LAST_STAGE`): a
+seed that flies the right spot usually ends its rest a few steps off, and a mission
+started on the spot with a random battery shows the returns of a departure. When it stalls
+(``stall_episodes`` missions without a better greedy mission) it escapes the seed's plan
+with more exploration and a faster rate (:data:`ESCAPE`): a coarse grid cannot see where a
+landing spot between its points is, and the plateau its seed reaches on the fine grid is
+one that fine-tuning does not leave (``docs/training.md``). A resumed run starts the stall
+count afresh.
 """
 
 from __future__ import annotations
@@ -50,7 +54,7 @@ from uav_ls_rl.mission import MissionModel
 from uav_ls_rl.planner import optimal_mission, solve
 
 __all__ = ["coarse_grids", "coarse_model", "coarse_scenario", "coarse_stages", "escape_config",
-           "last_stage", "seeded_config", "train"]
+           "last_stage", "last_stage_config", "seeded_config", "train"]
 
 #: The coarsest grid of a curriculum (points per axis): the paper's grid.
 COARSEST_GRID = 11
@@ -73,6 +77,11 @@ ATTEMPTS = 6
 #: missions.
 SEEDED = {"eps_start": 0.1, "exploring_starts": 0.25, "eval_every_episodes": 25,
           "learning_rate": 1e-4}
+#: What the last stage changes beyond SEEDED: half its missions from random feasible states,
+#: half of those on a landing spot with a random battery. Its seed usually flies the right
+#: spot and route but ends the rest early or late; each mission started on the spot shows
+#: the returns of one departure decision, which missions from the start reach only once.
+LAST_STAGE = {"exploring_starts": 0.5, "spot_starts": 0.5}
 #: The finest grid whose seeded stages learn at SEEDED's learning rate (see seeded_config).
 FINE_TUNE_GRID = 41
 #: A stalled last stage (``DqnConfig.stall_episodes`` missions without a better greedy
@@ -152,6 +161,11 @@ def last_stage(model: MissionModel, cfg, state, *, optimal_data: float, episodes
         for group in state.optimizer.param_groups:
             group["lr"] = stage_cfg.learning_rate
     return reason
+
+
+def last_stage_config(cfg, grid: int):
+    """The configuration of the asked ``grid``: :func:`seeded_config` and :data:`LAST_STAGE`."""
+    return dataclasses.replace(seeded_config(cfg, grid), **LAST_STAGE)
 
 
 def escape_config(cfg, grid: int):
@@ -234,15 +248,16 @@ def coarse_stages(model: MissionModel, cfg, state, *, time_limit_s=None, episode
                   progress=None, between_steps=None):
     """Train the coarse stages of ``model``'s curriculum and seed ``state`` with the result.
 
-    Returns ``(cfg, time_limit_s, stopped)``: the configuration and time left for the fine
-    stage, and a reason to stop (``stopped``, from ``between_steps``) or None. A state that
-    has its stages already (a resumed run) only gets the seeded configuration back. With
+    Returns ``(cfg, time_limit_s, stopped)``: the configuration (:func:`last_stage_config`)
+    and time left for the fine stage, and a reason to stop (``stopped``, from
+    ``between_steps``) or None. A state that has its stages already (a resumed run) only
+    gets that configuration back. With
     ``cfg.coarse_fine_attempts`` = k > 0 the last coarse grid trains (even from a seed that
     already flies it well) until k candidates reach :data:`STAGE_RATIO`, its seed counting
     as one, and the candidate that flies ``model`` best seeds it (:class:`_FinePick`).
     """
     if state.stages:
-        return seeded_config(cfg, model.n), time_limit_s, None
+        return last_stage_config(cfg, model.n), time_limit_s, None
     weights = None
     wall_start = state.wall_s
     grids = coarse_grids(model.n)
@@ -316,7 +331,7 @@ def coarse_stages(model: MissionModel, cfg, state, *, time_limit_s=None, episode
         return dataclasses.replace(cfg, curriculum=False), time_limit_s, None
     if time_limit_s is not None:
         time_limit_s = max(time_limit_s - (state.wall_s - wall_start), 0.0)
-    seeded = seeded_config(cfg, model.n)
+    seeded = last_stage_config(cfg, model.n)
     for group in state.optimizer.param_groups:
         group["lr"] = seeded.learning_rate
     return seeded, time_limit_s, None
