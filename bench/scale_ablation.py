@@ -63,6 +63,15 @@ VARIANTS: dict[str, dict] = {name: dict(UNAIDED, **changes) for name, changes in
     # preset (curriculum.LAST_STAGE)
     "shift_plan_spot": {"coarse_shift": True, "coarse_plan_share": 0.25,
                         **curriculum.LAST_STAGE},
+    # ... with three quarters of the last stage's missions from random feasible states
+    "spot_more": {"coarse_shift": True, "coarse_plan_share": 0.25,
+                  **curriculum.LAST_STAGE, "exploring_starts": 0.75},
+    # ... with two gradient steps per batched env step (not four)
+    "spot_g2": {"coarse_shift": True, "coarse_plan_share": 0.25,
+                **curriculum.LAST_STAGE, "gradient_steps": 2},
+    # ... with the target network copied every 400 gradient steps (not 100)
+    "spot_tgt": {"coarse_shift": True, "coarse_plan_share": 0.25,
+                 **curriculum.LAST_STAGE, "target_update_steps": 400},
     # ... and a quarter of the last stage's flown by the asked grid's optimal plan
     "shift_plan_last": {"coarse_shift": True, "coarse_plan_share": 0.25,
                         "last_plan_share": 0.25},
