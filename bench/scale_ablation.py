@@ -38,7 +38,8 @@ from uav_ls_rl.scenario import load_scenario
 UNAIDED = {"coarse_true_spots": False, "coarse_shift": False, "coarse_fine_attempts": 0,
            "coarse_plan_share": 0.0, "last_plan_share": 0.0, "stall_episodes": 0,
            "exploring_starts": curriculum.SEEDED["exploring_starts"],
-           "spot_starts": dqn.preset("fine").spot_starts}
+           "spot_starts": dqn.preset("fine").spot_starts,
+           "gradient_steps": dqn.preset("fine").gradient_steps}
 #: Variants: changes to the ``fine`` preset (DqnConfig fields). ``coarse_true_spots``,
 #: ``coarse_shift``, ``coarse_fine_attempts`` and ``coarse_plan_share`` (:data:`COARSE_FIELDS`)
 #: change the coarse stages (variants that share them share their coarse stages); the other
@@ -59,19 +60,18 @@ VARIANTS: dict[str, dict] = {name: dict(UNAIDED, **changes) for name, changes in
     "pick3": {"coarse_fine_attempts": 3},
     # shifted coarse grids, a quarter of their missions flown by their optimal plan
     "shift_plan": {"coarse_shift": True, "coarse_plan_share": 0.25},
-    # ... and a quarter of the last stage's missions started on a landing spot: the fine
-    # preset (curriculum.LAST_STAGE)
+    # ... and a quarter of the last stage's missions started on a landing spot
     "shift_plan_spot": {"coarse_shift": True, "coarse_plan_share": 0.25,
-                        **curriculum.LAST_STAGE},
+                        "exploring_starts": 0.5, "spot_starts": 0.5},
     # ... with three quarters of the last stage's missions from random feasible states
     "spot_more": {"coarse_shift": True, "coarse_plan_share": 0.25,
-                  **curriculum.LAST_STAGE, "exploring_starts": 0.75},
-    # ... with two gradient steps per batched env step (not four)
-    "spot_g2": {"coarse_shift": True, "coarse_plan_share": 0.25,
-                **curriculum.LAST_STAGE, "gradient_steps": 2},
+                  "exploring_starts": 0.75, "spot_starts": 0.5},
+    # ... with two gradient steps per batched env step (not four): the fine preset
+    # (curriculum.LAST_STAGE)
+    "spot_g2": {"coarse_shift": True, "coarse_plan_share": 0.25, **curriculum.LAST_STAGE},
     # ... with the target network copied every 400 gradient steps (not 100)
     "spot_tgt": {"coarse_shift": True, "coarse_plan_share": 0.25,
-                 **curriculum.LAST_STAGE, "target_update_steps": 400},
+                 "exploring_starts": 0.5, "spot_starts": 0.5, "target_update_steps": 400},
     # ... and a quarter of the last stage's flown by the asked grid's optimal plan
     "shift_plan_last": {"coarse_shift": True, "coarse_plan_share": 0.25,
                         "last_plan_share": 0.25},

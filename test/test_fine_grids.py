@@ -191,6 +191,7 @@ def test_a_stalled_coarse_stage_starts_again_and_its_best_attempt_seeds_the_next
     assert (seeded.exploring_starts, seeded.spot_starts) == (
         curriculum.LAST_STAGE["exploring_starts"], curriculum.LAST_STAGE["spot_starts"])
     assert seeded.exploring_starts * seeded.spot_starts > seeded_starts * cfg.spot_starts
+    assert seeded.gradient_steps == curriculum.LAST_STAGE["gradient_steps"] < cfg.gradient_steps
     # Beyond 41 x 41 the fine-tuning steps shrink with the cell.
     assert curriculum.seeded_config(cfg, 81).learning_rate == pytest.approx(fine_tune / 2)
     assert {group["lr"] for group in state.optimizer.param_groups} == {fine_tune}

@@ -32,9 +32,10 @@ the replay, which an attempt that has settled at another spot or a short rest ne
 learns on its own).
 
 The last stage (:func:`last_stage`) fine-tunes its seed, with half of its missions started
-in random feasible states and half of those on a landing spot (:data:`LAST_STAGE`): a
-seed that flies the right spot usually ends its rest a few steps off, and a mission
-started on the spot with a random battery shows the returns of a departure. When it stalls
+in random feasible states and half of those on a landing spot, at two gradient steps per
+env step (:data:`LAST_STAGE`): a seed that flies the right spot usually gets there a few
+steps late, and a mission started on the spot with a random battery shows what arriving
+with more battery is worth. When it stalls
 (``stall_episodes`` missions without a better greedy mission) it escapes the seed's plan
 with more exploration and a faster rate (:data:`ESCAPE`): a coarse grid cannot see where a
 landing spot between its points is, and the plateau its seed reaches on the fine grid is
@@ -78,10 +79,13 @@ ATTEMPTS = 6
 SEEDED = {"eps_start": 0.1, "exploring_starts": 0.25, "eval_every_episodes": 25,
           "learning_rate": 1e-4}
 #: What the last stage changes beyond SEEDED: half its missions from random feasible states,
-#: half of those on a landing spot with a random battery. Its seed usually flies the right
-#: spot and route but ends the rest early or late; each mission started on the spot shows
-#: the returns of one departure decision, which missions from the start reach only once.
-LAST_STAGE = {"exploring_starts": 0.5, "spot_starts": 0.5}
+#: half of those on a landing spot with a random battery, and two gradient steps per
+#: batched env step (not four). Its seed usually rests at the right spot but gets there a
+#: few steps late; the value of arriving earlier is the spot's value with more battery,
+#: which missions from the start, all arriving with the current route's battery, barely
+#: show. At half the updates per step a mission costs about two thirds of the CPU, for
+#: about a fifth more missions.
+LAST_STAGE = {"exploring_starts": 0.5, "spot_starts": 0.5, "gradient_steps": 2}
 #: The finest grid whose seeded stages learn at SEEDED's learning rate (see seeded_config).
 FINE_TUNE_GRID = 41
 #: A stalled last stage (``DqnConfig.stall_episodes`` missions without a better greedy
