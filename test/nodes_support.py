@@ -16,6 +16,7 @@ import time
 from pathlib import Path
 
 from uav_ls_rl.domains import claim_domain
+from uav_ls_rl.nodes.common import node_named
 from uav_ls_rl.nodes.harness import (NodeFailed, NodeGroup, Observing, ros_env,  # noqa: F401
                                      start_mission, wait_until)
 
@@ -112,13 +113,9 @@ def wait_for(condition, timeout: float, what: str, step: float = 0.01):
 
 
 def named_endpoints(infos) -> list:
-    """``infos`` once DDS has told every endpoint's node; empty while one is still unnamed.
-
-    A participant's endpoints can be discovered before its node names arrive, and until
-    then rclpy reports ``_NODE_NAMESPACE_UNKNOWN_`` for them.
-    """
+    """``infos`` once DDS has told every endpoint's node (:func:`node_named`); else empty."""
     infos = list(infos)
-    return [] if any("_UNKNOWN_" in i.node_namespace + i.node_name for i in infos) else infos
+    return infos if all(node_named(i) for i in infos) else []
 
 
 def group_alive(pid: int) -> bool:

@@ -182,6 +182,12 @@ def evaluate_collected(scenario: str, weights) -> float:
     return json.loads(run.stdout)["collected_data"]
 
 
+def named(endpoints, topic: str) -> list:
+    """``endpoints(topic)`` once DDS has named all their nodes."""
+    return wait_for(lambda: named_endpoints(endpoints(topic)), 10,
+                    f"the named endpoints of {topic}")
+
+
 def test_two_namespaced_missions_fly_at_once_on_one_domain(tmp_path):
     """``/uav1`` and ``/uav2`` on one domain: each tally right, no topic crosses over.
 
@@ -244,11 +250,10 @@ def test_two_namespaced_missions_fly_at_once_on_one_domain(tmp_path):
                     m.observer.received["scenario/markers"][0].markers} == {f"{ns[1:]}/map"}
             for topic in CONTRACT:
                 assert names.get(ns + topic) == [CONTRACT[topic]], ns + topic
-            commanders, listeners, states = (wait_for(lambda: named_endpoints(
-                info(topic)), 10, f"the named endpoints of {topic}") for info, topic in (
-                (m.observer.get_publishers_info_by_topic, f"{ns}/uav/cmd"),
-                (m.observer.get_subscriptions_info_by_topic, f"{other}/uav/cmd"),
-                (m.observer.get_publishers_info_by_topic, f"{ns}/uav/state")))
+            publishers = m.observer.get_publishers_info_by_topic
+            commanders = named(publishers, f"{ns}/uav/cmd")
+            listeners = named(m.observer.get_subscriptions_info_by_topic, f"{other}/uav/cmd")
+            states = named(publishers, f"{ns}/uav/state")
             assert [(c.node_namespace, c.node_name) for c in commanders] == [
                 (ns, "policy_node")]
             assert ns not in {c.node_namespace for c in listeners}

@@ -35,12 +35,11 @@ The last stage (:func:`last_stage`) fine-tunes its seed, with half of its missio
 in random feasible states and half of those on a landing spot, at two gradient steps per
 env step (:data:`LAST_STAGE`): a seed that flies the right spot usually gets there a few
 steps late, and a mission started on the spot with a random battery shows what arriving
-with more battery is worth. When it stalls
-(``stall_episodes`` missions without a better greedy mission) it escapes the seed's plan
-with more exploration and a faster rate (:data:`ESCAPE`): a coarse grid cannot see where a
-landing spot between its points is, and the plateau its seed reaches on the fine grid is
-one that fine-tuning does not leave (``docs/training.md``). A resumed run starts the stall
-count afresh.
+with more battery is worth. When it stalls (``stall_episodes`` missions without a better
+greedy mission) it escapes the seed's plan with more exploration and a faster rate
+(:data:`ESCAPE`): a coarse grid cannot see where a landing spot between its points is, and
+the plateau its seed reaches on the fine grid is one that fine-tuning does not leave
+(``docs/training.md``). A resumed run starts the stall count afresh.
 """
 
 from __future__ import annotations
@@ -255,10 +254,10 @@ def coarse_stages(model: MissionModel, cfg, state, *, time_limit_s=None, episode
     Returns ``(cfg, time_limit_s, stopped)``: the configuration (:func:`last_stage_config`)
     and time left for the fine stage, and a reason to stop (``stopped``, from
     ``between_steps``) or None. A state that has its stages already (a resumed run) only
-    gets that configuration back. With
-    ``cfg.coarse_fine_attempts`` = k > 0 the last coarse grid trains (even from a seed that
-    already flies it well) until k candidates reach :data:`STAGE_RATIO`, its seed counting
-    as one, and the candidate that flies ``model`` best seeds it (:class:`_FinePick`).
+    gets that configuration back. With ``cfg.coarse_fine_attempts`` = k > 0 the last coarse
+    grid trains (even from a seed that already flies it well) until k candidates reach
+    :data:`STAGE_RATIO`, its seed counting as one, and the candidate that flies ``model``
+    best seeds it (:class:`_FinePick`).
     """
     if state.stages:
         return last_stage_config(cfg, model.n), time_limit_s, None

@@ -182,7 +182,8 @@ def regress(network: QNetwork, targets: PlanTargets, encode, rng: np.random.Gene
             since_better += 1
             if share > best_share:
                 best, best_share, since_better = q_state(network), share, 0
-            if share >= stop_share or step == steps or since_better > (patience or math.inf):
+            if share >= stop_share or step == steps or (
+                    patience is not None and since_better > patience):
                 break
         levels, points, uniform = targets.batch(rng, batch)
         q = network(encode(points, targets.levels[levels]))

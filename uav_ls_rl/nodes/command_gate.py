@@ -17,6 +17,8 @@ from __future__ import annotations
 
 import time
 
+from uav_ls_rl.nodes.common import node_named
+
 #: Before the first command, ``/uav/state`` must have been quiet this long (s), so that the
 #: whole latched history has arrived (a simulator waiting for a command sends nothing).
 HISTORY_SETTLE_S = 0.2
@@ -62,7 +64,7 @@ class CommandGate:
             self.blocked = True
             names = sorted({f"{i.node_namespace.rstrip('/')}/{i.node_name}"
                             for i in self.node.get_publishers_info_by_topic(topic)
-                            if "_UNKNOWN_" not in i.node_name}) or ["a node not yet named"]
+                            if node_named(i)}) or ["a node not yet named"]
             self.node.get_logger().error(
                 f"another commander publishes on {topic} ({others} other publisher(s) among "
                 f"{', '.join(names)}): not commanding; exactly one policy may drive a mission")

@@ -183,3 +183,12 @@ def _one_line(exc: Exception) -> str:
 RELIABLE_QUEUE = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 LATCHED_QUEUE = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
                            durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def node_named(info) -> bool:
+    """Whether DDS has told the node of an endpoint (``get_publishers_info_by_topic``).
+
+    A participant's endpoints can be discovered before its node names arrive; until then
+    rclpy reports ``_NODE_NAME_UNKNOWN_`` and ``_NODE_NAMESPACE_UNKNOWN_`` for them.
+    """
+    return "_UNKNOWN_" not in info.node_name + info.node_namespace
