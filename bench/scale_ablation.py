@@ -39,7 +39,13 @@ UNAIDED = {"coarse_true_spots": False, "coarse_shift": False, "coarse_fine_attem
            "coarse_plan_share": 0.0, "last_plan_share": 0.0, "stall_episodes": 0,
            "exploring_starts": curriculum.SEEDED["exploring_starts"],
            "spot_starts": dqn.preset("fine").spot_starts,
-           "gradient_steps": dqn.preset("fine").gradient_steps}
+           "gradient_steps": dqn.preset("fine").gradient_steps,
+           "learning_starts": dqn.preset("fine").learning_starts,
+           "route_share": dqn.preset("fine").route_share}
+#: The last stage of ``spot_g2_late``: spot starts, two gradient steps per env step and the
+#: first update after 25,000 transitions.
+LATE = {"exploring_starts": 0.5, "spot_starts": 0.5, "gradient_steps": 2,
+        "learning_starts": 25_000}
 #: Variants: changes to the ``fine`` preset (DqnConfig fields). ``coarse_true_spots``,
 #: ``coarse_shift``, ``coarse_fine_attempts`` and ``coarse_plan_share`` (:data:`COARSE_FIELDS`)
 #: change the coarse stages (variants that share them share their coarse stages); the other
@@ -66,9 +72,20 @@ VARIANTS: dict[str, dict] = {name: dict(UNAIDED, **changes) for name, changes in
     # ... with three quarters of the last stage's missions from random feasible states
     "spot_more": {"coarse_shift": True, "coarse_plan_share": 0.25,
                   "exploring_starts": 0.75, "spot_starts": 0.5},
-    # ... with two gradient steps per batched env step (not four): the fine preset
-    # (curriculum.LAST_STAGE)
-    "spot_g2": {"coarse_shift": True, "coarse_plan_share": 0.25, **curriculum.LAST_STAGE},
+    # ... with two gradient steps per batched env step (not four)
+    "spot_g2": {"coarse_shift": True, "coarse_plan_share": 0.25, "exploring_starts": 0.5,
+                "spot_starts": 0.5, "gradient_steps": 2},
+    # ... and no update before 25,000 transitions are in the replay (not 2,000)
+    "spot_g2_late": {"coarse_shift": True, "coarse_plan_share": 0.25, **LATE},
+    # ... and half (a quarter) of the missions from the start first fly a shortest route,
+    # drawn step by step, to a landing spot drawn at random
+    "route_half": {"coarse_shift": True, "coarse_plan_share": 0.25, **LATE,
+                   "route_share": 0.5},
+    "route_quarter": {"coarse_shift": True, "coarse_plan_share": 0.25, **LATE,
+                      "route_share": 0.25},
+    # ... a quarter of all missions routed, a quarter on a spot, none from other random
+    # states, half from the start: the fine preset (curriculum.LAST_STAGE)
+    "route_spot": {"coarse_shift": True, "coarse_plan_share": 0.25, **curriculum.LAST_STAGE},
     # ... with the target network copied every 400 gradient steps (not 100)
     "spot_tgt": {"coarse_shift": True, "coarse_plan_share": 0.25,
                  "exploring_starts": 0.5, "spot_starts": 0.5, "target_update_steps": 400},

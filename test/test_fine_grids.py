@@ -192,6 +192,12 @@ def test_a_stalled_coarse_stage_starts_again_and_its_best_attempt_seeds_the_next
         curriculum.LAST_STAGE["exploring_starts"], curriculum.LAST_STAGE["spot_starts"])
     assert seeded.exploring_starts * seeded.spot_starts > seeded_starts * cfg.spot_starts
     assert seeded.gradient_steps == curriculum.LAST_STAGE["gradient_steps"] < cfg.gradient_steps
+    # Its first update waits for a replay of whole missions, within what its buffer holds.
+    assert seeded.learning_starts == cfg.buffer_size < curriculum.LAST_STAGE["learning_starts"]
+    assert curriculum.last_stage_config(dqn.FINE, 41).learning_starts == \
+        curriculum.LAST_STAGE["learning_starts"] > dqn.FINE.learning_starts
+    later = dataclasses.replace(dqn.FINE, learning_starts=50_000)
+    assert curriculum.last_stage_config(later, 41).learning_starts == 50_000
     # Beyond 41 x 41 the fine-tuning steps shrink with the cell.
     assert curriculum.seeded_config(cfg, 81).learning_rate == pytest.approx(fine_tune / 2)
     assert {group["lr"] for group in state.optimizer.param_groups} == {fine_tune}

@@ -25,8 +25,9 @@ from uav_ls_rl.families import family_from_dict
 TINY_B = {**TINY_FAMILY, "name": "tiny_b", "seed": 9, "grid": {"size_m": 300, "cell_m": 100},
           "uav": {**TINY_FAMILY["uav"], "final_m": [300, 300], "battery_wh": 6}}
 EPISODES = 300
-#: Runs of a few seconds, so that Ctrl-C or a node's death comes while some still run.
-LONGER = 600
+#: Runs of a few seconds even on a fast machine, so that Ctrl-C or a node's death comes
+#: while some still run.
+LONGER = 3000
 SWEEP = [sys.executable, "-m", "uav_ls_rl.cli", "sweep", "--no-progress"]
 
 

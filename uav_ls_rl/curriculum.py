@@ -31,15 +31,17 @@ the replay, which an attempt that has settled at another spot or a short rest ne
 (the ``fine`` preset flies a quarter of each coarse stage's missions so; its last stage
 learns on its own).
 
-The last stage (:func:`last_stage`) fine-tunes its seed, with half of its missions started
-in random feasible states and half of those on a landing spot, at two gradient steps per
-env step (:data:`LAST_STAGE`): a seed that flies the right spot usually gets there a few
-steps late, and a mission started on the spot with a random battery shows what arriving
-with more battery is worth. When it stalls (``stall_episodes`` missions without a better
-greedy mission) it escapes the seed's plan with more exploration and a faster rate
-(:data:`ESCAPE`): a coarse grid cannot see where a landing spot between its points is, and
-the plateau its seed reaches on the fine grid is one that fine-tuning does not leave
-(``docs/training.md``). A resumed run starts the stall count afresh.
+The last stage (:func:`last_stage`) fine-tunes its seed, with a quarter of its missions
+started on a landing spot with a random battery and a quarter flown first by a shortest
+route to a landing spot drawn at random, at two gradient steps per env step, from a replay
+that holds whole missions (:data:`LAST_STAGE`): a seed that flies the right spot usually
+gets there a few steps late, and a mission started on the spot shows what arriving with
+more battery is worth; one that rests at another spot never flies the routes to the right
+one. When it stalls (``stall_episodes`` missions without a better greedy mission) it
+escapes the seed's plan with more exploration and a faster rate (:data:`ESCAPE`): a coarse
+grid cannot see where a landing spot between its points is, and the plateau its seed
+reaches on the fine grid is one that fine-tuning does not leave (``docs/training.md``). A
+resumed run starts the stall count afresh.
 """
 
 from __future__ import annotations
@@ -77,14 +79,21 @@ ATTEMPTS = 6
 #: missions.
 SEEDED = {"eps_start": 0.1, "exploring_starts": 0.25, "eval_every_episodes": 25,
           "learning_rate": 1e-4}
-#: What the last stage changes beyond SEEDED: half its missions from random feasible states,
-#: half of those on a landing spot with a random battery, and two gradient steps per
-#: batched env step (not four). Its seed usually rests at the right spot but gets there a
-#: few steps late; the value of arriving earlier is the spot's value with more battery,
+#: What the last stage changes beyond SEEDED. A quarter of its missions start on a landing
+#: spot with a random battery: its seed usually rests at the right spot but gets there a
+#: few steps late, and the value of arriving earlier is the spot's value with more battery,
 #: which missions from the start, all arriving with the current route's battery, barely
-#: show. At half the updates per step a mission costs about two thirds of the CPU, for
-#: about a fifth more missions.
-LAST_STAGE = {"exploring_starts": 0.5, "spot_starts": 0.5, "gradient_steps": 2}
+#: show. A third of the missions from the start (a quarter of all) first fly a shortest
+#: route to a landing spot drawn at random: a stage whose greedy mission rests at one spot
+#: never flies the routes to the others, and can settle at a spot that collects less (a
+#: hold-out layout sat at 93.5 % for 2,000 missions). Two gradient steps per batched env
+#: step (not four): a mission costs about two thirds of the CPU, for about a fifth more
+#: missions. The first update waits for 25,000 transitions, a batch of whole 41 x 41
+#: missions (the stage's buffer starts empty): from the 2,000 of each mission's first few
+#: dozen steps, Adam's first steps undid a seed that rested at the right spot (87 % of the
+#: optimum down to 7 % in 25 missions). docs/experiments.md has the ablation.
+LAST_STAGE = {"exploring_starts": 0.25, "spot_starts": 1.0, "route_share": 1 / 3,
+              "gradient_steps": 2, "learning_starts": 25_000}
 #: The finest grid whose seeded stages learn at SEEDED's learning rate (see seeded_config).
 FINE_TUNE_GRID = 41
 #: A stalled last stage (``DqnConfig.stall_episodes`` missions without a better greedy
@@ -167,8 +176,14 @@ def last_stage(model: MissionModel, cfg, state, *, optimal_data: float, episodes
 
 
 def last_stage_config(cfg, grid: int):
-    """The configuration of the asked ``grid``: :func:`seeded_config` and :data:`LAST_STAGE`."""
-    return dataclasses.replace(seeded_config(cfg, grid), **LAST_STAGE)
+    """The configuration of the asked ``grid``: :func:`seeded_config` and :data:`LAST_STAGE`.
+
+    The run's own ``learning_starts`` stands where it is the later, and the buffer's size
+    bounds it (a buffer that never holds that many would never learn).
+    """
+    starts = min(max(cfg.learning_starts, LAST_STAGE["learning_starts"]), cfg.buffer_size)
+    changes = dict(LAST_STAGE, learning_starts=starts)
+    return dataclasses.replace(seeded_config(cfg, grid), **changes)
 
 
 def escape_config(cfg, grid: int):

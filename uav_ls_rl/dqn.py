@@ -111,7 +111,11 @@ def train(model: MissionModel, cfg: DqnConfig, state: TrainState, *, optimal_dat
     are flown by it from wherever they start (``"plan"`` in the metrics): their n-step
     returns are the optimum's own, so the values of the optimal route and rest are in the
     replay whatever the network's greedy plan is (the curriculum's stages,
-    :mod:`uav_ls_rl.curriculum`). The greedy checks fly the network alone.
+    :mod:`uav_ls_rl.curriculum`). With ``cfg.route_share`` that share of the missions from
+    the start first fly a shortest route, drawn step by step among the shielded moves that
+    bring them nearer, to a landing spot drawn at random (``"route"``), and the network
+    flies on from there: the routes to every spot are in the replay, not only to the one
+    the greedy mission rests at. The greedy checks fly the network alone.
 
     This is one grid's loop; a configuration with ``curriculum`` trains through
     :func:`uav_ls_rl.curriculum.train`, which runs the coarser grids first and then this.
@@ -130,6 +134,9 @@ def train(model: MissionModel, cfg: DqnConfig, state: TrainState, *, optimal_dat
     all_safe = np.ones((cfg.num_envs, NUM_ACTIONS), dtype=bool)
 
     planned = np.zeros(cfg.num_envs, dtype=bool)   # missions flown by ``plan``
+    spots = np.flatnonzero(model.is_landing_spot)
+    route_to = np.full(cfg.num_envs, -1)   # the landing spot a mission flies to first (-1)
+    routed = np.zeros(cfg.num_envs, dtype=bool)   # missions that started with a route
 
     def reset(mask: np.ndarray) -> np.ndarray:
         """Restart finished missions: at the start, or (exploring starts) anywhere feasible."""
@@ -140,6 +147,10 @@ def train(model: MissionModel, cfg: DqnConfig, state: TrainState, *, optimal_dat
                 model, rng, int(explore.sum()), cfg.spot_starts)
         if plan is not None:
             planned[mask] = rng.random(int(mask.sum())) < plan_share
+        route_to[mask], routed[mask] = -1, False
+        if cfg.route_share > 0 and len(spots):
+            routed[mask] = ~explore[mask] & (rng.random(int(mask.sum())) < cfg.route_share)
+            route_to[mask & routed] = rng.choice(spots, int((mask & routed).sum()))
         return explore
 
     explored = reset(np.ones(cfg.num_envs, dtype=bool))
@@ -171,6 +182,12 @@ def train(model: MissionModel, cfg: DqnConfig, state: TrainState, *, optimal_dat
                 optimal = plan.actions(point, spent)
                 follow = planned & safe[np.arange(cfg.num_envs), optimal]
                 action, explore = np.where(follow, optimal, action), explore & ~follow
+            route_to[route_to == point] = -1   # arrived: the network flies on
+            if (route_to >= 0).any():   # a shortest route drawn step by step: many routes
+                nearer = model.nearer(point, np.maximum(route_to, 0)) & safe
+                toward = (rng.random(nearer.shape) * nearer).argmax(axis=1)
+                follow = (route_to >= 0) & ~planned & nearer.any(axis=1)
+                action, explore = np.where(follow, toward, action), explore & ~follow
             _, reward, terminated, _ = env.step(action)
             state.env_steps += cfg.num_envs
 
@@ -212,6 +229,7 @@ def train(model: MissionModel, cfg: DqnConfig, state: TrainState, *, optimal_dat
                     state.episodes += 1
                     state.metrics.append((state.episodes, state.env_steps, round(wall, 3),
                                           "plan" if planned[i] else
+                                          "route" if routed[i] else
                                           "explore" if explored[i] else "start",
                                           float(env.collected[i]), int(env.steps[i]),
                                           epsilon, last_loss))

@@ -183,6 +183,18 @@ class MissionModel:
         return self.can_return(self.next_point[point, np.arange(NUM_ACTIONS)],
                                spent + self.step_cost[point, np.arange(NUM_ACTIONS)])
 
+    def nearer(self, point: np.ndarray, target: np.ndarray) -> np.ndarray:
+        """Mask ``(N, 9)`` of the actions that bring ``point`` one step nearer ``target``.
+
+        Each is the first step of a shortest route (Chebyshev distance); at ``target`` none.
+        """
+        point, target = np.asarray(point), np.asarray(target)
+        ix, iy, ahead = self.grid_ix, self.grid_iy, self.next_point[point]
+        now = np.maximum(np.abs(ix[point] - ix[target]), np.abs(iy[point] - iy[target]))
+        then = np.maximum(np.abs(ix[ahead] - ix[target][:, None]),
+                          np.abs(iy[ahead] - iy[target][:, None]))
+        return then == now[:, None] - 1
+
     def shield_mask(self, point: np.ndarray, spent: np.ndarray) -> np.ndarray:
         """The shield as every shielded chooser applies it: the one home of its fallback.
 

@@ -53,6 +53,8 @@ class DqnConfig:
     double_dqn: bool = True
     exploring_starts: float = 0.75    # fraction of missions started in a random feasible state
     spot_starts: float = 0.25         # fraction of those started on a landing spot
+    route_share: float = 0.0          # fraction of the missions from the start that first
+    #                                   fly the shortest route to a random landing spot
     learning_rate: float = 1e-3
     adam_eps: float = 1e-8
     batch_size: int = 256
@@ -152,8 +154,8 @@ def reward_config(model: MissionModel, cfg: DqnConfig) -> RewardConfig:
 
 
 #: Fields that are fractions in [0, 1].
-_FRACTIONS = {"exploring_starts", "spot_starts", "eps_start", "eps_end", "coarse_plan_share",
-              "last_plan_share"}
+_FRACTIONS = {"exploring_starts", "spot_starts", "route_share", "eps_start", "eps_end",
+              "coarse_plan_share", "last_plan_share"}
 #: Numeric fields that may be 0 (every other number must be positive).
 _MAY_BE_ZERO = {"off_grid_penalty", "failed_return_penalty",
                 "landing_bonus"} | _FRACTIONS
