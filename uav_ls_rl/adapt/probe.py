@@ -34,14 +34,12 @@ def path_to(model: MissionModel, point: int, spent: int, target: int,
     Among the moves that shorten the (Chebyshev) distance, the one to the higher believed
     rate. None if the shield forbids a step of it.
     """
-    path, tx, ty = [], model.grid_ix[target], model.grid_iy[target]
+    path = []
     while point != target:
         nxt = model.next_point[point, 1:]
-        dist = np.maximum(np.abs(model.grid_ix[nxt] - tx), np.abs(model.grid_iy[nxt] - ty))
-        allowed = model.shield_mask(point, spent)[1:] & ~model.off_grid[point, 1:]
-        closer = allowed & (dist == dist.min())
-        if not closer.any() or dist.min() >= max(abs(model.grid_ix[point] - tx),
-                                                 abs(model.grid_iy[point] - ty)):
+        closer = (model.shield_mask(point, spent)
+                  & model.nearer(np.array([point]), np.array([target]))[0])[1:]
+        if not closer.any():
             return None
         action = 1 + int(np.argmax(np.where(closer, rates[nxt], -np.inf)))
         point, spent = int(model.next_point[point, action]), spent + int(
