@@ -150,6 +150,11 @@ class AutopilotMonitor:
                 self.armed, self.custom_mode = armed, msg.custom_mode
             elif kind == "LOCAL_POSITION_NED":
                 self.ned = (msg.x, msg.y, msg.z)
+            else:
+                self._other(msg)
+
+    def _other(self, msg) -> None:
+        """Any other message (nothing here)."""
 
     def wait(self, condition, timeout: float, what: str) -> None:
         """Poll until ``condition(self)`` holds; ``AssertionError`` after ``timeout``."""

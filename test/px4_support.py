@@ -158,6 +158,15 @@ class Px4Sitl(ChildAutopilot):
         self._kill()
         self._launch()
 
+    def ready_to_arm(self, timeout: float = 60.0, passes: int = 3) -> None:
+        """Wait until PX4's prearm checks pass in ``passes`` SYS_STATUS reports in a row."""
+        monitor = Px4Monitor(self.monitor_url)
+        try:
+            monitor.wait(lambda m: m.prearm_passes >= passes, timeout,
+                         "PX4's prearm checks to pass")
+        finally:
+            monitor.close()
+
     @property
     def url(self) -> str:
         """``fcu_url`` of the offboard link (PX4 sends to 14540+N)."""
@@ -207,6 +216,8 @@ class Px4Monitor(AutopilotMonitor):
             if time.monotonic() > deadline:
                 raise AssertionError(f"no HEARTBEAT from PX4 on {url}")
         self._beat = 0.0
+        #: SYS_STATUS reports in a row whose health has PX4's prearm checks passing.
+        self.prearm_passes = 0
         self._watch(self.conn, position_interval_us=1e5)
 
     def _heartbeat(self) -> None:
@@ -222,6 +233,11 @@ class Px4Monitor(AutopilotMonitor):
 
     def _is_vehicle(self, msg) -> bool:
         return msg.get_srcComponent() == 1 and msg.autopilot == self.mavlink.MAV_AUTOPILOT_PX4
+
+    def _other(self, msg) -> None:
+        if msg.get_type() == "SYS_STATUS":
+            passing = msg.onboard_control_sensors_health & self.mavlink.MAV_SYS_STATUS_PREARM_CHECK
+            self.prearm_passes = self.prearm_passes + 1 if passing else 0
 
     def _param_wire(self, value: float, kind: int) -> float:
         """INT32 byte-wise in the float field, as PX4 wants it."""

@@ -7,12 +7,15 @@ cannot drain and the offboard-loss timeout scaled to the speed factor. Runs when
 ``UAV_LS_RL_PX4_SITL`` names a ``run-px4-sitl`` launcher (``.ci/run`` sets it when
 ``../shared/px4-sitl/run-px4-sitl`` exists) and is skipped, saying why, otherwise.
 
-One PX4 serves the module in order, each test starting where the last one left the
-vehicle: the contract's parameters as PX4 names them and a flight with a landing and a
-second take-off (fence and rally points read back); the whole mission of the ROS nodes; a
-pilot's Hold then Land in flight; the bridge killed in flight nearer the start than any
-landing spot (PX4's offboard-loss Return lands at the landing spot, not at the start,
-since the bridge moved home to the final point); and last a reboot of PX4 mid-mission.
+One PX4 serves the module, power cycled before each test after the first, so that each
+starts at home, (0, 0), on the ground, with its prearm checks passing (after a landing,
+PX4's estimator can fail "horizontal velocity unstable" for minutes of wall clock at this
+speed factor, refusing to arm all along). In order: the contract's parameters as PX4
+names them and a flight with a landing and a second take-off (fence and rally points read
+back); the whole mission of the ROS nodes; a pilot's Hold then Land in flight; the bridge
+killed in flight nearer the start than any landing spot (PX4's offboard-loss Return lands
+at the landing spot, not at the start, since the bridge moved home to the final point);
+and last a reboot of PX4 mid-mission.
 """
 
 from __future__ import annotations
@@ -59,10 +62,20 @@ OFFBOARD, LOITER = PX4.custom_mode("OFFBOARD"), PX4.custom_mode("LOITER")
 def px4():
     """One PX4 with the mission's parameters for the module."""
     vehicle = Px4Sitl(mission_params())
+    vehicle.served = 0   # tests flown on it
     try:
         yield vehicle
     finally:
         vehicle.stop()
+
+
+@pytest.fixture(autouse=True)
+def fresh(px4):
+    """Each test on a PX4 just powered up at home, its prearm checks passing."""
+    if px4.served:
+        px4.reboot()
+    px4.served += 1
+    px4.ready_to_arm()
 
 
 def start_controller(px4: Px4Sitl, log=None) -> FlightController:
@@ -176,24 +189,24 @@ def test_pilot_hold_then_land_in_flight_the_bridge_suspends_and_never_fights(px4
     controller = start_controller(px4, log)
     monitor = None
     try:
-        logged_wait(log, lambda: controller.steps, 120, "the take-off at the final point")
+        logged_wait(log, lambda: controller.steps, 120, "the take-off at home")
         monitor = Px4Monitor(px4.monitor_url)
-        assert controller.set_goal(900.0, 1000.0, ALT)
-        logged_wait(log, lambda: len(controller.steps) == 2, 60, "the step to (900, 1000)")
+        assert controller.set_goal(100.0, 0.0, ALT)
+        logged_wait(log, lambda: len(controller.steps) == 2, 60, "the step to (100, 0)")
         assert monitor.set_mode("LOITER") == 0   # the pilot: Hold
         logged_wait(log, lambda: controller.telemetry().suspended, 30, "the suspension")
         assert "mode changed to" in controller.telemetry().suspended
         # a waypoint now is refused or ignored: the bridge does not take the vehicle back
-        controller.set_goal(800.0, 1000.0, ALT)
+        controller.set_goal(200.0, 0.0, ALT)
         monitor.wait(lambda m: m.custom_mode == LOITER, 10, "PX4 in Hold")
         first = len(monitor.changes)
 
         def holds(m):
             assert m.custom_mode == LOITER and m.armed, (m.changes, log.lines[-5:])
         heartbeats_pass(monitor, 30, holds)
-        assert aloft_at(monitor, 900, 1000, radius=10), (monitor.ned, log.lines[-12:])
+        assert aloft_at(monitor, 100, 0, radius=10), (monitor.ned, log.lines[-12:])
         assert monitor.set_mode("LAND") == 0     # the pilot: Land
-        monitor.wait(lambda m: m.landed_at(900, 1000, radius_m=10), 60, "the pilot's landing")
+        monitor.wait(lambda m: m.landed_at(100, 0, radius_m=10), 60, "the pilot's landing")
 
         def stays(m):
             assert not m.armed and m.custom_mode != OFFBOARD, (m.changes, log.lines[-5:])
@@ -244,7 +257,7 @@ def test_reboot_mid_mission_waits_for_resume(px4, launch, probe):  # noqa: F811
     probe.wait(lambda: probe.states, 120, "the first uav/state, after the take-off")
     probe.wait(lambda: probe.waypoint_pub.get_subscription_count() > 0, 10, "matching")
     start = probe.states[-1]
-    goal = (start.x_m, start.y_m - 100.0)
+    goal = (start.x_m, start.y_m + 100.0)
     probe.send(*goal, ALT)
     probe.wait(lambda: (probe.states[-1].x_m, probe.states[-1].y_m) == goal, 30,
                f"the state at {goal}")

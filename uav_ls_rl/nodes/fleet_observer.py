@@ -57,22 +57,17 @@ class FleetObserver(Node):
             Float64MultiArray, FLEET_ANSWERS, lambda m: self.on_answer(self.fleet_tally, m),
             RELIABLE_QUEUE)
         self.reserve = self.create_client(SetParametersAtomically, RESERVE_SERVICE)
+        self.started: set[int] = set()     # UAVs whose first state came
+        self.create_timer(0.05, self.follow_commands)
 
     def matched(self, topic: str) -> int:
         """Publishers matched by the subscription to ``topic`` (an absolute name)."""
         return self.subs[topic].get_publisher_count()
 
     def on_state(self, u: int, state) -> None:
-        """Record a state; check every joint step it completes (the nodes drop bad ones).
-
-        The UAV's commands are followed from its first state on: a policy that waits for
-        this subscriber of its ``uav/cmd`` then cannot start before the observer holds the
-        mission's start, however late the simulator's states reach it.
-        """
-        cmd = f"{uav_namespace(u)}/uav/cmd"
-        if cmd not in self.subs:
-            self.subs[cmd] = self.create_subscription(
-                UInt8, cmd, lambda m, u=u: self.commands[u].append(int(m.data)), RELIABLE_QUEUE)
+        """Record a state; check every joint step it completes (the nodes drop bad ones)."""
+        self.started.add(u)
+        self.follow_commands()
         self.landed[u][state.step] = state.landed
         self.tallies[u].add_state(state.step)
         self.fleet_tally.add_state(max(self.tallies[v].steps for v in range(self.model.size)))
@@ -83,6 +78,21 @@ class FleetObserver(Node):
             if not separated(before.points, after.points):
                 self.broken.append(self.checked + 1)
             self.checked += 1
+
+    def follow_commands(self) -> None:
+        """Subscribe to a UAV's ``uav/cmd`` once its first state came and its answers match.
+
+        A policy that waits for this subscriber of its ``uav/cmd`` then cannot start before
+        the observer holds the mission's start and hears the channel's answers to the UAV
+        and to the fleet, however late discovery brings them on a loaded machine.
+        """
+        for u in self.started:
+            cmd = f"{uav_namespace(u)}/uav/cmd"
+            if cmd in self.subs or not (self.matched(f"{uav_namespace(u)}/step_sum_rate")
+                                        and self.matched(FLEET_ANSWERS)):
+                continue
+            self.subs[cmd] = self.create_subscription(
+                UInt8, cmd, lambda m, u=u: self.commands[u].append(int(m.data)), RELIABLE_QUEUE)
 
     @staticmethod
     def on_answer(tally: DataTally, msg) -> None:
