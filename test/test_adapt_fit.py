@@ -4,6 +4,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 import torch
@@ -14,11 +16,15 @@ from uav_ls_rl.adapt.fit import (FitSettings, PlanTargets, fit_to_plan, greedy_s
 from uav_ls_rl.env import observation_size
 from uav_ls_rl.mission import MissionModel, fly
 from uav_ls_rl.planner import solve
-from uav_ls_rl.policy import QNetwork
-from uav_ls_rl.scenario import scenario_from_dict
+from uav_ls_rl.adapt import AdaptConfig, make_learner
+from uav_ls_rl.adapt.world import World, fly_mission
+from uav_ls_rl.policy import QNetwork, QPolicy, save_policy
+from uav_ls_rl.scenario import load_scenario, scenario_from_dict
 from uav_ls_rl.torch_encoding import torch_observation
 
 METADATA = {"encoding": "onehot", "shield": True}
+#: Rests at its spot, then leaves with the battery used to the last unit.
+REST_THEN_HOVER = Path(__file__).with_name("rest_then_hover.yaml")
 
 
 @pytest.fixture(scope="module")
@@ -95,3 +101,39 @@ def test_the_hinge_orders_the_actions_on_the_states_it_was_shown(tiny):
     best = np.where(valid, goal, -np.inf).max(axis=1)
     lost = best - goal[np.arange(len(chosen)), chosen]
     assert np.all(lost <= 1e-6 * np.abs(best).max())
+
+
+def test_a_plan_that_leaves_at_one_battery_level_in_eleven_is_kept_with_the_phase(tmp_path):
+    scenario = load_scenario(REST_THEN_HOVER)
+    model = MissionModel(scenario)
+    plan = solve(model)
+    settings = FitSettings(steps=1000, stages=("fresh", "phase"))
+    network, check = fit_to_plan(model, fresh_network(model), plan, METADATA,
+                                 torch_observation(model, "onehot"), np.random.default_rng(0),
+                                 settings)
+    fresh = next(s for s in check.stages if s["stage"] == "fresh")
+    assert fresh["steps"] == 2000 and fresh["share"] < 0.99   # the battery fraction alone
+    assert check.within_tolerance and check.encoding == "onehot_phase"
+    assert network.obs_size == observation_size(model, "onehot_phase")
+    save_policy(tmp_path / "policy.pt", network,
+                {**METADATA, "encoding": check.encoding, "scenario_hash": scenario.content_hash})
+    loaded = QPolicy.load(tmp_path / "policy.pt", scenario)
+    assert fly(model, loaded.act).collected_data == pytest.approx(check.kept_data, rel=1e-12)
+
+
+def test_a_learner_whose_kept_network_needs_the_phase_keeps_it_and_its_encoding():
+    true = load_scenario(REST_THEN_HOVER)
+    nominal = scenario_from_dict({**true.to_dict(), "channel": {"cell_edge_snr_db": -10}})
+    model = MissionModel(nominal)
+    learner = make_learner(nominal, fresh_network(model), METADATA,
+                           AdaptConfig(fit_steps=1000, fit_stages=("fresh", "phase"), seed=1))
+    world = World(true, seed=0)
+    fly_mission(world, learner.policy(), learner.observe)
+    learner.end_mission()
+    network = learner.fit_network()
+    check = learner.kept_check
+    assert check.within_tolerance and check.encoding == "onehot_phase", check.stages
+    assert learner.metadata["encoding"] == "onehot_phase"
+    assert network.obs_size == observation_size(model, "onehot_phase")
+    final = fly_mission(world, learner.final_policy())
+    assert final.result.returned and final.ratio > 0.95

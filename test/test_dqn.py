@@ -136,7 +136,7 @@ def test_exploring_starts_are_feasible_and_spread(tiny):
     assert spent.min() < 5 and spent.max() > model.energy.last_spent - 5
 
 
-@pytest.mark.parametrize("encoding", ["onehot", "paper"])
+@pytest.mark.parametrize("encoding", ["onehot", "paper", "onehot_phase", "paper_phase"])
 def test_torch_observation_equals_the_env_encoding(tiny, encoding):
     model, _ = tiny
     rng = np.random.default_rng(2)

@@ -18,7 +18,7 @@ def model():
     return MissionModel(load_scenario("paper_fig4_beta0.1"))
 
 
-@pytest.mark.parametrize("encoding", ["paper", "onehot"])
+@pytest.mark.parametrize("encoding", ["paper", "onehot", "onehot_phase"])
 def test_gymnasium_env_checker_passes(model, encoding):
     env = UavLsEnv(model, encoding=encoding)
     check_env(env, skip_render_check=True)

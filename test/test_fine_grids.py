@@ -96,13 +96,14 @@ def test_fourier_encoding_reads_the_same_on_a_coarse_and_a_fine_grid():
     np.testing.assert_allclose(a[:, -3:], b[:, -3:], atol=0.1)
 
 
-def test_torch_features_equal_the_numpy_encoding():
+@pytest.mark.parametrize("encoding", ["fourier", "fourier_phase"])
+def test_torch_features_equal_the_numpy_encoding(encoding):
     model = paper_on(50.0)
     rng = np.random.default_rng(0)
     point = rng.integers(0, model.num_points, 400)
     spent = rng.integers(0, model.energy.last_spent + 20, 400)
-    fast = dqn.torch_observation(model, "fourier")(point, spent).numpy()
-    np.testing.assert_allclose(fast, encode_observation(model, point, spent, "fourier"),
+    fast = dqn.torch_observation(model, encoding)(point, spent).numpy()
+    np.testing.assert_allclose(fast, encode_observation(model, point, spent, encoding),
                                atol=1e-6)
 
 

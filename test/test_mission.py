@@ -69,6 +69,17 @@ def test_landed_steps_fill_the_battery_exactly():
     assert result.steps == result.landed_steps == 338
 
 
+def test_spare_units_are_what_can_be_spent_before_a_flying_step_is_lost():
+    e = model_of().energy
+    spent = np.arange(e.last_spent + 1)
+    spare = e.spare_units(spent)
+    left = e.flying_steps_left(spent)
+    assert (spare >= 0).all() and (spare < e.flight_units).all()
+    assert np.array_equal(e.flying_steps_left(spent + spare), left)
+    assert np.array_equal(e.flying_steps_left(spent + spare + 1), left - 1)
+    assert e.spare_units(np.array([e.last_spent + 1]))[0] == 0
+
+
 def test_battery_below_one_step_means_no_step():
     m = model_of(uav={"battery_wh": 0.5, "final_m": [0, 0]})
     result = fly(m, lambda point, spent: 1)

@@ -19,11 +19,37 @@ from uav_ls_rl import features
 from uav_ls_rl.mission import NUM_ACTIONS, MissionModel
 from uav_ls_rl.scenario import Scenario
 
-OBSERVATION_ENCODINGS = ("paper", "onehot", "fourier")
+BASE_ENCODINGS = ("paper", "onehot", "fourier")
+#: A base encoding's name with this suffix adds the battery's phase (:func:`phase_columns`).
+PHASE_SUFFIX = "_phase"
+OBSERVATION_ENCODINGS = BASE_ENCODINGS + tuple(e + PHASE_SUFFIX for e in BASE_ENCODINGS)
+PHASE_SIZE = 2
+
+
+def base_encoding(encoding: str) -> str:
+    """The encoding without its phase columns (``onehot_phase`` -> ``onehot``)."""
+    return encoding[:-len(PHASE_SUFFIX)] if encoding.endswith(PHASE_SUFFIX) else encoding
+
+
+def phase_columns(model: MissionModel, spent: np.ndarray) -> np.ndarray:
+    """The battery's phase ``(N, 2)``: spare units over a flying step's, and "no spare".
+
+    Flying steps left drop by one every ``flight_units`` spent; a plan that rests and then
+    leaves with the battery used to the last unit leaves at one battery level in every
+    ``flight_units / landed_units``, a rule that the battery fraction alone spreads over
+    many levels a network must tell apart. The second column is 1 where a landed step now
+    costs a flying step.
+    """
+    energy = model.energy
+    spare = energy.spare_units(np.atleast_1d(spent))
+    return np.column_stack([spare / energy.flight_units,
+                            spare < energy.landed_units]).astype(np.float32)
 
 
 def observation_size(model: MissionModel, encoding: str) -> int:
     """Length of the observation vector for an encoding."""
+    if encoding.endswith(PHASE_SUFFIX) and base_encoding(encoding) in BASE_ENCODINGS:
+        return observation_size(model, base_encoding(encoding)) + PHASE_SIZE
     if encoding == "paper":
         return 4
     if encoding == "onehot":
@@ -41,7 +67,11 @@ def encode_observation(model: MissionModel, point: np.ndarray, spent: np.ndarray
     ``paper``: ``(x, y, battery, landing-spot flag)`` scaled to [0, 1], the paper's input.
     ``onehot``: a one-hot grid position, then battery fraction and landing-spot flag.
     ``fourier``: the grid-independent features of :mod:`uav_ls_rl.features`.
+    ``<base>_phase``: the base encoding, then :func:`phase_columns`.
     """
+    if encoding.endswith(PHASE_SUFFIX):
+        base = encode_observation(model, point, spent, base_encoding(encoding))
+        return np.concatenate([base, phase_columns(model, spent)], axis=1)
     if encoding == "fourier":
         return features.encode(model, point, spent)
     point = np.atleast_1d(np.asarray(point))

@@ -102,6 +102,15 @@ class Energy:
         """How many more flying steps can be started (0 when exhausted)."""
         return np.maximum((self.last_spent - np.asarray(spent)) // self.flight_units + 1, 0)
 
+    def spare_units(self, spent: np.ndarray) -> np.ndarray:
+        """Units that can still be spent before :meth:`flying_steps_left` drops by one.
+
+        Resting costs no flying step until these are used up: the battery's phase, which a
+        plan's moment to leave a landing spot depends on (0 when exhausted).
+        """
+        left = self.last_spent - np.asarray(spent)
+        return np.where(left >= 0, np.mod(left, self.flight_units), 0)
+
 
 class MissionModel:
     """Grid, dynamics, energy, channel tables and shield of one scenario.

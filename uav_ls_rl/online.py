@@ -114,6 +114,7 @@ class OnlineLearner:
                 if problem is None:
                     self.metadata["adapted"]["missions"] = self.missions
                     self.metadata["adapted"]["kept_share_of_plan"] = check.share
+                    self.metadata["encoding"] = check.encoding
                     save_policy(self.save_weights, network, self.metadata)
                     saved = f", weights saved to {self.save_weights}"
                 else:

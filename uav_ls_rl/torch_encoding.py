@@ -12,7 +12,8 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from uav_ls_rl.env import encode_observation, observation_size
+from uav_ls_rl.env import (PHASE_SUFFIX, base_encoding, encode_observation, observation_size,
+                           phase_columns)
 from uav_ls_rl.features import dynamic_columns, static_table
 from uav_ls_rl.mission import MissionModel
 
@@ -21,8 +22,11 @@ def torch_observation(model: MissionModel, encoding: str):
     """The torch encoder of ``encoding``: ``(point, spent) -> (N, obs_size)``.
 
     ``fourier`` has its own form (:class:`TorchFeatures`, three battery-dependent columns);
-    the others are one table look-up (:class:`TorchObservation`).
+    the others are one table look-up (:class:`TorchObservation`); a ``_phase`` encoding is
+    its base's with the phase columns after it (:class:`TorchPhase`).
     """
+    if encoding.endswith(PHASE_SUFFIX):
+        return TorchPhase(model, torch_observation(model, base_encoding(encoding)))
     if encoding == "fourier":
         return TorchFeatures(model)
     return TorchObservation(model, encoding)
@@ -61,3 +65,15 @@ class TorchFeatures:
         static = self.table[torch.from_numpy(point)]
         dynamic = torch.from_numpy(dynamic_columns(self.model, point, spent))
         return torch.cat([static, dynamic], dim=1)
+
+
+class TorchPhase:
+    """A base encoder followed by :func:`uav_ls_rl.env.phase_columns`."""
+
+    def __init__(self, model: MissionModel, base):
+        self.model, self.base = model, base
+
+    def __call__(self, point: np.ndarray, spent: np.ndarray) -> torch.Tensor:
+        """Observations ``(N, base size + 2)`` for grid points and spent units."""
+        phase = torch.from_numpy(phase_columns(self.model, np.asarray(spent)))
+        return torch.cat([self.base(point, spent), phase], dim=1)

@@ -287,11 +287,11 @@ def check_training(cfg: DqnConfig, model) -> None:
     missions, n-step and network together must fit the memory estimate of
     :func:`limits.check_training_memory`. Each refusal is one line naming the key.
     """
-    from uav_ls_rl.env import observation_size
+    from uav_ls_rl.env import base_encoding, observation_size
     from uav_ls_rl.limits import check_onehot, check_training_memory
     from uav_ls_rl.network_shape import check_network_shape, parameter_count
 
-    if cfg.encoding == "onehot":
+    if base_encoding(cfg.encoding) == "onehot":
         check_onehot(model)
     obs_size = observation_size(model, cfg.encoding)
     try:

@@ -22,15 +22,19 @@ import numpy as np
 import torch
 
 from uav_ls_rl.dqn import DEFAULT, q_state, reward_scale
+from uav_ls_rl.env import PHASE_SUFFIX, observation_size
 from uav_ls_rl.mission import MissionModel, fly
 from uav_ls_rl.planner import OptimalPlan, action_values
 from uav_ls_rl.policy import QNetwork, QPolicy
+from uav_ls_rl.torch_encoding import torch_observation
 
 #: Regression stages, in order: warm start from the current weights on the plan's Q-values;
 #: a fresh network seeded from the plan's values alone, free of the route the old weights
 #: encode (twice the budget); the best so far trained on the plan's Q-values plus its
-#: advantages (the ordering of the actions, which is what the greedy mission follows).
-STAGES = ("warm", "fresh", "advantage")
+#: advantages (the ordering of the actions, which is what the greedy mission follows); a
+#: fresh network whose input adds the battery's phase (:func:`uav_ls_rl.env.phase_columns`,
+#: twice the budget), for a plan that leaves a spot at one battery level in many.
+STAGES = ("warm", "fresh", "advantage", "phase")
 #: States (battery levels x grid points) at which ``fit_steps`` is the first stage's budget:
 #: the paper's 11 x 11 grid and 31 Wh battery.
 REFERENCE_STATES = 121 * 349
@@ -51,6 +55,8 @@ class KeptCheck:
     returned: bool
     tolerance: float
     stages: list[dict[str, Any]] = field(default_factory=list)
+    #: The kept network's observation encoding (a ``phase`` stage's may differ from the start's).
+    encoding: str = "onehot"
 
     @property
     def share(self) -> float:
@@ -69,7 +75,7 @@ class KeptCheck:
         return {"share_of_plan": self.share, "within_tolerance": self.within_tolerance,
                 "tolerance": self.tolerance, "plan_data": self.plan_data,
                 "kept_data": self.kept_data, "returned": self.returned,
-                "stages": list(self.stages)}
+                "encoding": self.encoding, "stages": list(self.stages)}
 
     def problem(self) -> str | None:
         """One line saying why the network is not the adapted policy, or ``None``."""
@@ -228,17 +234,21 @@ def fit_to_plan(model: MissionModel, network: QNetwork, plan: OptimalPlan,
                 settings: FitSettings,
                 first_stage: Callable[[QNetwork], tuple[QNetwork, str, int]] | None = None,
                 ) -> tuple[QNetwork, KeptCheck]:
-    """Fit ``network`` (in place) to ``plan`` until it flies the plan or the stages are spent.
+    """Fit ``network`` to ``plan`` until it flies the plan or the stages are spent.
 
-    Returns the best network found and its check.
+    Returns the best network found (``network`` itself, changed in place, unless a
+    ``phase`` stage's network with its wider input is the best) and its check, whose
+    ``encoding`` is the returned network's.
 
     ``first_stage(network) -> (network, name, steps)`` runs before the regression stages
     (``method="dqn"``: the trainer seeded by the kept weights).
     """
     plan_data = plan.optimal_data
+    encoding = str(metadata["encoding"])
+    phased = encoding + PHASE_SUFFIX
 
-    def share_of(net: QNetwork, visited: list | None = None) -> float:
-        return greedy_share(model, net, metadata, plan_data, visited)[0]
+    def share_of(net: QNetwork, visited: list | None = None, kind: str = encoding) -> float:
+        return greedy_share(model, net, {**metadata, "encoding": kind}, plan_data, visited)[0]
 
     stages: list[dict[str, Any]] = []
     best_state, best_share = q_state(network), share_of(network)
@@ -250,30 +260,49 @@ def fit_to_plan(model: MissionModel, network: QNetwork, plan: OptimalPlan,
         if share > best_share:
             best_state, best_share = q_state(trained), share
         network.load_state_dict(best_state)
+    # The best of the stages on the start's input; the phase stage's network beside it.
+    phase_net, phase_share = None, -math.inf
     budget = fit_budget(model, len(plan.levels), settings.steps)
     targets = None
     for name in settings.stages:
-        if best_share >= 1.0 - settings.tolerance:
+        if max(best_share, phase_share) >= 1.0 - settings.tolerance:
             break
+        if name == "phase" and encoding.endswith(PHASE_SUFFIX):
+            continue   # the input already has the phase: the fresh stage was this one
         targets = targets or PlanTargets(model, plan)
-        if name == "fresh":
+        stage_encode, kind = encode, encoding
+        if name in ("fresh", "phase"):
+            if name == "phase":
+                stage_encode, kind = torch_observation(model, phased), phased
             with torch.random.fork_rng():
                 torch.manual_seed(int(rng.integers(2 ** 31)))
-                trainee = QNetwork(network.obs_size, network.hidden, dueling=network.dueling)
+                trainee = QNetwork(observation_size(model, kind), network.hidden,
+                                   dueling=network.dueling)
         else:
             trainee = network
             trainee.load_state_dict(best_state)
         state, share, steps = regress(
-            trainee, targets, encode, rng, steps=budget * (2 if name == "fresh" else 1),
+            trainee, targets, stage_encode, rng,
+            steps=budget * (1 if name in ("warm", "advantage") else 2),
             lr=settings.lr, batch=settings.batch,
             advantage_weight=settings.advantage_weight if name == "advantage" else 0.0,
-            margin_weight=settings.margin_weight, stop=share_of, stop_share=settings.stop_share,
+            margin_weight=settings.margin_weight,
+            stop=lambda net, visited, kind=kind: share_of(net, visited, kind),
+            stop_share=settings.stop_share,
             # Trained weights that resist the new plan: on to a fresh network early.
             patience=PATIENCE_CHECKS if name == "warm" else None)
         stages.append({"stage": name, "steps": steps, "share": share})
-        if share > best_share:
+        if name == "phase":
+            trainee.load_state_dict(state)
+            phase_net, phase_share = trainee, share
+        elif share > best_share:
             best_state, best_share = state, share
-    network.load_state_dict(best_state)
-    network.eval()
-    share, kept_data, returned = greedy_share(model, network, metadata, plan_data)
-    return network, KeptCheck(plan_data, kept_data, returned, settings.tolerance, stages)
+    if phase_net is not None and phase_share > best_share:
+        kept, kind = phase_net, phased
+    else:
+        kept, kind = network, encoding
+        network.load_state_dict(best_state)
+    kept.eval()
+    share, kept_data, returned = greedy_share(model, kept, {**metadata, "encoding": kind},
+                                              plan_data)
+    return kept, KeptCheck(plan_data, kept_data, returned, settings.tolerance, stages, kind)

@@ -310,6 +310,9 @@ class ModelLearner(_Recorder):
         self._network, self.kept_check = fit_to_plan(
             model, copy.deepcopy(self._network), plan, self.metadata, self.encode, self.rng,
             settings, first_stage=trainer if cfg.method == "dqn" else None)
+        if self.kept_check.encoding != self.encoding:   # the phase stage's wider input
+            self.encoding = self.metadata["encoding"] = self.kept_check.encoding
+            self.encode = torch_observation(self.nominal, self.encoding)
         self.log[-1].update({"fit": self.kept_check.share,
                              "fit_within_tolerance": self.kept_check.within_tolerance,
                              "fit_stages": self.kept_check.stages,
@@ -393,5 +396,6 @@ class LiveLearner(_Recorder):
         share, data, returned = greedy_share(model, self._network, self.metadata,
                                              plan.optimal_data)
         self.kept_check = KeptCheck(plan.optimal_data, data, returned, self.cfg.keep_tolerance,
-                                    [{"stage": "live", "steps": 0, "share": share}])
+                                    [{"stage": "live", "steps": 0, "share": share}],
+                                    self.encoding)
         return self._network

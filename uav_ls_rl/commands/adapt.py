@@ -159,7 +159,7 @@ def _fly(args: argparse.Namespace, adapt_run, missions: int, out: Path | None, s
                         "kept": None if check is None else check.to_json()}}
     if out is not None:
         if problem is None:
-            meta = dict(adapt_run.start_metadata)
+            meta = {**adapt_run.start_metadata, "encoding": check.encoding}
             meta["adapted"] = {"world_name": true.name, "world_hash": true.content_hash,
                                "method": adapt_run.method, "missions": len(flown),
                                "seed": adapt_run.seed, "final_ratio": final.ratio,
