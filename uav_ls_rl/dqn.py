@@ -42,7 +42,7 @@ from uav_ls_rl.budgets import stop_reason
 from uav_ls_rl.checkpoint import (GREEDY_COLUMNS, METRIC_COLUMNS, TrainState, checkpoint_dict,
                                   new_state, q_state, save_checkpoint, state_from_checkpoint)
 from uav_ls_rl.env import BatchedMissionEnv
-from uav_ls_rl.mission import NUM_ACTIONS, MissionModel, MissionResult
+from uav_ls_rl.mission import NUM_ACTIONS, MissionModel, MissionResult, draw_allowed
 from uav_ls_rl.planner import OptimalPlan
 from uav_ls_rl.policy import QNetwork
 from uav_ls_rl.replay import NStepAccumulator, ReplayBuffer
@@ -175,7 +175,7 @@ def train(model: MissionModel, cfg: DqnConfig, state: TrainState, *, optimal_dat
             with torch.inference_mode():
                 q = q_net(encode(point, spent)).numpy()
             greedy = np.where(safe, q, -np.inf).argmax(axis=1)
-            random_action = (rng.random(safe.shape) * safe).argmax(axis=1)  # uniform in safe
+            random_action = draw_allowed(safe, rng)
             explore = rng.random(cfg.num_envs) < epsilon
             action = np.where(explore, random_action, greedy)
             if planned.any():
@@ -185,7 +185,7 @@ def train(model: MissionModel, cfg: DqnConfig, state: TrainState, *, optimal_dat
             route_to[route_to == point] = -1   # arrived: the network flies on
             if (route_to >= 0).any():   # a shortest route drawn step by step: many routes
                 nearer = model.nearer(point, np.maximum(route_to, 0)) & safe
-                toward = (rng.random(nearer.shape) * nearer).argmax(axis=1)
+                toward = draw_allowed(nearer, rng)
                 follow = (route_to >= 0) & ~planned & nearer.any(axis=1)
                 action, explore = np.where(follow, toward, action), explore & ~follow
             _, reward, terminated, _ = env.step(action)

@@ -54,7 +54,7 @@ from uav_ls_rl.fleet_env import (MAX_LEARNED_FLEET, BatchedFleetEnv, FleetObserv
                                  active_of, joint_actions, joint_index, joint_mask,
                                  mission_steps)
 from uav_ls_rl.limits import MAX_WEIGHTS_BYTES
-from uav_ls_rl.mission import NUM_ACTIONS
+from uav_ls_rl.mission import NUM_ACTIONS, draw_allowed
 from uav_ls_rl.policy import WEIGHTS_FORMAT, QNetwork, check_network_shape
 from uav_ls_rl.replay import NStepAccumulator, ReplayBuffer
 from uav_ls_rl.scenario import FleetScenario
@@ -263,7 +263,7 @@ def train_fleet(model: FleetModel, cfg: FleetDqnConfig, state: TrainState, *,
             with torch.inference_mode():
                 q = q_joint(observe(points, spent)).numpy()
             greedy = greedy_joint(q, allowed)
-            random_action = (rng.random(allowed.shape) * allowed).argmax(axis=1)
+            random_action = draw_allowed(allowed, rng)
             explore = rng.random(cfg.num_envs) < epsilon
             action = np.where(explore, random_action, greedy)
             reward, terminated, _ = env.step(table[action])

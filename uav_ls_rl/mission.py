@@ -112,6 +112,11 @@ class Energy:
         return np.where(left >= 0, np.mod(left, self.flight_units), 0)
 
 
+def draw_allowed(mask: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """One action per row of ``mask`` ``(N, A)``, drawn uniformly among those it allows."""
+    return (rng.random(mask.shape) * mask).argmax(axis=1)
+
+
 class MissionModel:
     """Grid, dynamics, energy, channel tables and shield of one scenario.
 
@@ -146,12 +151,16 @@ class MissionModel:
         self.energy = Energy.from_scenario(scenario)
         self.step_cost = np.where(self.lands, self.energy.landed_units,
                                   self.energy.flight_units).astype(np.int64)
-        fx, fy = ix[self.final], iy[self.final]
-        self.steps_to_final = np.maximum(np.abs(ix - fx), np.abs(iy - fy))
+        self.steps_to_final = self.chebyshev(np.arange(n * n), self.final)
         self.rates = RateMaps.build(scenario, self.points_m)
         for table in (self.off_grid, self.next_point, self.lands, self.step_cost,
                       self.steps_to_final, self.is_landing_spot, self.points_m):
             table.setflags(write=False)
+
+    def chebyshev(self, point: np.ndarray, target: np.ndarray) -> np.ndarray:
+        """Flying steps from ``point`` to ``target`` (Chebyshev distance in cells), broadcast."""
+        ix, iy = self.grid_ix, self.grid_iy
+        return np.maximum(np.abs(ix[point] - ix[target]), np.abs(iy[point] - iy[target]))
 
     def grid_xy(self) -> np.ndarray:
         """Each point's position in cells, ``(num_points, 2)``, as the encodings see it."""
@@ -198,10 +207,8 @@ class MissionModel:
         Each is the first step of a shortest route (Chebyshev distance); at ``target`` none.
         """
         point, target = np.asarray(point), np.asarray(target)
-        ix, iy, ahead = self.grid_ix, self.grid_iy, self.next_point[point]
-        now = np.maximum(np.abs(ix[point] - ix[target]), np.abs(iy[point] - iy[target]))
-        then = np.maximum(np.abs(ix[ahead] - ix[target][:, None]),
-                          np.abs(iy[ahead] - iy[target][:, None]))
+        now = self.chebyshev(point, target)
+        then = self.chebyshev(self.next_point[point], target[:, None])
         return then == now[:, None] - 1
 
     def shield_mask(self, point: np.ndarray, spent: np.ndarray) -> np.ndarray:
